@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# The test command: set everything up (scripts/setup_env.sh), then run every package's tests
+# (colcon test) and the cross-package tests in test/, then report with colcon test-result.
+# Exits non-zero on any failure or error, and when no test was collected at all.
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+root="$(cd "$here/.." && pwd)"
+cd "$root"
+"$here/setup_env.sh"
+# shellcheck source=env.sh
+. "$here/env.sh"
+echo "[test] ROS_DOMAIN_ID=$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE"
+
+rm -rf build/_workspace_tests
+find build -name 'pytest.xml' -path 'build/*' -delete 2>/dev/null || true
+
+status=0
+echo "[test] colcon test (package tests) ..."
+colcon test --base-paths src --executor sequential \
+  --event-handlers console_cohesion+ summary+ --return-code-on-test-failure || status=1
+
+echo "[test] pytest test/ (cross-package tests) ..."
+mkdir -p build/_workspace_tests
+python -m pytest test -q -p no:cacheprovider --junitxml=build/_workspace_tests/pytest.xml \
+  -o junit_suite_name=workspace_tests || status=1
+
+echo "[test] colcon test-result --verbose"
+summary=$(colcon test-result --test-result-base build --verbose) || status=1
+echo "$summary"
+total=$(echo "$summary" | sed -n 's/^Summary: \([0-9]*\) tests.*/\1/p' | tail -n 1)
+if [ -z "$total" ] || [ "$total" -eq 0 ]; then
+  echo "[test] FAILED: no test was collected" >&2
+  exit 1
+fi
+if [ "$status" -ne 0 ]; then
+  echo "[test] FAILED (see above)" >&2
+  exit 1
+fi
+echo "[test] all $total tests passed"

@@ -1,0 +1,8 @@
+# Per-cycle diagnostics of the DOB controller (published on ~/controller_state).
+
+std_msgs/Header header                  # time of the command this cycle produced
+builtin_interfaces/Time state_stamp     # stamp of the joint state this cycle answered
+string active_profile                   # Q-filter profile in use ("binomial", "optimal", "custom", ...)
+bool dob_enabled                        # false: PD only, d_hat not applied
+float64 compute_time                    # wall time spent computing this cycle [s]
+JointControlState[] joints              # one entry per controlled joint, in `joints` order

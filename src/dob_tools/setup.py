@@ -1,0 +1,34 @@
+"""Install the dob_tools package (ament_python)."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'dob_tools'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/config/design', glob('config/design/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='DOB control team',
+    maintainer_email='dob@example.com',
+    description='Q-filter design, MCAP recording, experiments and analysis for the DOB stack.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'design_qfilter = dob_tools.design.cli:main',
+            'recorder_node = dob_tools.recorder_node:main',
+            'set_profile = dob_tools.set_profile:main',
+            'analyse_experiments = dob_tools.analysis_cli:main',
+        ],
+    },
+)

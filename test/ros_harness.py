@@ -1,0 +1,127 @@
+"""Process-level test harness: isolated ROS domains, nodes as real processes, clean stops.
+
+Every ROS process started here runs with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and the
+``ROS_DOMAIN_ID`` of the test run (chosen once per pytest process, see :func:`domain_id`), is
+started in its own process group, and is stopped by its PID with SIGINT (then SIGTERM, then
+SIGKILL). Its stdout/stderr go to a log file that is printed when the test fails.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+__all__ = ['WORKSPACE', 'domain_id', 'ros_env', 'NodeProcess', 'installed_executable',
+           'wait_for']
+
+WORKSPACE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+_DOMAIN = None
+
+
+def domain_id():
+    """Return this pytest process's ROS domain id (1..100, from DOB_TEST_DOMAIN_ID or the PID)."""
+    global _DOMAIN
+    if _DOMAIN is None:
+        env = os.environ.get('DOB_TEST_DOMAIN_ID')
+        _DOMAIN = int(env) if env else (os.getpid() % 100) + 1
+    return _DOMAIN
+
+
+def ros_env(extra=None):
+    """Return an environment for a child ROS process: LOCALHOST discovery, our domain id."""
+    env = dict(os.environ)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['ROS_DOMAIN_ID'] = str(domain_id())
+    env.pop('ROS_LOCALHOST_ONLY', None)
+    env['PYTHONUNBUFFERED'] = '1'
+    if extra:
+        env.update(extra)
+    return env
+
+
+def installed_executable(package, executable):
+    """Return the path of ``install/<package>/lib/<package>/<executable>`` (what ros2 run runs)."""
+    from ament_index_python.packages import get_package_prefix
+    path = os.path.join(get_package_prefix(package), 'lib', package, executable)
+    if not os.access(path, os.X_OK):
+        raise FileNotFoundError(f'{path} is not an installed executable; build the workspace')
+    return path
+
+
+def wait_for(predicate, timeout, period=0.02):
+    """Poll ``predicate()`` until it is true or ``timeout`` [s] passes; return its last value."""
+    deadline = time.monotonic() + timeout
+    value = predicate()
+    while not value and time.monotonic() < deadline:
+        time.sleep(period)
+        value = predicate()
+    return value
+
+
+class NodeProcess:
+    """One ROS node (or any command) as a child process with its own group and log file.
+
+    Parameters
+    ----------
+    argv : list of str
+        Command line. Use :func:`installed_executable` for nodes, ``sys.executable`` for scripts.
+    name : str
+        Label for the log file and failure reports.
+    env : dict, optional
+        Extra environment on top of :func:`ros_env`.
+    """
+
+    registry = []
+
+    def __init__(self, argv, name, env=None, cwd=None):
+        self.name = name
+        self.argv = [str(a) for a in argv]
+        fd, self.log_path = tempfile.mkstemp(prefix=f'dob-{name}-', suffix='.log')
+        self._log = os.fdopen(fd, 'w')
+        self.proc = subprocess.Popen(
+            self.argv, stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            env=ros_env(env), cwd=cwd, start_new_session=True)
+        self.pid = self.proc.pid
+        self.returncode = None
+        NodeProcess.registry.append(self)
+
+    @classmethod
+    def python(cls, script, args, name, env=None):
+        """Start ``script`` with this interpreter (helpers under test/helpers/)."""
+        return cls([sys.executable, script] + list(args), name, env=env)
+
+    def alive(self):
+        """Return True while the process runs."""
+        return self.proc.poll() is None
+
+    def log(self):
+        """Return everything the process printed so far."""
+        self._log.flush()
+        with open(self.log_path) as f:
+            return f.read()
+
+    def stop(self, sig=signal.SIGINT, timeout=10.0):
+        """Signal the process (by PID) and wait; escalate to SIGTERM, SIGKILL. Return the code."""
+        if self.proc.poll() is None:
+            for s, wait in ((sig, timeout), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
+                try:
+                    os.kill(self.pid, s)
+                except ProcessLookupError:
+                    break
+                try:
+                    self.proc.wait(wait)
+                    break
+                except subprocess.TimeoutExpired:
+                    continue
+        self.returncode = self.proc.wait()
+        self._log.flush()
+        return self.returncode
+
+    def close(self):
+        """Stop if running and close the log (the file is kept for failure reports)."""
+        self.stop()
+        if not self._log.closed:
+            self._log.close()

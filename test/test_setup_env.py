@@ -1,0 +1,80 @@
+"""The set-up script: which ROS it chooses, and that this machine's build uses the venv wheels."""
+
+import os
+import subprocess
+
+import pytest
+
+from ros_harness import WORKSPACE
+
+SETUP = os.path.join(WORKSPACE, 'scripts', 'setup_env.sh')
+LIB = os.path.join(WORKSPACE, 'scripts', 'lib', 'ros_env.sh')
+
+
+def _decide(env_overrides, drop=('ROS_DISTRO',)):
+    env = {k: v for k, v in os.environ.items() if k not in drop}
+    env.update(env_overrides)
+    return subprocess.run(['bash', SETUP, '--decide-only'], env=env, capture_output=True,
+                          text=True, timeout=30)
+
+
+def test_without_system_ros_chooses_wheels(tmp_path):
+    res = _decide({'DOB_ROS_SETUP': str(tmp_path / 'missing' / 'setup.bash')})
+    assert res.returncode == 0
+    assert res.stdout.split()[0] == 'wheels'
+
+
+def test_system_setup_bash_is_preferred_to_wheels(tmp_path):
+    setup = tmp_path / 'setup.bash'
+    setup.write_text('export DOB_FAKE_ROS_SOURCED=yes\n')
+    res = _decide({'DOB_ROS_SETUP': str(setup)})
+    assert res.returncode == 0
+    assert res.stdout.split()[:2] == ['system', str(setup)]
+
+
+def test_sourced_jazzy_wins(tmp_path):
+    setup = tmp_path / 'setup.bash'
+    setup.write_text('')
+    res = _decide({'ROS_DISTRO': 'jazzy', 'DOB_ROS_SETUP': str(setup)}, drop=())
+    assert res.stdout.split()[0] == 'sourced'
+
+
+def test_other_sourced_distro_is_refused():
+    res = _decide({'ROS_DISTRO': 'humble'}, drop=())
+    assert res.returncode != 0
+    assert 'humble' in res.stderr and 'Jazzy' in res.stderr
+
+
+def test_force_wheels_overrides_system(tmp_path):
+    setup = tmp_path / 'setup.bash'
+    setup.write_text('')
+    res = _decide({'DOB_ROS_SETUP': str(setup), 'DOB_FORCE_WHEELS': '1'})
+    assert res.stdout.split()[0] == 'wheels'
+
+
+def test_activate_sources_the_system_setup_file(tmp_path):
+    """In system mode dob_activate really sources the chosen setup.bash before the venv."""
+    setup = tmp_path / 'setup.bash'
+    setup.write_text('export DOB_FAKE_ROS_SOURCED=yes\n')
+    env = {k: v for k, v in os.environ.items() if k != 'ROS_DISTRO'}
+    env['DOB_ROS_SETUP'] = str(setup)
+    script = f'set -eu; . {LIB}; dob_activate; echo "$DOB_FAKE_ROS_SOURCED $VIRTUAL_ENV"'
+    res = subprocess.run(['bash', '-c', script], env=env, capture_output=True, text=True,
+                         timeout=30)
+    assert res.returncode == 0, res.stderr
+    sourced, venv = res.stdout.split()
+    assert sourced == 'yes'
+    assert venv == os.path.join(WORKSPACE, '.venv')
+
+
+@pytest.mark.skipif(os.path.exists('/opt/ros/jazzy/setup.bash'),
+                    reason='this machine has an apt ROS 2 Jazzy; the wheel build is not used')
+def test_this_build_runs_on_the_venv_wheels():
+    """Without /opt/ros/jazzy, rclpy and the built dob_msgs come from the venv and install/."""
+    code = ('import rclpy, dob_msgs.msg, sensor_msgs.msg; '
+            'print(rclpy.__file__); print(dob_msgs.msg.__file__)')
+    res = subprocess.run(['python', '-c', code], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    rclpy_file, msgs_file = res.stdout.split()
+    assert rclpy_file.startswith(os.path.join(WORKSPACE, '.venv'))
+    assert msgs_file.startswith(os.path.join(WORKSPACE, 'install'))
