@@ -1,0 +1,88 @@
+# flexible_arm_sim/command_echo.py - trivial open-loop commander for tests and benchmarks
+"""Answer every ``joint_states`` message with an open-loop effort command.
+
+The command is a function of the answered state's stamp only,
+``effort_i = offset_i + amplitude_i sin(frequency t)``, so a lockstep run with this commander
+is a fixed open-loop command sequence. Published on ``effort_command`` (``sensor_msgs/
+JointState``, stamped with the state it answers) or, with ``convention:=array``, on
+``effort_controller/commands`` (``std_msgs/Float64MultiArray``).
+"""
+
+import math
+
+from rcl_interfaces.msg import ParameterDescriptor
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+__all__ = ['CommandEcho', 'main']
+
+_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class CommandEcho(Node):
+    """Open-loop commander: one command per received joint state."""
+
+    def __init__(self, **kwargs):
+        super().__init__('command_echo', **kwargs)
+        d = ParameterDescriptor
+        self.offset = list(self.declare_parameter(
+            'offset', [0.0], d(description='effort offset per joint [N m]')).value)
+        self.amplitude = list(self.declare_parameter(
+            'amplitude', [0.0], d(description='sine amplitude per joint [N m]')).value)
+        self.frequency = self.declare_parameter(
+            'frequency', 1.0, d(description='sine frequency [rad/s]')).value
+        self.convention = self.declare_parameter(
+            'convention', 'named', d(description='named (JointState) | array')).value
+        self.count = 0
+        if self.convention == 'array':
+            self.pub = self.create_publisher(Float64MultiArray, 'effort_controller/commands',
+                                             _QOS)
+        else:
+            self.pub = self.create_publisher(JointState, 'effort_command', _QOS)
+        self.cmd = JointState()
+        self.create_subscription(JointState, 'joint_states', self.on_joint_state, _QOS)
+
+    def _value(self, seq, i):
+        return seq[i] if i < len(seq) else seq[-1]
+
+    def on_joint_state(self, msg):
+        """Answer the state with the open-loop command of its stamp."""
+        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        s = math.sin(self.frequency * t)
+        efforts = [self._value(self.offset, i) + self._value(self.amplitude, i) * s
+                   for i in range(len(msg.name))]
+        if self.convention == 'array':
+            self.pub.publish(Float64MultiArray(data=efforts))
+        else:
+            cmd = self.cmd
+            cmd.header.stamp = msg.header.stamp
+            cmd.name = msg.name
+            cmd.effort = efforts
+            self.pub.publish(cmd)
+        self.count += 1
+
+
+def main(args=None):
+    """Run the commander until SIGINT/SIGTERM."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = CommandEcho()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:
+        if rclpy.ok():
+            raise
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

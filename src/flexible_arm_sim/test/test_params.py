@@ -1,0 +1,107 @@
+"""Tests of flexible_arm_sim.params: the paper's file, malformed files, core purity."""
+
+import copy
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from flexible_arm_sim import model
+from flexible_arm_sim.params import (arm_from_dict, default_config_path, load_arm_params,
+                                     validate_arm_dict)
+
+
+@pytest.fixture(scope='module')
+def paper_dict():
+    return yaml.safe_load(default_config_path().read_text())
+
+
+def test_paper_file_has_table_values():
+    arm = load_arm_params()
+    l1, l2 = arm.links
+    # Table A-1
+    assert (l1.length, l1.com, l1.mass, l1.inertia_com) == (1.0, 0.5, 50.0, 10.0)
+    assert (l2.rotor_mass, l2.rotor_inertia, l2.gear_ratio) == (5.0, 0.02, 100.0)
+    assert arm.g == 9.8 and arm.payload == 0.0
+    # Table C-I
+    assert arm.K_f.tolist() == [12000.0, 12000.0]
+    assert arm.B.tolist() == [40.0, 40.0] and arm.B_M.tolist() == [40.0, 40.0]
+    assert arm.J_M.tolist() == [100.0, 100.0] and arm.J_n.tolist() == [200.0, 130.0]
+    assert arm.joint_names == ('joint1', 'joint2')
+
+
+@pytest.mark.parametrize('n', [1, 3, 6])
+def test_joint_count_comes_from_data(paper_dict, n):
+    data = copy.deepcopy(paper_dict)
+    data['links'] = [data['links'][0]] * n
+    data['joints'] = [dict(data['joints'][0], name=f'j{i}') for i in range(n)]
+    arm = arm_from_dict(data)
+    assert arm.n_joints == n and len(arm.links) == n
+    with pytest.raises(ValueError, match='two-link'):
+        model.coefficients(arm)
+
+
+def _mutate(data, path, value):
+    target = data
+    for key in path[:-1]:
+        target = target[key]
+    if value is KeyError:
+        del target[path[-1]]
+    else:
+        target[path[-1]] = value
+
+
+@pytest.mark.parametrize('path, value, fragment', [
+    (('links', 0, 'mass'), -1.0, 'links[0].mass must be > 0'),
+    (('links', 1, 'length'), 0.0, 'links[1].length must be > 0'),
+    (('joints', 0, 'K_f'), float('nan'), 'joints[0].K_f must be finite'),
+    (('joints', 1, 'J_M'), float('inf'), 'joints[1].J_M must be finite'),
+    (('joints', 0, 'B'), -0.1, 'joints[0].B must be >= 0'),
+    (('joints', 0, 'B_M'), 'forty', 'joints[0].B_M must be a number'),
+    (('joints', 1, 'J_n'), KeyError, 'joints[1].J_n is missing'),
+    (('links', 0, 'com'), 2.0, 'exceeds links[0].length'),
+    (('links', 0, 'colour'), 1.0, 'not a known field'),
+    (('gravity',), -9.8, 'gravity must be >= 0'),
+    (('payload',), True, 'payload must be a number'),
+    (('joints', 1, 'name'), 'joint1', 'unique'),
+    (('joints',), [], 'joints must be a non-empty list'),
+    (('extra',), 1, 'not a known top-level key'),
+])
+def test_malformed_file_raises_naming_file(tmp_path, paper_dict, path, value, fragment):
+    data = copy.deepcopy(paper_dict)
+    _mutate(data, path, value)
+    assert any(fragment in r for r in validate_arm_dict(data)), validate_arm_dict(data)
+    f = tmp_path / 'bad_arm.yaml'
+    f.write_text(yaml.safe_dump(data))
+    with pytest.raises(ValueError) as info:
+        load_arm_params(f)
+    assert str(f) in str(info.value) and fragment in str(info.value)
+
+
+def test_mismatched_lengths(paper_dict):
+    data = copy.deepcopy(paper_dict)
+    data['joints'] = data['joints'][:1]
+    assert any('links has 2 entries but joints has 1' in r for r in validate_arm_dict(data))
+
+
+@pytest.mark.parametrize('text', ['links: [1, 2\n', '- 1\n- 2\n', ''])
+def test_unparsable_or_wrong_shape_file(tmp_path, text):
+    f = tmp_path / 'arm.yaml'
+    f.write_text(text)
+    with pytest.raises(ValueError, match=str(f)):
+        load_arm_params(f)
+
+
+def test_missing_file(tmp_path):
+    f = tmp_path / 'nope.yaml'
+    with pytest.raises(ValueError, match='cannot read'):
+        load_arm_params(f)
+
+
+def test_core_modules_do_not_import_rclpy():
+    code = ('import sys; import flexible_arm_sim.model, flexible_arm_sim.integrators, '
+            'flexible_arm_sim.disturbances, flexible_arm_sim.params; '
+            'assert "rclpy" not in sys.modules')
+    pkg_dir = str(default_config_path().parent.parent)
+    subprocess.run([sys.executable, '-c', code], check=True, cwd=pkg_dir)

@@ -1,0 +1,183 @@
+"""flexible_arm_sim's node as a real process over DDS: rate, commands, safety, lockstep."""
+
+import math
+import time
+
+from dob_msgs.msg import SimulatorStatus
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from ros_harness import installed_executable, NodeProcess
+
+QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+HOLD = [1029.0, 245.0]     # G(q=0) of the paper arm [N m]: keeps it at rest at q = 0
+
+
+def start_sim(*params):
+    args = [installed_executable('flexible_arm_sim', 'sim_node'), '--ros-args']
+    for p in params:
+        args += ['-p', p]
+    return NodeProcess(args, name='sim')
+
+
+def stamp_ns(msg):
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+class Probe:
+    """In-process node collecting joint/motor states and status, sending commands."""
+
+    def __init__(self, context):
+        self.node = rclpy.create_node('sim_probe', context=context)
+        self.joint, self.motor, self.status = [], [], []
+        self.on_state = None
+        self.node.create_subscription(JointState, 'joint_states', self._joint, QOS)
+        self.node.create_subscription(JointState, 'motor_states', self.motor.append, QOS)
+        self.node.create_subscription(SimulatorStatus, '/flexible_arm_sim/status',
+                                      self.status.append, 10)
+        self.cmd = self.node.create_publisher(JointState, 'effort_command', QOS)
+        self.arr = self.node.create_publisher(Float64MultiArray, 'effort_controller/commands',
+                                              QOS)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+
+    def _joint(self, msg):
+        self.joint.append(msg)
+        if self.on_state is not None:
+            self.on_state(msg)
+
+    def spin_until(self, predicate, timeout):
+        deadline = time.monotonic() + timeout
+        while not predicate() and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.01)
+        return predicate()
+
+    def command(self, names, efforts, stamp_msg=None):
+        msg = JointState(name=list(names), effort=list(efforts))
+        if stamp_msg is not None:
+            msg.header.stamp = stamp_msg.header.stamp
+        self.cmd.publish(msg)
+
+    def close(self):
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def probe(rclpy_context):
+    p = Probe(rclpy_context)
+    yield p
+    p.close()
+
+
+def test_publishes_joint_states_at_the_set_rate(probe):
+    sim = start_sim('timing_mode:=realtime', 'rate_hz:=500.0')
+    assert probe.spin_until(lambda: len(probe.joint) > 50, 20.0), sim.log()
+    n0, t0 = len(probe.joint), time.monotonic()
+    probe.spin_until(lambda: False, 2.0)
+    rate = (len(probe.joint) - n0) / (time.monotonic() - t0)
+    assert 0.8 * 500 < rate < 1.2 * 500, rate
+    stamps = [stamp_ns(m) for m in probe.joint[-200:]]
+    steps = {b - a for a, b in zip(stamps, stamps[1:])}
+    assert steps == {2_000_000}                    # simulated time advances 1/rate per message
+    last = probe.joint[-1]
+    assert list(last.name) == ['joint1', 'joint2']
+    assert len(last.position) == len(last.velocity) == len(last.effort) == 2
+    # link and motor states of the same instant carry the same stamp
+    motor_stamps = {stamp_ns(m) for m in probe.motor}
+    assert stamp_ns(probe.joint[-20]) in motor_stamps
+    assert sim.stop() == 0
+
+
+def test_lockstep_responds_to_commands_and_refuses_malformed_ones(probe):
+    sim = start_sim('timing_mode:=lockstep', 'lockstep_timeout:=30.0')
+    assert probe.spin_until(lambda: len(probe.joint) > 0, 20.0), sim.log()
+    names = ['joint1', 'joint2']
+    # answer 200 states with the gravity-holding torque plus 100 N m on joint 2
+    answered = []
+
+    def answer(msg):
+        if len(answered) < 200:
+            answered.append(msg)
+            probe.command(names, [HOLD[0], HOLD[1] + 100.0], msg)
+    probe.on_state = answer
+    probe.command(names, [HOLD[0], HOLD[1] + 100.0], probe.joint[-1])
+    assert probe.spin_until(lambda: len(answered) >= 200 and
+                            stamp_ns(probe.joint[-1]) >= 200_000_000, 30.0), sim.log()
+    probe.on_state = None
+    probe.spin_until(lambda: False, 0.3)
+    last = probe.joint[-1]
+    assert stamp_ns(last) == 201_000_000        # exactly one step per answered state
+    assert last.position[1] > 1e-4              # the extra torque lifts link 2
+    before = (stamp_ns(last), list(last.position), list(last.velocity))
+    status_before = len(probe.status)
+    bad = [
+        (['joint1', 'joint2'], [math.nan, 0.0]),          # NaN
+        (['joint1', 'joint2'], [math.inf, 0.0]),          # Inf
+        (['joint1'], [1.0]),                              # wrong number of joints
+        (['joint1', 'elbow'], [1.0, 2.0]),                # unknown name
+        (['joint1', 'joint1'], [1.0, 2.0]),               # duplicate name
+    ]
+    for names_bad, efforts in bad:
+        probe.command(names_bad, efforts, last)
+    probe.arr.publish(Float64MultiArray(data=[1.0, 2.0, 3.0]))   # wrong length array
+    probe.arr.publish(Float64MultiArray(data=[math.nan, 2.0]))   # NaN array
+    assert probe.spin_until(
+        lambda: len(probe.status) > status_before and
+        probe.status[-1].commands_rejected >= len(bad) + 2, 10.0), sim.log()
+    probe.spin_until(lambda: False, 0.3)
+    after = probe.joint[-1]
+    assert (stamp_ns(after), list(after.position), list(after.velocity)) == before
+    assert probe.status[-1].commands_rejected == len(bad) + 2
+    assert probe.status[-1].lockstep_timeouts == 0
+    assert 'refused' in sim.log()
+    assert sim.stop() == 0
+
+
+def test_goes_safe_when_commands_stop(probe):
+    sim = start_sim('timing_mode:=realtime', 'command_timeout:=0.05')
+    assert probe.spin_until(lambda: len(probe.joint) > 10, 20.0), sim.log()
+    names = ['joint1', 'joint2']
+    t_end = time.monotonic() + 1.0
+    while time.monotonic() < t_end:            # command at ~100 Hz for 1 s
+        probe.command(names, HOLD)
+        probe.spin_until(lambda: False, 0.01)
+    applied = [list(m.effort) for m in probe.motor[-100:]]
+    assert any(e == HOLD for e in applied), applied[-3:]
+    probe.spin_until(lambda: False, 0.5)       # commands stopped: > 0.05 s of silence
+    assert list(probe.motor[-1].effort) == [0.0, 0.0]
+    assert probe.spin_until(lambda: probe.status and probe.status[-1].command_timeout_active,
+                            2.0)
+    assert 'zero torque' in sim.log()
+    probe.command(names, HOLD)                 # resumes cleanly
+    assert probe.spin_until(lambda: list(probe.motor[-1].effort) == HOLD, 2.0)
+    assert sim.stop() == 0
+
+
+def _lockstep_run(probe, steps):
+    probe.joint.clear()
+    sim = start_sim('timing_mode:=lockstep', f'max_duration:={steps / 1000.0}',
+                    'lockstep_timeout:=30.0')
+    echo = NodeProcess([installed_executable('flexible_arm_sim', 'command_echo'),
+                        '--ros-args', '-p', f'offset:=[{HOLD[0]}, {HOLD[1]}]',
+                        '-p', 'amplitude:=[300.0, 150.0]', '-p', 'frequency:=6.0'], name='echo')
+    ok = probe.spin_until(lambda: probe.joint and stamp_ns(probe.joint[-1]) >= steps * 10**6,
+                          120.0)
+    assert ok, sim.log() + echo.log()
+    probe.spin_until(lambda: False, 0.2)
+    assert sim.stop() == 0 and echo.stop() == 0
+    stream = {}
+    for m in probe.joint:       # the first state may be offered more than once
+        stream[stamp_ns(m)] = (tuple(m.position), tuple(m.velocity), tuple(m.effort))
+    return stream
+
+
+def test_lockstep_runs_are_bit_identical(probe):
+    a = _lockstep_run(probe, 1500)
+    b = _lockstep_run(probe, 1500)
+    assert len(a) == 1501
+    assert a == b                             # exact float equality, every field
+    assert max(abs(v[0][1]) for v in a.values()) > 1e-3   # the arm really moved
