@@ -1,0 +1,448 @@
+"""Parameter schema of the DOB controller as data, its validators and builders.
+
+One table (``SCHEMA``, ``PROFILE_SCHEMA``) feeds the node's declarations, the validator,
+the YAML writer of the design tool and the README. Rows with ``{joint}`` expand over the
+``joints`` parameter, rows with ``{profile}`` over ``profiles`` (like generate_parameter_
+library's ``__map_`` keys). The validators are pure: they take the full merged parameter
+dict ``{name: value}`` and return a list of reasons (empty: accepted). Yun & Su 2014,
+Sec. IV and Tables B-I, C-I give the values in ``config/paper_dob.yaml``.
+
+"""
+
+# params.py - parameter table, validate_* functions and ControlLaw builders (no rclpy).
+
+import dataclasses
+import math
+import re
+
+import numpy as np
+
+from dob_controller.dob import ControlLaw, DobBank
+from dob_controller.qfilter import discretise, QFilter, validate_qfilter
+from dob_controller.reference import JointReference, Reference, REFERENCE_TYPES
+from dob_controller.reference import validate_reference
+
+__all__ = [
+    'BOOL', 'DOUBLE', 'STRING', 'STRING_ARRAY', 'DOUBLE_ARRAY', 'Spec', 'SCHEMA',
+    'PROFILE_SCHEMA', 'expand_schema', 'defaults', 'schema_markdown', 'validate_joints',
+    'validate_types', 'validate_joint', 'validate_profile', 'validate_params',
+    'complete_request', 'filters_from_params', 'reference_from_params',
+    'control_law_from_params', 'apply_params',
+]
+
+BOOL = 'bool'
+DOUBLE = 'double'
+STRING = 'string'
+STRING_ARRAY = 'string_array'
+DOUBLE_ARRAY = 'double_array'
+
+_JOINT_NAME = re.compile(r'^[A-Za-z_][A-Za-z0-9_]*$')
+
+
+@dataclasses.dataclass(frozen=True)
+class Spec:
+    """One parameter row.
+
+    Parameters
+    ----------
+    name : str
+        Full name, possibly with ``{joint}`` / ``{profile}`` placeholders.
+    type : str
+        One of ``BOOL, DOUBLE, STRING, STRING_ARRAY, DOUBLE_ARRAY``.
+    default : object or None
+        ``None``: no default, the value must come from a params file.
+    description : str
+        Text for people (``ParameterDescriptor.description``), with units.
+    read_only : bool
+        Structure: refused after declaration.
+    lo, hi : float or None
+        Inclusive range of a scalar DOUBLE (``floating_point_range``); arrays get none.
+
+    """
+
+    name: str
+    type: str  # noqa: A003 (the schema's column name, as in gpl's YAML)
+    default: object
+    description: str
+    read_only: bool = False
+    lo: float = None
+    hi: float = None
+
+
+SCHEMA = (
+    Spec('joints', STRING_ARRAY, None, 'joint names; order of every array', read_only=True),
+    Spec('rate_hz', DOUBLE, 1000.0, 'control rate [Hz]; the observer is discretised at '
+         '1/rate_hz with Tustin', read_only=True, lo=1.0, hi=20000.0),
+    Spec('dob_enabled', BOOL, True, 'add the disturbance estimate to the PD command; '
+         'switching on is bumpless'),
+    Spec('active_profile', STRING, '', "profile whose filters are live ('' = custom "
+         'filters in <joint>.q_num/q_den)'),
+    Spec('profiles', STRING_ARRAY, None, 'names of the stored filter profiles',
+         read_only=True),
+    Spec('{joint}.kp', DOUBLE, 0.0, 'P gain on the link angle [N m/rad] (Table B-I)',
+         lo=0.0, hi=1.0e6),
+    Spec('{joint}.kd', DOUBLE, 0.0, 'D gain on the motor velocity [N m s/rad] (Table B-I)',
+         lo=0.0, hi=1.0e6),
+    Spec('{joint}.nominal_inertia', DOUBLE, 1.0, 'nominal inertia J_n of the DOB [kg m^2] '
+         '(Table C-I)', lo=1.0e-6, hi=1.0e6),
+    Spec('{joint}.nominal_damping', DOUBLE, 0.0, 'nominal damping B_n = B + B_M of the DOB '
+         '[N m s/rad]', lo=0.0, hi=1.0e6),
+    Spec('{joint}.q_num', DOUBLE_ARRAY, None, 'live Q(s) numerator b_m..b_0, eq. (16)'),
+    Spec('{joint}.q_den', DOUBLE_ARRAY, None, 'live Q(s) denominator a_n..a_0, eq. (16)'),
+    Spec('{joint}.torque_limit', DOUBLE, 1000.0, 'saturation of the total torque [N m]',
+         read_only=True, lo=1.0e-6, hi=1.0e7),
+    Spec('{joint}.disturbance_limit', DOUBLE, 500.0, 'saturation of the disturbance '
+         'estimate [N m]', read_only=True, lo=0.0, hi=1.0e7),
+    Spec('{joint}.reference.type', STRING, 'hold', 'reference kind: ' + '|'.join(
+        REFERENCE_TYPES)),
+    Spec('{joint}.reference.amplitude', DOUBLE, 0.0, 'sine amplitude [rad]',
+         lo=-1.0e3, hi=1.0e3),
+    Spec('{joint}.reference.frequency', DOUBLE, 0.0, 'sine angular frequency [rad/s]',
+         lo=0.0, hi=1.0e4),
+    Spec('{joint}.reference.offset', DOUBLE, 0.0, 'hold value, step start value, sine '
+         'offset [rad]', lo=-1.0e3, hi=1.0e3),
+    Spec('{joint}.reference.phase', DOUBLE, 0.0, 'sine phase [rad]', lo=-1.0e3, hi=1.0e3),
+    Spec('{joint}.reference.step_time', DOUBLE, 0.0, 'step instant from controller start '
+         '[s]', lo=0.0, hi=1.0e9),
+    Spec('{joint}.reference.step_value', DOUBLE, 0.0, 'value after the step [rad]',
+         lo=-1.0e3, hi=1.0e3),
+)
+
+PROFILE_SCHEMA = (
+    Spec('profile.{profile}.description', STRING, '', 'what the profile is'),
+    Spec('profile.{profile}.{joint}.q_num', DOUBLE_ARRAY, None,
+         'profile Q(s) numerator b_m..b_0'),
+    Spec('profile.{profile}.{joint}.q_den', DOUBLE_ARRAY, None,
+         'profile Q(s) denominator a_n..a_0'),
+)
+
+
+def expand_schema(joints, profiles=()):
+    """Return the rows with ``{joint}`` and ``{profile}`` expanded, in declaration order.
+
+    Parameters
+    ----------
+    joints : sequence of str
+        Joint names (the ``joints`` parameter).
+    profiles : sequence of str
+        Profile names (the ``profiles`` parameter).
+
+    Returns
+    -------
+    tuple of Spec
+
+    """
+    out = []
+    for spec in SCHEMA + PROFILE_SCHEMA:
+        names = [spec.name]
+        if '{profile}' in spec.name:
+            names = [n.replace('{profile}', p) for n in names for p in profiles]
+        if '{joint}' in spec.name:
+            names = [n.replace('{joint}', j) for n in names for j in joints]
+        out.extend(dataclasses.replace(spec, name=n) for n in names)
+    return tuple(out)
+
+
+def defaults(specs):
+    """Return ``{name: default}`` for the rows that have a default."""
+    return {s.name: s.default for s in specs if s.default is not None}
+
+
+def schema_markdown(specs=SCHEMA + PROFILE_SCHEMA):
+    """Return the rows as a Markdown table (name, type, default, read-only, range, text)."""
+    lines = ['| name | type | default | read-only | range | description |',
+             '|---|---|---|---|---|---|']
+    for s in specs:
+        rng = '' if s.lo is None else f'[{s.lo:g}, {s.hi:g}]'
+        default = '-' if s.default is None else repr(s.default)
+        lines.append(f'| `{s.name}` | {s.type} | {default} | {"yes" if s.read_only else ""} '
+                     f'| {rng} | {s.description} |')
+    return '\n'.join(lines)
+
+
+def _is_number(v):
+    """Return True for a real, non-bool number."""
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+
+
+def _check_type(spec, value):
+    """Return a reason if ``value`` does not fit ``spec`` (type, finiteness, range)."""
+    name = spec.name
+    if spec.type == BOOL:
+        return None if isinstance(value, (bool, np.bool_)) else f'{name} must be a bool'
+    if spec.type == STRING:
+        return None if isinstance(value, str) else f'{name} must be a string'
+    if spec.type == DOUBLE:
+        if not _is_number(value):
+            return f'{name} must be a number, got {value!r}'
+        if not math.isfinite(value):
+            return f'{name} must be finite, got {value!r}'
+        if spec.lo is not None and not spec.lo <= value <= spec.hi:
+            return f'{name} = {value!r} outside [{spec.lo:g}, {spec.hi:g}]'
+        return None
+    if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):
+        return f'{name} must be a list'
+    if spec.type == STRING_ARRAY:
+        if not all(isinstance(v, str) for v in value):
+            return f'{name} must be a list of strings'
+        return None
+    if len(value) == 0:
+        return f'{name} must not be empty'
+    if not all(_is_number(v) for v in value):
+        return f'{name} must be a list of numbers'
+    if not all(math.isfinite(v) for v in value):
+        return f'{name} must be finite (no NaN or Inf)'
+    return None
+
+
+def validate_joints(joints):
+    """Return reasons why ``joints`` cannot name the joints (non-empty, unique, identifiers)."""
+    if joints is None or isinstance(joints, str) or not hasattr(joints, '__len__'):
+        return ['joints must be a list of joint names']
+    reasons = []
+    if len(joints) == 0:
+        reasons.append('joints must not be empty')
+    if len(set(joints)) != len(joints):
+        reasons.append('joints must be unique')
+    bad = [j for j in joints if not (isinstance(j, str) and _JOINT_NAME.match(j))]
+    if bad:
+        reasons.append(f'joint names must be identifiers (letters, digits, _): {bad!r}')
+    return reasons
+
+
+def validate_types(params, specs):
+    """Return reasons for missing parameters and values that do not fit their rows."""
+    reasons = []
+    for spec in specs:
+        if spec.name not in params or params[spec.name] is None:
+            if spec.default is None:
+                reasons.append(f'{spec.name} is missing')
+            continue
+        why = _check_type(spec, params[spec.name])
+        if why:
+            reasons.append(why)
+    return reasons
+
+
+def _filter_reasons(prefix, num, den, dt):
+    """Return the reasons for one (num, den) pair, prefixed by the parameter stem."""
+    reasons = [f'{prefix}: {r}' for r in validate_qfilter(num, den)]
+    if not reasons and dt is not None:
+        A = discretise(num, den, dt, 1.0, 0.0)[0]
+        rho = float(np.max(np.abs(np.linalg.eigvals(A))))
+        if rho >= 1.0:
+            reasons.append(f'{prefix}: discrete filter unstable at dt = {dt:g} s '
+                           f'(spectral radius {rho:.9g})')
+    return reasons
+
+
+_JOINT_DEFAULTS = {s.name[len('{joint}.'):]: s.default for s in SCHEMA
+                   if s.name.startswith('{joint}.')}
+
+
+def _get(params, name):
+    """Return ``params[name]``, else the default of its ``{joint}.`` row (or ``None``)."""
+    if params.get(name) is not None:
+        return params[name]
+    return _JOINT_DEFAULTS.get(name.split('.', 1)[-1])
+
+
+def validate_joint(params, joint, dt=None):
+    """Return reasons for one joint: live filter, limits, reference (all in ``params``)."""
+    p = f'{joint}.'
+    reasons = _filter_reasons(f'{p}q_num/{p}q_den', params.get(p + 'q_num'),
+                              params.get(p + 'q_den'), dt)
+    t_lim = _get(params, p + 'torque_limit')
+    d_lim = _get(params, p + 'disturbance_limit')
+    if _is_number(t_lim) and _is_number(d_lim) and d_lim > t_lim:
+        reasons.append(f'{p}disturbance_limit = {d_lim!r} exceeds {p}torque_limit = {t_lim!r}')
+    ref = {k: _get(params, f'{p}reference.{k}')
+           for k in ('amplitude', 'frequency', 'offset', 'phase', 'step_time', 'step_value')}
+    reasons += [f'{p}{r}' for r in validate_reference(_get(params, p + 'reference.type'),
+                                                      **ref)]
+    return reasons
+
+
+def validate_profile(params, profile, joints, dt=None):
+    """Return reasons for one profile's filters (every joint present and valid)."""
+    reasons = []
+    for j in joints:
+        stem = f'profile.{profile}.{j}'
+        reasons += _filter_reasons(f'{stem}.q_num/q_den', params.get(stem + '.q_num'),
+                                   params.get(stem + '.q_den'), dt)
+    return reasons
+
+
+def _same(a, b):
+    """Return True when two coefficient lists are equal to 1e-12 relative."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return a.shape == b.shape and bool(np.allclose(a, b, rtol=1e-12, atol=0.0))
+
+
+def validate_params(params):
+    """Return every reason why the full merged parameter dict cannot run the controller.
+
+    Checks the joint list, types, finiteness and ranges of every expanded row, each live
+    filter (validity via :func:`validate_qfilter`, discrete stability at ``1/rate_hz``), each
+    profile's filters, that ``active_profile`` is ``''`` or a listed profile whose filters are
+    the live ones, limits and references.
+
+    Parameters
+    ----------
+    params : dict
+        ``{name: value}``, all parameters (current values merged with a request).
+
+    Returns
+    -------
+    list of str
+        Empty when the set is usable; each reason names the parameter.
+
+    """
+    joints = params.get('joints')
+    reasons = validate_joints(joints)
+    if reasons:
+        return reasons
+    profiles = params.get('profiles') or ()
+    if isinstance(profiles, str) or not all(isinstance(p, str) for p in profiles):
+        return ['profiles must be a list of strings']
+    if len(set(profiles)) != len(profiles):
+        reasons.append('profiles must be unique')
+    bad = [p for p in profiles if not _JOINT_NAME.match(p)]
+    if bad:
+        reasons.append(f'profile names must be identifiers: {bad!r}')
+    specs = expand_schema(joints, profiles)
+    reasons += validate_types(params, specs)
+    rate = params.get('rate_hz', 1000.0)
+    dt = 1.0 / rate if _is_number(rate) and math.isfinite(rate) and rate > 0 else None
+    for j in joints:
+        reasons += validate_joint(params, j, dt)
+    for prof in profiles:
+        reasons += validate_profile(params, prof, joints, dt)
+    active = params.get('active_profile', '')
+    if isinstance(active, str) and active:
+        if active not in profiles:
+            reasons.append(f'active_profile {active!r} is not in profiles {list(profiles)!r}')
+        else:
+            for j in joints:
+                for part in ('q_num', 'q_den'):
+                    live = params.get(f'{j}.{part}')
+                    stored = params.get(f'profile.{active}.{j}.{part}')
+                    if live is not None and stored is not None and not _same(live, stored):
+                        reasons.append(f'{j}.{part} differs from profile.{active}.{j}.{part} '
+                                       f'while active_profile = {active!r} (set active_profile '
+                                       "to '' for a custom filter)")
+    return list(dict.fromkeys(reasons))
+
+
+def complete_request(current, request):
+    """Return ``request`` plus the changes it implies (for a pre-set callback).
+
+    - ``active_profile = p`` (non-empty) pulls in ``profile.p.<joint>.q_num/q_den`` as the
+      live filters of every joint;
+    - editing ``profile.<active>.<joint>.q_*`` also updates the live filter;
+    - setting a live ``<joint>.q_num/q_den`` without ``active_profile`` sets
+      ``active_profile = ''`` (custom filter) when it no longer matches the profile.
+
+    Parameters
+    ----------
+    current, request : dict
+        Current values and the requested changes ``{name: value}``.
+
+    Returns
+    -------
+    dict
+        The completed request (``request`` itself is not modified).
+
+    """
+    out = dict(request)
+    merged = {**current, **request}
+    joints = merged.get('joints') or ()
+    active = merged.get('active_profile', '')
+    if 'active_profile' in request and active:
+        for j in joints:
+            for part in ('q_num', 'q_den'):
+                key = f'profile.{active}.{j}.{part}'
+                if key in merged:
+                    out[f'{j}.{part}'] = merged[key]
+        return out
+    if active:
+        for j in joints:
+            for part in ('q_num', 'q_den'):
+                key = f'profile.{active}.{j}.{part}'
+                if key in request and f'{j}.{part}' not in request:
+                    out[f'{j}.{part}'] = request[key]
+        merged = {**current, **out}
+        live_set = any(f'{j}.{p}' in request for j in joints for p in ('q_num', 'q_den'))
+        if live_set and 'active_profile' not in request:
+            for j in joints:
+                for part in ('q_num', 'q_den'):
+                    stored = merged.get(f'profile.{active}.{j}.{part}')
+                    if stored is None or not _same(merged.get(f'{j}.{part}'), stored):
+                        out['active_profile'] = ''
+    return out
+
+
+def filters_from_params(params):
+    """Return the live filters, one :class:`QFilter` per joint in ``joints`` order."""
+    return [QFilter(params[f'{j}.q_num'], params[f'{j}.q_den'], name=j)
+            for j in params['joints']]
+
+
+def _joint_array(params, key):
+    """Return ``[params['<joint>.key'] (or default) for each joint]`` as a float array."""
+    return np.array([float(_get(params, f'{j}.{key}')) for j in params['joints']])
+
+
+def reference_from_params(params):
+    """Return the :class:`Reference` described by ``<joint>.reference.*``."""
+    refs = []
+    for j in params['joints']:
+        p = f'{j}.reference.'
+        refs.append(JointReference(
+            kind=_get(params, p + 'type'),
+            **{k: float(_get(params, p + k)) for k in
+               ('amplitude', 'frequency', 'offset', 'phase', 'step_time', 'step_value')}))
+    return Reference(refs)
+
+
+def control_law_from_params(params):
+    """Return a :class:`ControlLaw` built from a validated parameter dict.
+
+    Raises
+    ------
+    ValueError
+        When :func:`validate_params` reports problems (all reasons in the message).
+
+    """
+    reasons = validate_params(params)
+    if reasons:
+        raise ValueError('; '.join(reasons))
+    dt = 1.0 / float(params.get('rate_hz', 1000.0))
+    bank = DobBank(filters_from_params(params), _joint_array(params, 'nominal_inertia'),
+                   _joint_array(params, 'nominal_damping'), dt,
+                   _joint_array(params, 'disturbance_limit'))
+    return ControlLaw(_joint_array(params, 'kp'), _joint_array(params, 'kd'), bank,
+                      reference_from_params(params), _joint_array(params, 'torque_limit'),
+                      dob_enabled=bool(params.get('dob_enabled', True)))
+
+
+def apply_params(law, params):
+    """Push the live values of a validated dict into ``law`` (for a post-set callback).
+
+    Gains, reference and ``dob_enabled`` take effect at the next tick; a changed filter or
+    nominal model is handed to :meth:`ControlLaw.request_swap` (bumpless). Read-only
+    values (joints, rate, limits) are not touched.
+
+    """
+    law.set_gains(_joint_array(params, 'kp'), _joint_array(params, 'kd'))
+    law.set_reference(reference_from_params(params))
+    filters = filters_from_params(params)
+    j_n = _joint_array(params, 'nominal_inertia')
+    b_n = _joint_array(params, 'nominal_damping')
+    bank = law.dob
+    if (tuple(filters) != bank.filters or np.any(j_n != bank.j_n)
+            or np.any(b_n != bank.b_n)):
+        law.request_swap(filters, j_n, b_n)
+    enabled = bool(params.get('dob_enabled', True))
+    if enabled != law.dob_enabled:
+        law.set_dob_enabled(enabled)

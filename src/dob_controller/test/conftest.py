@@ -1,0 +1,6 @@
+"""Pytest setup: make the ``dob_controller`` package importable without installing it."""
+
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
