@@ -30,6 +30,7 @@ from dob_msgs.msg import SimulatorStatus
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 import rclpy
+import rclpy.task
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -77,6 +78,10 @@ class SimNode(Node):
         p('disturbance.frequency', [0.0], _desc('sinusoid frequency [rad/s] per term', True))
         p('disturbance.phase', [0.0], _desc('sinusoid phase [rad] per term', True))
         p('max_duration', 0.0, _desc('stop stepping at this simulated time [s]; 0: never', True))
+        p('exit_at_end', False, _desc('end the node when max_duration is reached', True))
+        p('start_delay', 0.0,
+          _desc('lockstep: wall seconds to wait before offering the first state (lets '
+                'recorders discover the topics first)', True))
 
         g = self.get_parameter
         cfg = g('arm_config').value or None
@@ -160,7 +165,11 @@ class SimNode(Node):
         else:
             self.create_timer(0.05, self.on_lockstep_watchdog)
         self.lockstep_timeout = float(self.get_parameter('lockstep_timeout').value)
-        self.publish_state()
+        self.exit_at_end = bool(self.get_parameter('exit_at_end').value)
+        self.finished = rclpy.task.Future()
+        self.start_wall = time.monotonic() + float(self.get_parameter('start_delay').value)
+        if self.mode == 'realtime' or self.start_wall <= time.monotonic():
+            self.publish_state()
         self.get_logger().info(
             f'{self.mode} simulation of {n} joints {self.joint_names} at {self.rate_hz:g} Hz, '
             f'{self.substeps} RK4 substeps, payload {self.arm.payload:g} kg, disturbance on '
@@ -230,6 +239,9 @@ class SimNode(Node):
     def advance(self):
         """Simulate one period with the held command, then publish the new state."""
         if self.max_steps is not None and self.k >= self.max_steps:
+            if self.exit_at_end and not self.finished.done():
+                self.get_logger().info(f'reached max_duration at step {self.k}: ending')
+                self.finished.set_result(self.k)
             return
         stale = (self.last_command_step is None or
                  (self.k - self.last_command_step) * self.dt > self.command_timeout)
@@ -280,8 +292,11 @@ class SimNode(Node):
 
     def on_lockstep_watchdog(self):
         """Lockstep mode: advance (counted) when the answer is late; re-offer the first state."""
-        waited = time.monotonic() - self.last_publish_wall
+        now = time.monotonic()
+        waited = now - self.last_publish_wall
         if self.last_command_step is None:
+            if now < self.start_wall:
+                return
             if waited >= 0.2:
                 self.publish_state()      # nobody has answered yet: re-offer, keep time still
             return
@@ -320,7 +335,7 @@ def main(args=None):
     node = None
     try:
         node = SimNode()
-        rclpy.spin(node)
+        rclpy.spin_until_future_complete(node, node.finished)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as err:

@@ -1,0 +1,79 @@
+# dob_tools/design/param_yaml.py - write the controller's --params-file YAML
+"""Writer of the ``dob_controller`` parameter file (``--params-file`` layout, float literals)."""
+
+__all__ = ['format_float', 'params_yaml', 'write_params_yaml']
+
+
+def format_float(x):
+    """Return ``x`` as a YAML float literal that always reads back as a float.
+
+    Examples
+    --------
+    >>> format_float(1200), format_float(1e-05)
+    ('1200.0', '1.0e-05')
+    """
+    text = repr(float(x))
+    if text in ('inf', '-inf', 'nan'):
+        raise ValueError(f'non-finite parameter value {x!r}')
+    if 'e' in text:
+        mant, exp = text.split('e')
+        if '.' not in mant:
+            mant += '.0'
+        if exp[0] not in '+-':
+            exp = '+' + exp
+        return f'{mant}e{exp}'
+    return text if '.' in text else text + '.0'
+
+
+def _flist(values):
+    return '[' + ', '.join(format_float(v) for v in values) + ']'
+
+
+def _quote(text):
+    return "'" + str(text).replace("'", "''") + "'"
+
+
+def params_yaml(joints, profiles, active='optimal', node='/**'):
+    """Return the parameter YAML text.
+
+    Parameters
+    ----------
+    joints : list of dict
+        ``{name, kp, kd, J_n, B_n}`` per joint, in order.
+    profiles : dict
+        ``{profile: {'description': str, joint: {'num': [...], 'den': [...]}}}`` in order.
+    active : str
+        Active profile; its filters are also written as ``<joint>.q_num/q_den``.
+    node : str
+        Node name key (``/**`` matches every node).
+    """
+    if active not in profiles:
+        raise ValueError(f'active profile {active!r} not among {list(profiles)}')
+    names = [j['name'] for j in joints]
+    out = [f'{node}:', '  ros__parameters:',
+           f"    joints: [{', '.join(names)}]",
+           f"    profiles: [{', '.join(profiles)}]",
+           f'    active_profile: {active}']
+    for j in joints:
+        filt = profiles[active][j['name']]
+        out += [f"    {j['name']}:",
+                f"      kp: {format_float(j['kp'])}",
+                f"      kd: {format_float(j['kd'])}",
+                f"      nominal_inertia: {format_float(j['J_n'])}",
+                f"      nominal_damping: {format_float(j['B_n'])}",
+                f"      q_num: {_flist(filt['num'])}",
+                f"      q_den: {_flist(filt['den'])}"]
+    out.append('    profile:')
+    for pname, prof in profiles.items():
+        out += [f'      {pname}:', f"        description: {_quote(prof['description'])}"]
+        for name in names:
+            out += [f'        {name}:',
+                    f"          q_num: {_flist(prof[name]['num'])}",
+                    f"          q_den: {_flist(prof[name]['den'])}"]
+    return '\n'.join(out) + '\n'
+
+
+def write_params_yaml(path, joints, profiles, active='optimal'):
+    """Write :func:`params_yaml` to ``path``."""
+    with open(path, 'w', encoding='utf-8') as fh:
+        fh.write(params_yaml(joints, profiles, active))

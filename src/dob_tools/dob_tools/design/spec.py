@@ -1,0 +1,180 @@
+# dob_tools/design/spec.py - load and validate the Q-filter design spec (YAML)
+"""Design spec of the offline Q-filter designer (Yun & Su 2014, Sec. IV, Tables B-I, C-I).
+
+Layout (per joint, any number of joints, in file order)::
+
+    design: {grid: {lo: 1.0e-2, hi: 1000.0, points: 3000}, margin: 0.02}   # optional
+    joints:
+      joint1:
+        nominal: {J_n: 200.0, B_n: 80.0}
+        plant: {J: [50.0, 150.0], K_f: 12000.0, B: 40.0, B_M: 40.0, J_M: 100.0,
+                payload: {mass: [0.0, 20.0], arm_sq: [0.0, 4.0]}}          # payload optional
+        controller: {kp: 1200.0, kd: 1000.0}
+        structure: {n: 3, k: 1, q: 2}
+        weights:
+          W_U: {num: [...], den: [...]}      # or 'derive'
+          W_Q: {num: [1.0, 3.0], den: [8.2]} # or 'derive'
+          W_C: {lambda: 1.0e-3}              # W_C = 1/(s + lambda)^(q+1)
+        binomial_cutoff: max                 # or a number [rad/s]
+        reference_filters: {paper_eq25: {num: [...], den: [...]}}   # optional
+
+Plant values are a number, a ``[lo, hi]`` range or ``{values: [...]}``.
+"""
+
+import numbers
+
+import yaml
+
+__all__ = ['load_spec', 'validate_spec']
+
+_PLANT_KEYS = ('J', 'K_f', 'B', 'B_M', 'J_M')
+
+
+class _Err:
+    def __init__(self, path):
+        self.path = path
+
+    def __call__(self, key, msg):
+        return ValueError(f'{self.path}: key {key!r}: {msg}')
+
+
+def _num(err, key, v, positive=True, allow_zero=False):
+    if isinstance(v, bool) or not isinstance(v, numbers.Real):
+        raise err(key, f'expected a number, got {v!r}')
+    v = float(v)
+    if positive and (v < 0 or (v == 0 and not allow_zero)):
+        raise err(key, f'must be {">= 0" if allow_zero else "> 0"}, got {v!r}')
+    return v
+
+
+def _value_or_range(err, key, v, allow_zero=False):
+    if isinstance(v, dict):
+        if set(v) != {'values'} or not isinstance(v['values'], list) or not v['values']:
+            raise err(key, 'expected {values: [..]}')
+        return {'values': [_num(err, key, x, allow_zero=allow_zero) for x in v['values']]}
+    if isinstance(v, list):
+        if len(v) != 2:
+            raise err(key, f'a range must be [lo, hi], got {v!r}')
+        lo, hi = (_num(err, key, x, allow_zero=allow_zero) for x in v)
+        if lo > hi:
+            raise err(key, f'range lo > hi: {v!r}')
+        return [lo, hi]
+    return _num(err, key, v, allow_zero=allow_zero)
+
+
+def _tf(err, key, v):
+    if not isinstance(v, dict) or set(v) != {'num', 'den'}:
+        raise err(key, 'expected {num: [...], den: [...]}')
+    out = {}
+    for part in ('num', 'den'):
+        seq = v[part]
+        if not isinstance(seq, list) or not seq:
+            raise err(f'{key}.{part}', 'expected a non-empty list of numbers')
+        out[part] = [_num(err, f'{key}.{part}', x, positive=False) for x in seq]
+    if not any(out['den']):
+        raise err(f'{key}.den', 'denominator is zero')
+    return out
+
+
+def _section(err, key, parent, name, kind=dict):
+    if name not in parent:
+        raise err(f'{key}.{name}', 'missing')
+    v = parent[name]
+    if not isinstance(v, kind):
+        raise err(f'{key}.{name}', f'expected a {kind.__name__}')
+    return v
+
+
+def validate_spec(raw, path='<spec>'):
+    """Return the normalised spec dict or raise ``ValueError`` naming ``path`` and the key."""
+    err = _Err(path)
+    if not isinstance(raw, dict):
+        raise err('<root>', 'expected a mapping')
+    design = raw.get('design') or {}
+    if not isinstance(design, dict):
+        raise err('design', 'expected a mapping')
+    grid = design.get('grid', {})
+    if not isinstance(grid, dict):
+        raise err('design.grid', 'expected a mapping')
+    g = {'lo': _num(err, 'design.grid.lo', grid.get('lo', 1e-2)),
+         'hi': _num(err, 'design.grid.hi', grid.get('hi', 1e3)),
+         'points': int(_num(err, 'design.grid.points', grid.get('points', 3000)))}
+    if g['lo'] >= g['hi'] or g['points'] < 50:
+        raise err('design.grid', 'need lo < hi and points >= 50')
+    margin = _num(err, 'design.margin', design.get('margin', 0.02))
+    if margin >= 0.5:
+        raise err('design.margin', 'must be < 0.5')
+    joints_raw = raw.get('joints')
+    if not isinstance(joints_raw, dict) or not joints_raw:
+        raise err('joints', 'expected a non-empty mapping of joint name -> joint spec')
+    joints = []
+    for name, j in joints_raw.items():
+        key = f'joints.{name}'
+        if not isinstance(name, str) or not name.isidentifier():
+            raise err(key, 'joint name must be an identifier-like string')
+        if not isinstance(j, dict):
+            raise err(key, 'expected a mapping')
+        nom = _section(err, key, j, 'nominal')
+        plant = _section(err, key, j, 'plant')
+        ctrl = _section(err, key, j, 'controller')
+        struct = _section(err, key, j, 'structure')
+        weights = _section(err, key, j, 'weights')
+        out = {'name': name,
+               'J_n': _num(err, f'{key}.nominal.J_n', nom.get('J_n')),
+               'B_n': _num(err, f'{key}.nominal.B_n', nom.get('B_n'), allow_zero=True),
+               'kp': _num(err, f'{key}.controller.kp', ctrl.get('kp')),
+               'kd': _num(err, f'{key}.controller.kd', ctrl.get('kd'))}
+        pl = {}
+        for pk in _PLANT_KEYS:
+            if pk not in plant:
+                raise err(f'{key}.plant.{pk}', 'missing')
+            pl[pk] = _value_or_range(err, f'{key}.plant.{pk}', plant[pk],
+                                     allow_zero=pk in ('B', 'B_M'))
+        if 'payload' in plant:
+            pay = plant['payload']
+            if not isinstance(pay, dict) or set(pay) != {'mass', 'arm_sq'}:
+                raise err(f'{key}.plant.payload', 'expected {mass: .., arm_sq: ..}')
+            pl['payload'] = {k2: _value_or_range(err, f'{key}.plant.payload.{k2}', pay[k2],
+                                                 allow_zero=True) for k2 in ('mass', 'arm_sq')}
+        out['plant'] = pl
+        nkq = {}
+        for sk in ('n', 'k', 'q'):
+            v = struct.get(sk)
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise err(f'{key}.structure.{sk}', f'expected an integer, got {v!r}')
+            nkq[sk] = v
+        n, k, q = nkq['n'], nkq['k'], nkq['q']
+        if not (1 <= n <= 6 and 1 <= k <= n and 0 <= q <= n - k):
+            raise err(f'{key}.structure', f'need 1 <= n <= 6, 1 <= k <= n, 0 <= q <= n - k; '
+                      f'got (n, k, q) = ({n}, {k}, {q})')
+        out['structure'] = nkq
+        w_out = {}
+        for wk in ('W_U', 'W_Q'):
+            v = weights.get(wk, 'derive')
+            w_out[wk] = 'derive' if v == 'derive' else _tf(err, f'{key}.weights.{wk}', v)
+        wc = weights.get('W_C', {'lambda': 1e-3})
+        if not isinstance(wc, dict) or set(wc) != {'lambda'}:
+            raise err(f'{key}.weights.W_C', 'expected {lambda: <small positive number>}')
+        w_out['lambda'] = _num(err, f'{key}.weights.W_C.lambda', wc['lambda'])
+        out['weights'] = w_out
+        bc = j.get('binomial_cutoff', 'max')
+        out['binomial_cutoff'] = 'max' if bc == 'max' else _num(
+            err, f'{key}.binomial_cutoff', bc)
+        refs = j.get('reference_filters', {}) or {}
+        if not isinstance(refs, dict):
+            raise err(f'{key}.reference_filters', 'expected a mapping name -> {num, den}')
+        out['reference_filters'] = {rn: _tf(err, f'{key}.reference_filters.{rn}', rv)
+                                    for rn, rv in refs.items()}
+        joints.append(out)
+    return {'path': str(path), 'grid': g, 'margin': margin, 'joints': joints,
+            'source': str(raw.get('source', ''))}
+
+
+def load_spec(path):
+    """Load and validate a design spec YAML file; ``ValueError`` names the file and key."""
+    try:
+        with open(path, 'r', encoding='utf-8') as fh:
+            raw = yaml.safe_load(fh)
+    except yaml.YAMLError as exc:
+        raise ValueError(f'{path}: not valid YAML: {exc}') from exc
+    return validate_spec(raw, path)
