@@ -15,7 +15,9 @@
 #   --rate HZ              control and simulation rate (default 1000.0)
 #   --realtime             wall-clock timing instead of lockstep
 #   --swap-at T --swap-to P   switch the running controller to profile P at simulated time T
-# Writes DIR/NAME/ (the bag: metadata.yaml + NAME_0.mcap) and DIR/NAME.log (process logs).
+#   --figure F             label for the analysis (fig9 | fig10 | fig11 | swap)
+# Writes DIR/NAME/ (the bag: metadata.yaml + NAME_0.mcap), DIR/NAME.json (what was run, for
+# the analysis) and DIR/NAME.log (process logs).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 # shellcheck source=lib/ros_env.sh
@@ -23,7 +25,7 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 dob_activate
 
 name=""; out=""; profile=optimal; reference=sine; disturbance=none; side=link
-step_time=20.0; duration=25.0; rate=1000.0; mode=lockstep; swap_at=""; swap_to=""
+step_time=20.0; duration=25.0; rate=1000.0; mode=lockstep; swap_at=""; swap_to=""; figure=""
 cparams="$(python -c 'from ament_index_python.packages import get_package_share_directory as g
 print(g("dob_controller"))')/config/paper_dob.yaml"
 while [ $# -gt 0 ]; do
@@ -41,6 +43,7 @@ while [ $# -gt 0 ]; do
     --realtime) mode=realtime ;;
     --swap-at) swap_at=$2; shift ;;
     --swap-to) swap_to=$2; shift ;;
+    --figure) figure=$2; shift ;;
     *) echo "run_experiment: unknown option $1" >&2; exit 2 ;;
   esac
   shift
@@ -97,15 +100,23 @@ fi
 # progress: simulated time from the sim's log is not printed per step; poll its liveness
 t0=$(date +%s)
 while kill -0 "$sim" 2>/dev/null; do
-  sleep 2
-  printf '\r  %-28s %4ss wall' "$name" "$(( $(date +%s) - t0 ))"
-  if ! kill -0 "$ctl" 2>/dev/null; then echo; echo "controller died, see $log" >&2; exit 1; fi
+  sleep 1
+  if ! kill -0 "$ctl" 2>/dev/null; then echo "controller died, see $log" >&2; exit 1; fi
 done
-echo
 wait "$sim" || { echo "simulator failed, see $log" >&2; exit 1; }
 kill -INT "$ctl" 2>/dev/null || true
 sleep 0.5
 kill -INT "$rec" 2>/dev/null || true
 wait "$rec" || { echo "recorder failed, see $log" >&2; exit 1; }
 wait "$ctl" || true
+python - "$out/$name.json" <<PY
+import json, sys
+json.dump({'name': '$name', 'figure': '$figure' or None, 'profile': '$profile',
+           'side': '$side' if '$disturbance' != 'none' else None,
+           'disturbance': '$disturbance', 'reference': '$reference',
+           'step_time': float('$step_time'), 'duration': float('$duration'),
+           'rate_hz': float('$rate'), 'timing_mode': '$mode',
+           'swap_at': float('$swap_at') if '$swap_at' else None, 'swap_to': '$swap_to' or None,
+           'controller_params': '$cparams'}, open(sys.argv[1], 'w'), indent=2)
+PY
 echo "  recorded $bag ($(( $(date +%s) - t0 )) s wall)"
