@@ -42,15 +42,15 @@ for side in link motor; do
   for prof in binomial optimal; do
     step "Fig. 10 sinusoidal disturbance at the $side side, $prof"
     run --name "fig10_${side}_$prof" --figure fig10 --profile "$prof" --reference hold \
-      --disturbance sine --side "$side" --duration 18.0
+      --disturbance sine --side "$side" --duration 30.0
     step "Fig. 11 step disturbance at the $side side, $prof"
     run --name "fig11_${side}_$prof" --figure fig11 --profile "$prof" --reference hold \
       --disturbance step --side "$side" --step-time 3.0 --duration 8.0
   done
 done
-step "swap binomial -> optimal at t = 15 s on the running controller (Fig. 10 disturbance)"
+step "swap binomial -> optimal at t = 20 s on the running controller (Fig. 10, motor side)"
 run --name swap_binomial_to_optimal --figure swap --profile binomial --reference hold \
-  --disturbance sine --side link --duration 30.0 --swap-at 15.0 --swap-to optimal
+  --disturbance sine --side motor --duration 40.0 --swap-at 20.0 --swap-to optimal
 
 echo "== 4/4 analysis"
 "$here/ros_run.sh" dob_tools analyse_experiments "$bags" --out "$out/report"

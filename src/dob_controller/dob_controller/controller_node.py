@@ -27,7 +27,7 @@ import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 import rclpy
 from rclpy.exceptions import ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -361,7 +361,12 @@ def main(args=None):
     node = None
     try:
         node = ControllerNode()
-        rclpy.spin(node)
+        # Bounded waits: with rclpy 7.1.6 a SIGINT that lands between the executor's context check
+        # and its wait can leave an unbounded wait asleep for good (seen in our shutdown tests).
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.25)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as err:

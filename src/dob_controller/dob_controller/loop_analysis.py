@@ -14,6 +14,7 @@ over the link-inertia range tell which signal choice is stable.
 import dataclasses
 import itertools
 
+import control
 import numpy as np
 
 from dob_controller.qfilter import observer_ss, QFilter
@@ -23,6 +24,7 @@ __all__ = [
     'CHOSEN_DOB_VELOCITY', 'paper_filters', 'binomial_312', 'two_mass_ss', 'nominal_ss',
     'closed_loop_matrix', 'closed_loop_eigenvalues', 'link_inertia_grid',
     'max_real_part_over_range', 'signal_choice_rows', 'signal_choice_table',
+    'disturbance_response',
 ]
 
 #: Velocity signals the simulator publishes: link ``qd`` and motor ``qd_M``.
@@ -284,3 +286,49 @@ def signal_choice_table(rows=None):
                      f"{r['dob_velocity']:<7} {r['max_real']:>17.4f}  {r['J_worst']:>13.2f}"
                      f"  {r['zeta_worst']:>5.3f}  {'yes' if r['stable'] else 'NO'}")
     return '\n'.join(lines)
+
+
+def disturbance_response(joint, J, qfilter=None, side='link', pd_velocity=CHOSEN_PD_VELOCITY,
+                         dob_velocity=CHOSEN_DOB_VELOCITY):
+    r"""Return the linear closed loop from an external torque to the tracking error ``-q``.
+
+    The loop of :func:`closed_loop_matrix` (two-mass joint at link inertia ``J``, PD, the
+    continuous observer) with the external torque added at the link side
+    (:math:`J \ddot q + \dots = K_f (q_M - q) + d`) or at the motor side
+    (:math:`J_M \ddot q_M + \dots = \tau_M + d - K_f (q_M - q)`). The observer only sees
+    the torque it commanded, so at the link side it learns ``d`` only through the shaft. This is
+    the independent linear prediction of the Figs. 10-11 experiments (``r = 0``).
+
+    Parameters
+    ----------
+    joint : JointModel
+        The joint (gains, nominal model, shaft).
+    J : float > 0
+        Link inertia [kg m^2].
+    qfilter : QFilter or None
+        ``None``: PD only.
+    side : {'link', 'motor'}
+        Where the external torque enters.
+    pd_velocity, dob_velocity : {'link', 'motor'}
+        Velocity fed to the D term and to the observer.
+
+    Returns
+    -------
+    control.StateSpace
+        From ``d`` [N m] to ``e = r - q`` [rad].
+
+    """
+    if side not in ('link', 'motor'):
+        raise ValueError(f"side must be 'link' or 'motor', got {side!r}")
+    plant = two_mass_ss(J, joint.J_M, joint.K_f, joint.B, joint.B_M)
+    A = closed_loop_matrix(plant, joint.kp, joint.kd, qfilter, joint.J_n, joint.B_n,
+                           pd_velocity, dob_velocity)
+    n = A.shape[0]
+    Bd = np.zeros((n, 1))
+    if side == 'link':
+        Bd[1, 0] = 1.0 / J
+    else:
+        Bd[3, 0] = 1.0 / joint.J_M
+    C = np.zeros((1, n))
+    C[0, 0] = -1.0
+    return control.ss(A, Bd, C, np.zeros((1, 1)))

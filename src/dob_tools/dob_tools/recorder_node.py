@@ -13,7 +13,7 @@ import time
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
@@ -239,7 +239,12 @@ def main(args=None):
     node = None
     try:
         node = RecorderNode()
-        rclpy.spin(node)
+        # Bounded waits: with rclpy 7.1.6 a SIGINT that lands between the executor's context check
+        # and its wait can leave an unbounded wait asleep for good (seen in our shutdown tests).
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.25)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass                    # SIGINT/SIGTERM: the context is already down
     finally:

@@ -12,7 +12,7 @@ import math
 
 from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -72,7 +72,12 @@ def main(args=None):
     node = None
     try:
         node = CommandEcho()
-        rclpy.spin(node)
+        # Bounded waits: with rclpy 7.1.6 a SIGINT that lands between the executor's context check
+        # and its wait can leave an unbounded wait asleep for good (seen in our shutdown tests).
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.25)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:

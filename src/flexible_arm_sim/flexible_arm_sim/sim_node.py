@@ -30,10 +30,10 @@ from dob_msgs.msg import SimulatorStatus
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 import rclpy
-import rclpy.task
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -166,7 +166,7 @@ class SimNode(Node):
             self.create_timer(0.05, self.on_lockstep_watchdog)
         self.lockstep_timeout = float(self.get_parameter('lockstep_timeout').value)
         self.exit_at_end = bool(self.get_parameter('exit_at_end').value)
-        self.finished = rclpy.task.Future()
+        self.finished = Future()
         self.start_wall = time.monotonic() + float(self.get_parameter('start_delay').value)
         if self.mode == 'realtime' or self.start_wall <= time.monotonic():
             self.publish_state()
@@ -335,7 +335,12 @@ def main(args=None):
     node = None
     try:
         node = SimNode()
-        rclpy.spin_until_future_complete(node, node.finished)
+        # Bounded waits: with rclpy 7.1.6 a SIGINT that lands between the executor's context check
+        # and its wait can leave an unbounded wait asleep for good (seen in our shutdown tests).
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not node.finished.done():
+            executor.spin_once(timeout_sec=0.25)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as err:

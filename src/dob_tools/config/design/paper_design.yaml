@@ -15,7 +15,9 @@ joints:
       B_M: 40.0
       J_M: 100.0
       payload: {mass: [0.0, 20.0], arm_sq: [0.0, 4.0]}   # m_p (l1^2 + l2^2 + 2 l1 l2 cos q2)
-    controller: {kp: 1200.0, kd: 1000.0}
+    # PD of Table B-I; D and observer on the motor velocity as dob_controller deploys them
+    # (loop_analysis.CHOSEN_*; 'link' gives the paper's non-collocated loop, unstable here)
+    controller: {kp: 1200.0, kd: 1000.0, pd_velocity: motor, dob_velocity: motor}
     structure: {n: 3, k: 1, q: 2}
     weights:
       W_U: {num: [3.5, 175.0, 2100.0, 0.0], den: [1.0, 50.4, 6020.0, 2400.0]}   # (21)
@@ -33,7 +35,7 @@ joints:
       B_M: 40.0
       J_M: 100.0
       payload: {mass: [0.0, 20.0], arm_sq: 1.0}          # m_p l2^2
-    controller: {kp: 1800.0, kd: 900.0}
+    controller: {kp: 1800.0, kd: 900.0, pd_velocity: motor, dob_velocity: motor}
     structure: {n: 3, k: 1, q: 2}
     weights:
       W_U: {num: [2.0, 120.0, 1200.0, 0.0], den: [1.0, 30.4, 6012.0, 2400.0]}   # (22)

@@ -5,21 +5,48 @@ Each condition is reported with ``holds``, ``peak`` (the quantity that must stay
 ``margin = 1 - peak`` and the frequency ``w`` [rad/s] where it is tightest (``inf``: the
 supremum is the high-frequency limit).  Nothing is assumed from the paper: the given
 weights are evaluated as they are.
+
+Two closed loops are evaluated on every member of the plant family of eq. (19)/(20):
+
+- ``family_closed_loop``: the loop *as deployed* by ``dob_controller`` - P on the link angle,
+  D and the observer on the velocities named by the spec (``pd_velocity``,
+  ``dob_velocity``; default :data:`dob_controller.loop_analysis.CHOSEN_PD_VELOCITY` /
+  ``CHOSEN_DOB_VELOCITY``, the motor velocity), computed with
+  :func:`dob_controller.loop_analysis.closed_loop_matrix`.  It **counts for CERTIFIED**.
+- ``family_closed_loop_paper``: the paper's loop of eq. (3), ``C = K_p + K_d s`` on the link
+  angle and the observer on the link angle.  Informative only: it counts for nothing (with
+  Table C-I it is unstable for every filter, the shaft mode at the lightest link).
+
+``CERTIFIED`` = nominal stability, (5), (11), (12), (13) and the deployed family loop;
+``model_valid`` = (4), i.e. whether ``W_U`` bounds the family's ``Delta``.
 """
 
 from dataclasses import dataclass
 
+from dob_controller.loop_analysis import (CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY,
+                                          closed_loop_matrix, two_mass_ss)
+from dob_controller.qfilter import QFilter
 import numpy as np
 
 from dob_tools.design._lti import freqresp, hinf_norm, max_real_pole, series, trim
 from dob_tools.design.plant import flexible_joint_tf
 from dob_tools.design.weights import check_wq
 
-__all__ = ['JointContext', 'certify', 'low_frequency_sensitivity', 'format_certificate',
-           'PAPER_CONDITIONS', 'MODEL_CONDITIONS']
+__all__ = ['JointContext', 'certify', 'deployed_family_worst', 'velocity_label',
+           'condition_title', 'low_frequency_sensitivity', 'format_certificate',
+           'PAPER_CONDITIONS', 'DEPLOYED_CONDITIONS', 'CERTIFYING_CONDITIONS', 'MODEL_CONDITIONS',
+           'INFORMATIVE_CONDITIONS']
 
+#: Conditions of the paper evaluated on the nominal loop; they count for CERTIFIED.
 PAPER_CONDITIONS = ('nominal_stability', 'eq5', 'eq11', 'eq12', 'eq13')
-MODEL_CONDITIONS = ('eq4', 'family_closed_loop')
+#: Family closed loop with the signals the controller uses; counts for CERTIFIED.
+DEPLOYED_CONDITIONS = ('family_closed_loop',)
+#: Everything CERTIFIED is decided on.
+CERTIFYING_CONDITIONS = PAPER_CONDITIONS + DEPLOYED_CONDITIONS
+#: Model checks: do the given weights describe the family? They decide ``model_valid``.
+MODEL_CONDITIONS = ('eq4',)
+#: Reported, never decisive: the paper's link-velocity loop of eq. (3) on the family.
+INFORMATIVE_CONDITIONS = ('family_closed_loop_paper',)
 
 _TITLES = {
     'nominal_stability': 'nominal closed loop with DOB stable (poles of N and 1+L)',
@@ -28,8 +55,17 @@ _TITLES = {
     'eq11': '(11) T0 stable and ||W_U T0||inf < 1 (PD loop alone)',
     'eq12': '(12) |W_Q^-1| < E(w) for all w',
     'eq13': '(13) ||W_Q Q||inf < 1',
-    'family_closed_loop': 'closed loop with DOB stable for every family member, eq. (20)',
+    'family_closed_loop': 'closed loop as deployed ({}), every family member',
+    'family_closed_loop_paper': "closed loop, paper's PD on link velocity (DOB on link angle, "
+                                'eq. (3)), every family member',
 }
+
+
+def velocity_label(pd_velocity, dob_velocity):
+    """Return e.g. ``'D and DOB on motor velocity'`` for the two velocity sources."""
+    if pd_velocity == dob_velocity:
+        return f'D and DOB on {pd_velocity} velocity'
+    return f'D on {pd_velocity} velocity, DOB on {dob_velocity} velocity'
 
 
 @dataclass
@@ -56,6 +92,9 @@ class JointContext:
         Family maximum of ``|Delta|`` on ``w``.
     e_vals : ndarray
         ``E(w)`` of (10) on ``w``.
+    pd_velocity, dob_velocity : {'motor', 'link'}
+        Velocity fed to the D term and to the observer in the deployed loop (default the
+        ``dob_controller.loop_analysis.CHOSEN_*`` constants).
     """
 
     name: str
@@ -69,6 +108,8 @@ class JointContext:
     w: np.ndarray
     delta_max: np.ndarray
     e_vals: np.ndarray
+    pd_velocity: str = CHOSEN_PD_VELOCITY
+    dob_velocity: str = CHOSEN_DOB_VELOCITY
 
 
 def _cond(peak, w, extra=None):
@@ -94,8 +135,68 @@ def _family_poly(member, num, den, J_n, B_n, kp, kd):
                            np.polymul(np.polymul(num, n_g), d_n)))
 
 
+def deployed_family_worst(members, num, den, J_n, B_n, kp, kd, pd_velocity=CHOSEN_PD_VELOCITY,
+                          dob_velocity=CHOSEN_DOB_VELOCITY):
+    """Return ``(max Re(eig), member)`` of the deployed loop over the plant family.
+
+    Parameters
+    ----------
+    members : list of dict
+        Family members ``{K_f, B, B_M, J_M, J}`` (:func:`.plant.family_members`).
+    num, den : array_like or None
+        ``Q`` of the observer; ``num = None``: PD only.
+    J_n, B_n : float
+        Nominal model of the observer [kg m^2], [N m s/rad].
+    kp, kd : float
+        PD gains; P acts on the link angle.
+    pd_velocity, dob_velocity : {'motor', 'link'}
+        Velocity fed to the D term and to the observer.
+
+    Returns
+    -------
+    worst : float
+        Largest real part of the closed-loop eigenvalues [1/s] (< 0: stable).
+    member : dict
+        The family member where it occurs.
+
+    Notes
+    -----
+    Each member is :func:`dob_controller.loop_analysis.two_mass_ss` with its own ``K_f, B,
+    B_M, J_M, J``; the loop is :func:`dob_controller.loop_analysis.closed_loop_matrix`
+    with the spec's ``J_n, B_n`` (not re-derived here).
+    """
+    qf = None if num is None else QFilter(list(trim(num)), list(trim(den)))
+    out = (-np.inf, None)
+    for m in members:
+        plant = two_mass_ss(m['J'], m['J_M'], m['K_f'], m['B'], m['B_M'])
+        A = closed_loop_matrix(plant, kp, kd, qf, J_n, B_n, pd_velocity, dob_velocity)
+        re = float(np.max(np.linalg.eigvals(A).real))
+        if re > out[0]:
+            out = (re, m)
+    return out
+
+
+def _family_cond(worst, member, extra=None):
+    out = {'holds': bool(worst < 0.0), 'peak': float('nan'), 'margin': float(-worst),
+           'w': float('nan'), 'max_real_pole': float(worst),
+           'worst_member': {k: float(v) for k, v in member.items()}}
+    if extra:
+        out.update(extra)
+    return out
+
+
 def certify(ctx, num, den):
-    """Return the certificate of ``Q = num/den`` for joint ``ctx`` (dict, see module doc)."""
+    """Return the certificate of ``Q = num/den`` for joint ``ctx`` (a :class:`JointContext`).
+
+    Returns
+    -------
+    dict
+        ``conditions`` (one entry per key of :data:`CERTIFYING_CONDITIONS`,
+        :data:`MODEL_CONDITIONS`, :data:`INFORMATIVE_CONDITIONS`), ``certified`` (all of
+        :data:`CERTIFYING_CONDITIONS` hold: the paper conditions and the family closed
+        loop *as deployed*; the paper's link-velocity loop does not count) and
+        ``model_valid`` (all of :data:`MODEL_CONDITIONS` hold).
+    """
     num, den = trim(num), trim(den)
     nl, dl = trim(ctx.loop[0]), trim(ctx.loop[1])
     char0 = trim(np.polyadd(dl, nl))
@@ -120,14 +221,16 @@ def certify(ctx, num, den):
     J_n, B_n = ctx.nominal
     fam = [(max_real_pole(_family_poly(m, num, den, J_n, B_n, ctx.kp, ctx.kd)), m)
            for m in ctx.members]
-    wfam, mfam = max(fam, key=lambda x: x[0])
-    out['family_closed_loop'] = {'holds': bool(wfam < 0.0), 'peak': float('nan'),
-                                 'margin': float(-wfam), 'w': float('nan'),
-                                 'max_real_pole': float(wfam),
-                                 'worst_member': {k: float(v) for k, v in mfam.items()}}
-    paper_ok = all(out[k]['holds'] for k in PAPER_CONDITIONS)
+    out['family_closed_loop_paper'] = _family_cond(*max(fam, key=lambda x: x[0]),
+                                                   {'pd_velocity': 'link',
+                                                    'dob_velocity': 'link'})
+    out['family_closed_loop'] = _family_cond(
+        *deployed_family_worst(ctx.members, num, den, J_n, B_n, ctx.kp, ctx.kd,
+                               ctx.pd_velocity, ctx.dob_velocity),
+        {'pd_velocity': ctx.pd_velocity, 'dob_velocity': ctx.dob_velocity})
+    certified = all(out[k]['holds'] for k in CERTIFYING_CONDITIONS)
     model_ok = all(out[k]['holds'] for k in MODEL_CONDITIONS)
-    return {'conditions': out, 'certified': bool(paper_ok), 'model_valid': bool(model_ok)}
+    return {'conditions': out, 'certified': bool(certified), 'model_valid': bool(model_ok)}
 
 
 def low_frequency_sensitivity(num, den):
@@ -142,23 +245,39 @@ def low_frequency_sensitivity(num, den):
     return order, float(abs(nm[order] / den[-1]))
 
 
+def condition_title(key, cert):
+    """Return the one-line title of condition ``key`` of certificate ``cert``."""
+    if key == 'family_closed_loop':
+        c = cert['conditions'][key]
+        return _TITLES[key].format(velocity_label(c['pd_velocity'], c['dob_velocity']))
+    return _TITLES[key]
+
+
 def format_certificate(joint, label, cert):
-    """Return the text block of one certificate (for stdout)."""
+    """Return the text block of one certificate (for stdout).
+
+    CERTIFIED rests on the rows of :data:`CERTIFYING_CONDITIONS` (the paper conditions and
+    the family closed loop as deployed); the paper's link-velocity loop is marked ``info``.
+    """
     lines = [f'  [{joint}] {label}: '
              f"{'CERTIFIED' if cert['certified'] else 'NOT CERTIFIED'}"
              f"{'' if cert['model_valid'] else ' (model checks FAIL)'}"]
-    for key in ('nominal_stability',) + PAPER_CONDITIONS[1:] + MODEL_CONDITIONS:
+    for key in PAPER_CONDITIONS + MODEL_CONDITIONS + INFORMATIVE_CONDITIONS \
+            + DEPLOYED_CONDITIONS:
         c = cert['conditions'][key]
         mark = 'ok  ' if c['holds'] else 'FAIL'
-        if key in ('nominal_stability', 'family_closed_loop'):
+        if key in INFORMATIVE_CONDITIONS:
+            mark = 'info'
+        if key in ('family_closed_loop', 'family_closed_loop_paper'):
+            info = (f"{'stable' if c['holds'] else 'unstable'}, worst Re = "
+                    f"{c['max_real_pole']:+.4g} 1/s at J = {c['worst_member']['J']:.4g}")
+        elif key == 'nominal_stability':
             info = f"max Re(pole) = {c['max_real_pole']:+.4g}"
-            if key == 'family_closed_loop' and not c['holds']:
-                info += f" (worst J = {c['worst_member']['J']:.4g})"
         else:
             where = 'inf' if np.isinf(c['w']) else f"{c['w']:.4g}"
             db = 20.0 * np.log10(c['peak']) if c['peak'] > 0 and np.isfinite(c['peak']) \
                 else float('inf')
             info = (f"peak {c['peak']:.6g} ({db:+.2f} dB), margin {c['margin']:+.3g} "
                     f'at w = {where} rad/s')
-        lines.append(f'    {mark} {_TITLES[key]}: {info}')
+        lines.append(f'    {mark} {condition_title(key, cert)}: {info}')
     return '\n'.join(lines)

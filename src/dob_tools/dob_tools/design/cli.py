@@ -9,7 +9,7 @@ import sys
 from dob_controller.qfilter import filter_structure, validate_qfilter
 import numpy as np
 
-from dob_tools.design.certificate import format_certificate
+from dob_tools.design.certificate import format_certificate, velocity_label
 from dob_tools.design.param_yaml import write_params_yaml
 from dob_tools.design.pipeline import design_spec, DesignRefused
 from dob_tools.design.spec import load_spec
@@ -42,10 +42,16 @@ def _clean(o):
 
 def certificate_text(records):
     """Return the full text certificate of all joints."""
-    lines = ['Q-filter design certificate (Yun & Su, IEEE TCST 2014, eqs. (4)-(13), (15)-(16))']
+    lines = ['Q-filter design certificate (Yun & Su, IEEE TCST 2014, eqs. (4)-(13), (15)-(16))',
+             'CERTIFIED = nominal stability, (5), (11), (12), (13) and the closed loop AS '
+             'DEPLOYED (dob_controller signals) stable for every family member;',
+             "  (4) is a model check (model checks FAIL); the paper's link-velocity loop of (3) "
+             "is informative ('info') and counts for nothing"]
     for r in records:
         lines.append(f"joint {r['joint']}: structure (n,k,q) = "
-                     f"({r['structure']['n']},{r['structure']['k']},{r['structure']['q']})")
+                     f"({r['structure']['n']},{r['structure']['k']},{r['structure']['q']}), "
+                     'deployed controller: P on link angle, '
+                     f"{velocity_label(r['pd_velocity'], r['dob_velocity'])}")
         if r.get('gamma'):
             g = r['gamma']
             m2 = f"{g['method2']:.6g}" if g['method2'] else f"n/a ({g['method2_note']})"
@@ -129,7 +135,8 @@ def main(argv=None):
     parser.add_argument('--strict', action='store_true',
                         help='refuse to write any filter that is not certified')
     parser.add_argument('--trust-weights', action='store_true',
-                        help='in strict mode, do not block on the model checks ((4), family)')
+                        help='in strict mode, do not block on the model check (4); the deployed '
+                             'family closed loop always counts')
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
     parser.add_argument('--quiet', action='store_true', help='no progress / certificate')
     args = parser.parse_args(argv)

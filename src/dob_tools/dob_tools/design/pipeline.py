@@ -7,7 +7,8 @@ import numpy as np
 
 from dob_tools.design._lti import max_real_pole, trim
 from dob_tools.design.binomial import binomial_q, max_binomial_cutoff
-from dob_tools.design.certificate import (certify, JointContext,
+from dob_tools.design.certificate import (certify, CERTIFYING_CONDITIONS, condition_title,
+                                          deployed_family_worst, JointContext,
                                           low_frequency_sensitivity, MODEL_CONDITIONS)
 from dob_tools.design.equaliser import equaliser_applicable, equaliser_design
 from dob_tools.design.hinf_design import design_optimal
@@ -37,9 +38,20 @@ def _apply_tol(cert):
         if np.isfinite(c.get('peak', np.nan)):
             c['marginal'] = bool(abs(c['margin']) <= MARGIN_TOL)
             c['holds'] = bool(c['margin'] > MARGIN_TOL)
-    cert['certified'] = all(c['holds'] for k, c in cert['conditions'].items()
-                            if k not in MODEL_CONDITIONS)
+    cert['certified'] = all(cert['conditions'][k]['holds'] for k in CERTIFYING_CONDITIONS)
     return cert
+
+
+def _reason(key, cert):
+    """Return ``"key (title: value)"`` of a failing condition, for refusal messages."""
+    c = cert['conditions'][key]
+    if 'max_real_pole' in c:
+        value = f"max Re = {c['max_real_pole']:+.4g} 1/s"
+        if c.get('worst_member'):
+            value += f" at J = {c['worst_member']['J']:.4g}"
+    else:
+        value = f"peak {c['peak']:.4g}"
+    return f"{key} ({' '.join(condition_title(key, cert).split())}: {value})"
 
 
 def _filter_entry(label, num, den, ctx, extra=None):
@@ -73,6 +85,7 @@ def design_joint(js, grid, margin=0.02, verbose=False):
     dmax = delta_family(members, js['J_n'], js['B_n'], w).max(axis=0)
     rec = {'joint': name, 'structure': {'n': n, 'k': k, 'q': q}, 'lambda': lam,
            'kp': js['kp'], 'kd': js['kd'], 'J_n': js['J_n'], 'B_n': js['B_n'],
+           'pd_velocity': js['pd_velocity'], 'dob_velocity': js['dob_velocity'],
            'family_size': len(members), 'family_resonances': _lst(np.unique(res.round(6))),
            'filters': {}, 'notes': [], 'error': None}
     if js['weights']['W_U'] == 'derive':
@@ -85,7 +98,8 @@ def design_joint(js, grid, margin=0.02, verbose=False):
     rec['W_U'] = {'num': _lst(wu[0]), 'den': _lst(wu[1])}
     ctx_kw = {'name': name, 'loop': loop, 'nominal': (js['J_n'], js['B_n']), 'kp': js['kp'],
               'kd': js['kd'], 'wu': wu, 'members': members, 'w': w, 'delta_max': dmax,
-              'e_vals': e_vals}
+              'e_vals': e_vals, 'pd_velocity': js['pd_velocity'],
+              'dob_velocity': js['dob_velocity']}
     plot = {'w': w, 'delta': delta_family(members, js['J_n'], js['B_n'], w), 'dmax': dmax,
             'wu': wu, 'loop': loop, 'e_vals': e_vals, 'members': members}
     rec['_plot'] = plot
@@ -174,8 +188,15 @@ def design_joint(js, grid, margin=0.02, verbose=False):
                  for m in members)
     rec['family_pd_only_max_real_pole'] = float(fam_pd)
     if fam_pd >= 0.0:
-        rec['notes'].append(f'the PD loop alone is unstable on the plant family of (20) '
-                            f'(max Re(pole) = {fam_pd:+.4g}): W_U does not bound Delta')
+        rec['notes'].append(f"the paper's PD loop alone (D on link velocity) is unstable on the "
+                            f'plant family of (20) (max Re(pole) = {fam_pd:+.4g}): W_U does '
+                            'not bound Delta')
+    dep_pd, dep_m = deployed_family_worst(members, None, None, js['J_n'], js['B_n'], js['kp'],
+                                          js['kd'], js['pd_velocity'], js['dob_velocity'])
+    rec['family_pd_only_deployed_max_real_pole'] = dep_pd
+    rec['notes'].append(f"PD loop alone as deployed (D on {js['pd_velocity']} velocity) on the "
+                        f"plant family: {'stable' if dep_pd < 0.0 else 'UNSTABLE'}, worst Re = "
+                        f"{dep_pd:+.4g} 1/s at J = {dep_m['J']:.4g}")
     lf = {}
     for key in [kk for kk in rec['filters'] if not kk.startswith('binomial')]:
         f = rec['filters'][key]
@@ -194,8 +215,10 @@ def design_spec(spec, strict=False, trust_weights=False, verbose=False):
     """Design every joint of ``spec``; in strict mode raise :class:`DesignRefused`.
 
     Strict mode refuses when a filter to be written (``optimal``, ``binomial``) is not
-    certified, when a joint has no admissible filter, and - unless ``trust_weights`` -
-    when a model check ((4) or the family closed loop) fails.
+    certified (the paper conditions or the family closed loop *as deployed* fail), when a
+    joint has no admissible filter, and - unless ``trust_weights`` - when the model check
+    (4) fails.  The paper's link-velocity loop is informative and never refuses.  Each
+    reason names the joint, the filter and every failing check (key, title, value).
     """
     records = []
     for js in spec['joints']:
@@ -209,8 +232,8 @@ def design_spec(spec, strict=False, trust_weights=False, verbose=False):
             continue
         for key in ('optimal', 'binomial'):
             cert = rec['filters'][key]['certificate']
-            bad = [c for c, v in cert['conditions'].items() if not v['holds']
-                   and (c not in MODEL_CONDITIONS or not trust_weights)]
+            keys = CERTIFYING_CONDITIONS + (() if trust_weights else MODEL_CONDITIONS)
+            bad = [_reason(c, cert) for c in keys if not cert['conditions'][c]['holds']]
             if bad:
                 reasons.append(f"{rec['joint']} {key}: fails {', '.join(bad)}")
     if strict and reasons:

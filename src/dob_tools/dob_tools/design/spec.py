@@ -9,7 +9,8 @@ Layout (per joint, any number of joints, in file order)::
         nominal: {J_n: 200.0, B_n: 80.0}
         plant: {J: [50.0, 150.0], K_f: 12000.0, B: 40.0, B_M: 40.0, J_M: 100.0,
                 payload: {mass: [0.0, 20.0], arm_sq: [0.0, 4.0]}}          # payload optional
-        controller: {kp: 1200.0, kd: 1000.0}
+        controller: {kp: 1200.0, kd: 1000.0,
+                     pd_velocity: motor, dob_velocity: motor}  # optional, 'motor' or 'link'
         structure: {n: 3, k: 1, q: 2}
         weights:
           W_U: {num: [...], den: [...]}      # or 'derive'
@@ -18,11 +19,17 @@ Layout (per joint, any number of joints, in file order)::
         binomial_cutoff: max                 # or a number [rad/s]
         reference_filters: {paper_eq25: {num: [...], den: [...]}}   # optional
 
-Plant values are a number, a ``[lo, hi]`` range or ``{values: [...]}``.
+Plant values are a number, a ``[lo, hi]`` range or ``{values: [...]}``.  ``pd_velocity`` and
+``dob_velocity`` name the velocity fed to the D term and to the observer in the deployed
+controller (default: ``dob_controller.loop_analysis.CHOSEN_PD_VELOCITY`` /
+``CHOSEN_DOB_VELOCITY``, the motor velocity); the family closed-loop check of the
+certificate uses them.
 """
 
 import numbers
 
+from dob_controller.loop_analysis import (CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY,
+                                          VELOCITY_SOURCES)
 import yaml
 
 __all__ = ['load_spec', 'validate_spec']
@@ -76,6 +83,14 @@ def _tf(err, key, v):
     return out
 
 
+def _velocity(err, key, ctrl, name, default):
+    v = ctrl.get(name, default)
+    if not isinstance(v, str) or v not in VELOCITY_SOURCES:
+        raise err(f'{key}.controller.{name}',
+                  f"expected one of {', '.join(map(repr, VELOCITY_SOURCES))}, got {v!r}")
+    return v
+
+
 def _section(err, key, parent, name, kind=dict):
     if name not in parent:
         raise err(f'{key}.{name}', 'missing')
@@ -123,7 +138,9 @@ def validate_spec(raw, path='<spec>'):
                'J_n': _num(err, f'{key}.nominal.J_n', nom.get('J_n')),
                'B_n': _num(err, f'{key}.nominal.B_n', nom.get('B_n'), allow_zero=True),
                'kp': _num(err, f'{key}.controller.kp', ctrl.get('kp')),
-               'kd': _num(err, f'{key}.controller.kd', ctrl.get('kd'))}
+               'kd': _num(err, f'{key}.controller.kd', ctrl.get('kd')),
+               'pd_velocity': _velocity(err, key, ctrl, 'pd_velocity', CHOSEN_PD_VELOCITY),
+               'dob_velocity': _velocity(err, key, ctrl, 'dob_velocity', CHOSEN_DOB_VELOCITY)}
         pl = {}
         for pk in _PLANT_KEYS:
             if pk not in plant:

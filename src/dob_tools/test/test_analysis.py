@@ -1,0 +1,258 @@
+"""Analysis of the experiments: metrics, ratios, flags and report on synthetic MCAP bags."""
+
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+from dob_tools.analysis import (analyse, linear_step_bound, load_controller_state,
+                                steady_state_amplitude, step_max_deviation, swap_analysis,
+                                write_report)
+from dob_tools.analysis_cli import main
+
+MSG_DIR = os.path.join(os.path.dirname(__file__), '..', '..', 'dob_msgs', 'msg')
+TOPIC = '/dob_controller/controller_state'
+TYPE = 'dob_msgs/msg/ControllerState'
+JOINTS = ['shoulder', 'elbow']
+RATE = 50
+HEADER = 'builtin_interfaces/Time stamp\nstring frame_id\n'
+TIME = 'int32 sec\nuint32 nanosec\n'
+W9, W10 = 0.4, 0.5
+
+
+def schema_text():
+    """Return the ControllerState definition in the ros2msg dependency format."""
+    def read(name):
+        with open(os.path.join(MSG_DIR, name)) as f:
+            return f.read()
+    sep = '=' * 80
+    parts = [read('ControllerState.msg'),
+             f'{sep}\nMSG: std_msgs/Header\n{HEADER}',
+             f'{sep}\nMSG: builtin_interfaces/Time\n{TIME}',
+             f'{sep}\nMSG: dob_msgs/JointControlState\n' + read('JointControlState.msg')]
+    return '\n'.join(parts)
+
+
+def write_bag(out, name, n, errors, sidecar, profiles=None, tau=None, d_hat=None):
+    """Write bag ``out/name/`` with errors[j](t) per joint and its sidecar ``out/name.json``."""
+    from mcap_ros2.writer import Writer
+
+    bag = os.path.join(out, name)
+    os.makedirs(bag)
+    ns = np.arange(n, dtype=np.int64) * (10**9 // RATE)
+    t = ns * 1e-9
+    with open(os.path.join(bag, f'{name}_0.mcap'), 'wb') as f:
+        writer = Writer(f)
+        schema = writer.register_msgdef(TYPE, schema_text())
+        for k in range(n):
+            stamp = {'sec': int(ns[k] // 10**9), 'nanosec': int(ns[k] % 10**9)}
+            joints = []
+            for j, jn in enumerate(JOINTS):
+                e = float(errors[j][k])
+                joints.append({
+                    'name': jn, 'reference': 0.0, 'reference_velocity': 0.0, 'position': -e,
+                    'velocity': 0.0, 'motor_position': math.nan, 'motor_velocity': math.nan,
+                    'error': e, 'pd_torque': 0.0,
+                    'disturbance_estimate': float(d_hat[j][k]) if d_hat is not None else 0.0,
+                    'total_torque': float(tau[j][k]) if tau is not None else 0.0,
+                    'saturated': False})
+            writer.write_message(TOPIC, schema, {
+                'header': {'stamp': stamp, 'frame_id': ''}, 'state_stamp': stamp,
+                'active_profile': profiles[k] if profiles else sidecar['profile'],
+                'dob_enabled': True, 'compute_time': 1e-5, 'joints': joints},
+                log_time=int(ns[k]), publish_time=int(ns[k]))
+        writer.finish()
+    with open(os.path.join(bag, 'metadata.yaml'), 'w') as f:
+        f.write('rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap\n')
+    car = {'name': name, 'step_time': 20.0, 'rate_hz': RATE, 'swap_at': None, 'swap_to': None,
+           'binomial_cutoffs': {'shoulder': 8.2 / 3, 'elbow': 6.2 / 3}, 'disturbance': 'none',
+           'side': None}
+    car.update(sidecar)
+    car['duration'] = float(t[-1])
+    with open(os.path.join(out, f'{name}.json'), 'w') as f:
+        json.dump(car, f)
+    return t
+
+
+def sines(amps, w, n):
+    t = np.arange(n) / RATE
+    return [a * np.sin(w * t + 0.3) + 0.001 for a in amps]
+
+
+def steps(devs, n, e_pre=0.001, t_step=20.0, tau=0.5):
+    t = np.arange(n) / RATE
+    x = np.clip((t - t_step) / tau, 0.0, None)
+    return [e_pre + d * x * np.exp(1.0 - x) for d in devs]
+
+
+FIG9 = {'binomial': [0.02, 0.01], 'optimal': [0.01, 0.008]}
+FIG10 = {('link', 'binomial'): [0.03, 0.03], ('link', 'optimal'): [0.01, 0.01],
+         ('motor', 'binomial'): [0.01, 0.01], ('motor', 'optimal'): [0.02, 0.02]}
+FIG11 = {('link', 'binomial'): [0.0095, 0.0053], ('link', 'optimal'): [0.003, 0.0026],
+         ('motor', 'binomial'): [0.002, 0.0053], ('motor', 'optimal'): [0.003, 0.0026]}
+SWAP_AT = 16.0
+
+# mcap_ros2.reader warns about its own deprecated mcap_ros1 docstring on import.
+pytestmark = pytest.mark.filterwarnings('ignore::DeprecationWarning')
+
+
+@pytest.fixture(scope='module')
+def bags(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp('bags'))
+    n9 = int(20 * RATE)
+    for prof, amps in FIG9.items():
+        write_bag(out, f'fig9_{prof}', n9, sines(amps, W9, n9),
+                  {'figure': 'fig9', 'profile': prof})
+    n10 = int(15 * RATE)
+    for (side, prof), amps in FIG10.items():
+        write_bag(out, f'fig10_{side}_{prof}', n10, sines(amps, W10, n10),
+                  {'figure': 'fig10', 'profile': prof, 'side': side, 'disturbance': 'sine'})
+    n11 = int(25 * RATE)
+    for (side, prof), devs in FIG11.items():
+        write_bag(out, f'fig11_{side}_{prof}', n11, steps(devs, n11),
+                  {'figure': 'fig11', 'profile': prof, 'side': side, 'disturbance': 'step'})
+    ns = int(34 * RATE)
+    t = np.arange(ns) / RATE
+    after = t >= SWAP_AT
+    err = [np.where(after, 0.01, 0.02) * np.sin(W9 * t) for _ in JOINTS]
+    tau = [np.sin(t) + np.where(after, 5.0, 0.0) for _ in JOINTS]
+    d_hat = [0.5 * np.sin(t) + np.where(after, 3.0, 0.0) for _ in JOINTS]
+    profiles = ['binomial' if not a else 'optimal' for a in after]
+    write_bag(out, 'swap', ns, err, {'figure': 'swap', 'profile': 'binomial',
+                                     'swap_at': SWAP_AT, 'swap_to': 'optimal'},
+              profiles=profiles, tau=tau, d_hat=d_hat)
+    return out
+
+
+@pytest.fixture(scope='module')
+def results(bags):
+    return analyse(bags)
+
+
+def rows(results, figure, side):
+    return {r['joint']: r for r in results['comparison']
+            if r['figure'] == figure and r['side'] == side}
+
+
+def test_load_controller_state(bags):
+    data = load_controller_state(os.path.join(bags, 'fig9_binomial'))
+    assert data['joints'] == JOINTS
+    assert data['t'].size == 20 * RATE
+    assert data['t'][1] == pytest.approx(1.0 / RATE)
+    assert set(data['active_profile']) == {'binomial'}
+    for key in ('error', 'reference', 'position', 'd_hat', 'tau'):
+        assert set(data[key]) == set(JOINTS)
+    np.testing.assert_allclose(data['position']['elbow'], -data['error']['elbow'])
+
+
+def test_steady_state_amplitude():
+    t = np.arange(0, 40, 0.01)
+    m = steady_state_amplitude(t, 0.3 * np.sin(W9 * t) + 0.1, 2 * math.pi / W9)
+    assert m['amplitude'] == pytest.approx(0.3, rel=1e-3)
+    assert m['max_abs'] == pytest.approx(0.4, rel=1e-3)
+    with pytest.raises(ValueError):
+        steady_state_amplitude(t[:100], t[:100], 2 * math.pi / W9)
+
+
+def test_step_max_deviation():
+    t = np.arange(0, 25, 0.01)
+    e = np.where(t >= 20.0, -0.004, 0.001)
+    e[t >= 22.0] = 0.0
+    m = step_max_deviation(t, e, 20.0)
+    assert m['max_deviation'] == pytest.approx(0.005, abs=1e-15)
+    assert m['e_pre'] == 0.001
+    assert m['t_max'] == pytest.approx(20.0)
+
+
+def test_swap_analysis():
+    t = np.arange(0, 30, 0.01)
+    tau = np.sin(t) + np.where(t >= 10.0, 2.0, 0.0)
+    m = swap_analysis(t, np.sin(t), tau, tau, 10.0, 2 * math.pi)
+    assert m['tau_jump'] == pytest.approx(2.0, abs=0.02)
+    assert m['tau_jump_ratio'] > 100
+
+
+def test_metrics_from_bags(results):
+    res = results
+    exps = {e['name']: e for e in res['experiments']}
+    assert not [e for e in exps.values() if 'error' in e]
+    for prof, amps in FIG9.items():
+        for jn, a in zip(JOINTS, amps):
+            assert exps[f'fig9_{prof}']['joints'][jn]['amplitude'] == pytest.approx(a, rel=1e-3)
+    for (side, prof), amps in FIG10.items():
+        for jn, a in zip(JOINTS, amps):
+            got = exps[f'fig10_{side}_{prof}']['joints'][jn]['amplitude']
+            assert got == pytest.approx(a, rel=1e-3)
+    for (side, prof), devs in FIG11.items():
+        for jn, d in zip(JOINTS, devs):
+            m = exps[f'fig11_{side}_{prof}']['joints'][jn]
+            assert m['max_deviation'] == pytest.approx(d, rel=1e-9)
+            assert m['t_max'] == pytest.approx(20.5)
+            assert m['e_pre'] == pytest.approx(0.001)
+    for jn in JOINTS:
+        sw = exps['swap']['joints'][jn]
+        assert sw['t_switch'] == pytest.approx(SWAP_AT)
+        assert sw['tau_jump'] == pytest.approx(5.0, abs=0.03)
+        assert sw['d_hat_jump'] == pytest.approx(3.0, abs=0.02)
+        assert sw['tau_jump_ratio'] > 50
+        assert sw['amplitude_before'] == pytest.approx(0.02, rel=1e-3)
+        assert sw['amplitude_after'] == pytest.approx(0.01, rel=1e-3)
+
+
+def test_ratios_and_flags(results):
+    res = results
+    r9 = rows(res, 'fig9', None)
+    assert r9['shoulder']['ratio'] == pytest.approx(2.0, rel=1e-3)
+    assert r9['elbow']['ratio'] == pytest.approx(1.25, rel=1e-3)
+    assert r9['shoulder']['flags'] == [] and r9['elbow']['flags'] == []
+    link = rows(res, 'fig10', 'link')
+    assert link['shoulder']['ratio'] == pytest.approx(3.0, rel=1e-3)
+    assert link['shoulder']['flags'] == []
+    motor = rows(res, 'fig10', 'motor')
+    assert motor['elbow']['ratio'] == pytest.approx(0.5, rel=1e-3)
+    assert any('pattern' in f for f in motor['elbow']['flags'])
+    link11 = rows(res, 'fig11', 'link')
+    assert link11['shoulder']['paper_binomial'] == 0.0095
+    assert link11['elbow']['paper_optimal'] == 0.0026
+    assert link11['shoulder']['ratio'] == pytest.approx(0.0095 / 0.003)
+    assert link11['shoulder']['flags'] == [] and link11['elbow']['flags'] == []
+    motor11 = rows(res, 'fig11', 'motor')
+    assert any(f.startswith('binomial') for f in motor11['shoulder']['flags'])
+    assert any(f.startswith('ratio') for f in motor11['shoulder']['flags'])
+    assert motor11['elbow']['flags'] == []
+
+
+def test_linear_bound_below_pd_static():
+    for i, (J_n, kp, kd, den) in enumerate([(200.0, 1200.0, 1000.0, [1, 8.2, 28.8476, 48.2734]),
+                                            (130.0, 1800.0, 900.0, [1, 6.2, 16.6408, 21.2412])]):
+        b = linear_step_bound(J_n, 80.0, kp, kd, den[1:], den)
+        assert b['pd_static'] == pytest.approx(1.0 / kp)
+        assert 0 < b['peak'] < b['pd_static'] < [0.0095, 0.0053][i]
+    res_pd = linear_step_bound(200.0, 80.0, 1200.0, 1000.0, [0.0], [1.0], t_end=60.0)
+    assert res_pd['peak'] == pytest.approx(1.0 / 1200.0, rel=1e-2)     # Q = 0: PD alone
+
+
+def test_report_files(results, tmp_path):
+    res = results
+    paths = write_report(res, str(tmp_path))
+    names = {os.path.basename(p) for p in paths}
+    assert names == {'report.md', 'results.json', 'fig9_errors.png', 'fig10_errors.png',
+                     'fig11_errors.png', 'swap.png'}
+    for p in paths:
+        assert os.path.getsize(p) > 0
+    with open(tmp_path / 'results.json') as f:
+        js = json.load(f)
+    assert '_series' not in js
+    assert len(js['comparison']) == len(res['comparison'])
+    assert js['linear_bound']['shoulder']['pd_static'] == pytest.approx(1 / 1200.0)
+    text = (tmp_path / 'report.md').read_text()
+    assert 'Binomial cutoffs used' in text and 'Linear-model bound' in text
+
+
+def test_cli(bags, tmp_path, capsys):
+    assert main([bags, '--out', str(tmp_path / 'rep')]) == 0
+    out = capsys.readouterr().out
+    assert '| fig11 | link | shoulder |' in out
+    assert os.path.isfile(tmp_path / 'rep' / 'report.md')
