@@ -27,7 +27,7 @@ def _run(out, name):
 def _metrics(out):
     results = analyse(str(out))
     (exp,) = results['experiments']
-    assert 'error' not in exp, exp
+    assert 'error' not in exp, exp['error']
     return exp['joints']
 
 

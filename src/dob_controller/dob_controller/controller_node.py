@@ -253,6 +253,13 @@ class ControllerNode(Node):
         """Compute and publish one command answering the joint state ``js``."""
         w0 = time.perf_counter()
         ns = _stamp_ns(js.header.stamp)
+        if self.last_state_ns is not None and ns <= self.last_state_ns:
+            if ns == self.last_state_ns:
+                self.pub_cmd.publish(self.cmd)      # the same state offered again: same answer
+            else:
+                self.get_logger().warning('state older than the last one refused',
+                                          throttle_duration_sec=1.0)
+            return
         restart = self.t0_ns is None
         if self.t0_ns is None:
             self.t0_ns = ns

@@ -216,7 +216,7 @@ class SimNode(Node):
             self._reject(reason)
             return
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        self._accept(torques, stamp == self.k * self.period_ns or stamp == 0)
+        self._accept(torques, stamp == self.k * self.period_ns)
 
     def on_array_command(self, msg):
         """Take a joint-order effort array (answers the latest published state)."""
