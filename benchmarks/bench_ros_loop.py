@@ -65,9 +65,8 @@ class Arm:
         self.answers = {}
         self.compute = []
         self.node.create_subscription(JointState, 'effort_command', self.on_cmd, QOS)
-        self.node.create_subscription(ControllerState, '/dob_controller/controller_state',
-                                      lambda m: self.compute.append(m.compute_time), QOS)
         self.executor = SingleThreadedExecutor(context=context)
+        self.k = 0                            # stamps keep increasing across runs
         self.executor.add_node(self.node)
         self.js = JointState(name=joints, position=[0.0] * len(joints),
                              velocity=[0.0] * len(joints), effort=[0.0] * len(joints))
@@ -89,14 +88,16 @@ class Arm:
         sent = {}
         n = int(seconds * rate)
         t0 = time.perf_counter() + 0.05
-        for k in range(1, n + 1):
-            slot = t0 + k * period
+        for i in range(1, n + 1):
+            slot = t0 + i * period
+            self.k += 1
+            k = self.k
             while True:                       # serve callbacks until this state's slot
                 left = slot - time.perf_counter()
                 if left <= 0:
                     break
                 self.executor.spin_once(timeout_sec=min(left, 0.0005))
-            ns = k * 10**6 + 10**12           # fresh stamps per run
+            ns = k * 10**6 + 10**12
             stamp = Time(sec=ns // 10**9, nanosec=ns % 10**9)
             if with_motor:
                 self.ms.header.stamp = stamp
@@ -160,7 +161,8 @@ def main():
     arm.run(args.rate, 1.0, False)                         # warm-up
     lat, lost = arm.run(args.rate, args.seconds, False)
     echo.close()
-    print('state -> command round trip over DDS:')
+    print('state -> command round trip over DDS (this process plays the arm, '
+          f'executor of the nodes: {os.environ.get("DOB_EXECUTOR", "events")}):')
     results['raw'] = summary('raw rclpy (command_echo)', lat, period)
     ctl = NodeProcess([installed_executable('dob_controller', 'controller_node'),
                        '--ros-args', '--params-file', PARAMS, '-p', f'rate_hz:={args.rate}',
@@ -169,8 +171,12 @@ def main():
     arm.wait_for(lambda: arm.pub_j.get_subscription_count() > 0 and
                  arm.pub_m.get_subscription_count() > 0, 20.0)
     arm.run(args.rate, 1.0, True)
-    arm.compute.clear()
     lat, lost_c = arm.run(args.rate, args.seconds, True)
+    # the controller's own compute time, from its diagnostics, in a separate short run so that
+    # receiving them does not load this process during the latency measurement
+    arm.node.create_subscription(ControllerState, '/dob_controller/controller_state',
+                                 lambda m: arm.compute.append(m.compute_time), QOS)
+    arm.run(args.rate, 2.0, True)
     ctl.close()
     results['controller'] = summary('controller_node (PD + DOB)', lat, period)
     print(f'  unanswered states: raw {lost}, controller {lost_c}')

@@ -89,6 +89,13 @@ trap 'exit 130' INT TERM
 rec=$!; pids+=("$rec")
 "$here/ros_run.sh" dob_controller controller_node --ros-args "${ctl_args[@]}" >> "$log" 2>&1 &
 ctl=$!; pids+=("$ctl")
+# the recorder must hold the controller's topics before the loop starts (the simulator waits
+# start_delay before offering its first state, time enough for its own topics)
+for _ in $(seq 600); do
+  grep -q 'subscribed to /dob_controller/controller_state' "$log" && break
+  kill -0 "$ctl" 2>/dev/null || { echo "controller failed to start, see $log" >&2; exit 1; }
+  sleep 0.1
+done
 "$here/ros_run.sh" flexible_arm_sim sim_node --ros-args "${sim_args[@]}" >> "$log" 2>&1 &
 sim=$!; pids+=("$sim")
 if [ -n "$swap_at" ]; then

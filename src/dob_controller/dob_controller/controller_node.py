@@ -27,7 +27,7 @@ import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 import rclpy
 from rclpy.exceptions import ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -36,6 +36,7 @@ from sensor_msgs.msg import JointState
 from dob_controller import params as P
 from dob_controller.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY
 from dob_controller.qfilter import filter_structure
+from dob_controller.spinning import spin
 
 __all__ = ['ControllerNode', 'main']
 
@@ -368,12 +369,7 @@ def main(args=None):
     node = None
     try:
         node = ControllerNode()
-        # Bounded waits: with rclpy 7.1.6 a SIGINT that lands between the executor's context check
-        # and its wait can leave an unbounded wait asleep for good (seen in our shutdown tests).
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.25)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as err:

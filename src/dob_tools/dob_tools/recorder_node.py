@@ -241,7 +241,7 @@ def main(args=None):
         node = RecorderNode()
         # Bounded waits: with rclpy 7.1.6 a SIGINT that lands between the executor's context check
         # and its wait can leave an unbounded wait asleep for good (seen in our shutdown tests).
-        executor = SingleThreadedExecutor()
+        executor = SingleThreadedExecutor()   # raw subscriptions with message info
         executor.add_node(node)
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.25)

@@ -12,11 +12,13 @@ import math
 
 from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+
+from flexible_arm_sim.spinning import spin
 
 __all__ = ['CommandEcho', 'main']
 
@@ -72,12 +74,7 @@ def main(args=None):
     node = None
     try:
         node = CommandEcho()
-        # Bounded waits: with rclpy 7.1.6 a SIGINT that lands between the executor's context check
-        # and its wait can leave an unbounded wait asleep for good (seen in our shutdown tests).
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.25)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:

@@ -30,7 +30,7 @@ from dob_msgs.msg import SimulatorStatus
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
@@ -43,6 +43,7 @@ from flexible_arm_sim.disturbances import build_profile, spec_from_columns
 from flexible_arm_sim.integrators import ArmStepper, DEFAULT_SUBSTEPS
 from flexible_arm_sim.model import equilibrium_for_posture, with_payload
 from flexible_arm_sim.params import load_arm_params
+from flexible_arm_sim.spinning import spin
 
 __all__ = ['SimNode', 'main']
 
@@ -335,12 +336,7 @@ def main(args=None):
     node = None
     try:
         node = SimNode()
-        # Bounded waits: with rclpy 7.1.6 a SIGINT that lands between the executor's context check
-        # and its wait can leave an unbounded wait asleep for good (seen in our shutdown tests).
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while rclpy.ok() and not node.finished.done():
-            executor.spin_once(timeout_sec=0.25)
+        spin(node, node.finished.done)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as err:
