@@ -25,9 +25,7 @@ import time
 from dob_msgs.msg import ControllerState, JointControlState
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-import rclpy
 from rclpy.exceptions import ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -36,7 +34,7 @@ from sensor_msgs.msg import JointState
 from dob_controller import params as P
 from dob_controller.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY
 from dob_controller.qfilter import filter_structure
-from dob_controller.spinning import spin
+from dob_controller.spinning import run_node
 
 __all__ = ['ControllerNode', 'main']
 
@@ -365,25 +363,7 @@ class _Fixed:
 
 def main(args=None):
     """Run the controller node until SIGINT/SIGTERM."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ControllerNode()
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as err:
-        if node is not None:
-            raise
-        rclpy.logging.get_logger('dob_controller').fatal(str(err))
-        raise SystemExit(2)
-    except Exception:
-        if rclpy.ok():
-            raise
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(ControllerNode, args)
 
 
 if __name__ == '__main__':

@@ -11,14 +11,12 @@ JointState``, stamped with the state it answers) or, with ``convention:=array``,
 import math
 
 from rcl_interfaces.msg import ParameterDescriptor
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from flexible_arm_sim.spinning import spin
+from flexible_arm_sim.spinning import run_node
 
 __all__ = ['CommandEcho', 'main']
 
@@ -70,20 +68,7 @@ class CommandEcho(Node):
 
 def main(args=None):
     """Run the commander until SIGINT/SIGTERM."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = CommandEcho()
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        if rclpy.ok():
-            raise
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(CommandEcho, args)
 
 
 if __name__ == '__main__':

@@ -29,8 +29,6 @@ from builtin_interfaces.msg import Time
 from dob_msgs.msg import SimulatorStatus
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
@@ -43,7 +41,7 @@ from flexible_arm_sim.disturbances import build_profile, spec_from_columns
 from flexible_arm_sim.integrators import ArmStepper, DEFAULT_SUBSTEPS
 from flexible_arm_sim.model import equilibrium_for_posture, with_payload
 from flexible_arm_sim.params import load_arm_params
-from flexible_arm_sim.spinning import spin
+from flexible_arm_sim.spinning import run_node
 
 __all__ = ['SimNode', 'main']
 
@@ -331,26 +329,8 @@ class SimNode(Node):
 
 
 def main(args=None):
-    """Run the simulator node until SIGINT/SIGTERM."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimNode()
-        spin(node, node.finished.done)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as err:
-        if node is not None:
-            raise
-        rclpy.logging.get_logger('flexible_arm_sim').fatal(str(err))
-        raise SystemExit(2)
-    except Exception:
-        if rclpy.ok():
-            raise           # a real error; during a signal-driven shutdown callbacks may fail
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    """Run the simulator node until SIGINT/SIGTERM (or the end of max_duration)."""
+    run_node(SimNode, args, done=lambda node: node.finished.done())
 
 
 if __name__ == '__main__':
