@@ -169,3 +169,53 @@ def test_designed_yaml_loads_and_is_reported_back(loop_factory, tmp_path):
     assert lp.states[-1].active_profile == active
     assert lp.ctl.stop() == 0 and lp.sim.stop() == 0
     assert sys.executable
+
+
+def test_stops_commanding_without_states_and_resumes(rclpy_context):
+    """This process plays the arm: states stop for 1 s, the controller says so, then resumes."""
+    from builtin_interfaces.msg import Time
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Header
+    ctl = NodeProcess([installed_executable('dob_controller', 'controller_node'), '--ros-args',
+                       '--params-file', PAPER_PARAMS, '-p', f'rate_hz:={RATE}'],
+                      name='controller')
+    node = rclpy.create_node('fake_arm', context=rclpy_context)
+    pub_j = node.create_publisher(JointState, 'joint_states', QOS)
+    pub_m = node.create_publisher(JointState, 'motor_states', QOS)
+    answers = []
+    node.create_subscription(JointState, 'effort_command', answers.append, QOS)
+    ex = SingleThreadedExecutor(context=rclpy_context)
+    ex.add_node(node)
+
+    def spin(seconds, until=lambda: False):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and not until():
+            ex.spin_once(timeout_sec=0.01)
+
+    spin(20.0, lambda: pub_j.get_subscription_count() > 0 and pub_m.get_subscription_count() > 0)
+    k = [0]
+
+    def send(n):
+        for _ in range(n):
+            k[0] += 1
+            ns = k[0] * 2_000_000
+            stamp = Time(sec=ns // 10**9, nanosec=ns % 10**9)
+            for pub, effort in ((pub_m, [0.0, 0.0]), (pub_j, [1029.0, 245.0])):
+                pub.publish(JointState(header=Header(stamp=stamp),
+                                       name=['joint1', 'joint2'], position=[0.0, 0.0],
+                                       velocity=[0.0, 0.0], effort=effort))
+            spin(0.002)
+    send(100)
+    spin(0.5)
+    first = len(answers)
+    assert first >= 50, ctl.log()       # (the first answers may precede discovery)
+    spin(1.0)                                     # no states: no commands
+    assert len(answers) == first
+    assert 'no joint states' in ctl.log()
+    k[0] += 1000                                  # the arm comes back, later in time
+    send(50)
+    spin(0.5)
+    assert len(answers) >= first + 45
+    assert 'resumed' in ctl.log()
+    node.destroy_node()
+    assert ctl.stop() == 0

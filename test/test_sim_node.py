@@ -181,3 +181,25 @@ def test_lockstep_runs_are_bit_identical(probe):
     assert len(a) == 1501
     assert a == b                             # exact float equality, every field
     assert max(abs(v[0][1]) for v in a.values()) > 1e-3   # the arm really moved
+
+
+def test_disturbance_topic_adds_an_external_torque(probe):
+    sim = start_sim('timing_mode:=lockstep', 'lockstep_timeout:=30.0')
+    assert probe.spin_until(lambda: len(probe.joint) > 0, 20.0), sim.log()
+    pub = probe.node.create_publisher(JointState, 'disturbance_torque', 10)
+    assert probe.spin_until(lambda: pub.get_subscription_count() > 0, 10.0)
+    pub.publish(JointState(name=['joint2', 'joint1'], effort=[150.0, 0.0]))
+    probe.spin_until(lambda: False, 0.5)
+    names = ['joint1', 'joint2']
+    answered = []
+
+    def answer(msg):
+        if len(answered) < 300:
+            answered.append(msg)
+            probe.command(names, HOLD, msg)          # exactly the gravity-holding torque
+    probe.on_state = answer
+    probe.command(names, HOLD, probe.joint[-1])
+    assert probe.spin_until(lambda: len(answered) >= 300, 30.0), sim.log()
+    last = probe.joint[-1]
+    assert last.position[1] > 1e-3                  # only the external torque lifts link 2
+    assert sim.stop() == 0
