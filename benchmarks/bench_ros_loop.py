@@ -32,7 +32,8 @@ from dob_msgs.msg import ControllerState, SimulatorStatus  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from ros_harness import domain_id, installed_executable, NodeProcess, WORKSPACE  # noqa: E402
+from ros_harness import domain_id, installed_executable, next_domain, NodeProcess  # noqa: E402
+from ros_harness import WORKSPACE  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -116,6 +117,7 @@ class Arm:
 
 def rtf_run(partner, seconds, rate):
     """Return the median simulator real-time factor in lockstep with ``partner``."""
+    next_domain()               # fresh discovery state for each pair of processes
     sim = NodeProcess([installed_executable('flexible_arm_sim', 'sim_node'), '--ros-args',
                        '-p', 'timing_mode:=lockstep', '-p', f'rate_hz:={rate}'], 'bench_sim')
     other = NodeProcess(partner, 'bench_partner')

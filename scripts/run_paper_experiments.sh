@@ -31,7 +31,13 @@ grep -E '^(joint|  \(|  gamma|  cond|  Q)' "$out/design.log" | head -n 40 || tru
 echo "   certificate: $out/design/certificate.txt, params: $out/design/dob_params.yaml"
 
 echo "== 3/4 experiments (lockstep unless REALTIME=1, ${rate} Hz), bags in $bags"
-run() { "$here/run_experiment.sh" --out "$bags" --rate "$rate" "${timing[@]}" "$@"; }
+# a ROS domain of its own per experiment: with LOCALHOST discovery Fast DDS finds same-host
+# participants only among participant ids 0..3, so no run may inherit the previous one's
+base_domain=$ROS_DOMAIN_ID
+run() {
+  ROS_DOMAIN_ID=$(( (base_domain + n) % 200 + 1 )) \
+    "$here/run_experiment.sh" --out "$bags" --rate "$rate" "${timing[@]}" "$@"
+}
 n=0; total=11
 step() { n=$((n + 1)); echo "   [$n/$total] $1"; }
 for prof in binomial optimal; do

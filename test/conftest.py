@@ -7,7 +7,7 @@ import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from ros_harness import domain_id, NodeProcess  # noqa: E402
+from ros_harness import domain_id, next_domain, NodeProcess  # noqa: E402
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_LOCALHOST_ONLY', None)
@@ -26,7 +26,8 @@ def pytest_runtest_makereport(item, call):
 
 @pytest.fixture(autouse=True)
 def _stop_processes():
-    """Stop, by PID, every process a test started, even when it failed."""
+    """Give each test a fresh ROS domain; stop, by PID, every process it started."""
+    next_domain()
     start = len(NodeProcess.registry)
     yield
     for proc in NodeProcess.registry[start:]:

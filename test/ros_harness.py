@@ -13,7 +13,7 @@ import sys
 import tempfile
 import time
 
-__all__ = ['WORKSPACE', 'domain_id', 'ros_env', 'NodeProcess', 'installed_executable',
+__all__ = ['WORKSPACE', 'domain_id', 'next_domain', 'ros_env', 'NodeProcess', 'installed_executable',
            'wait_for']
 
 WORKSPACE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -22,11 +22,25 @@ _DOMAIN = None
 
 
 def domain_id():
-    """Return this pytest process's ROS domain id (1..100, from DOB_TEST_DOMAIN_ID or the PID)."""
+    """Return the current test's ROS domain id (1..200; see :func:`next_domain`)."""
     global _DOMAIN
     if _DOMAIN is None:
         env = os.environ.get('DOB_TEST_DOMAIN_ID')
-        _DOMAIN = int(env) if env else (os.getpid() % 100) + 1
+        _DOMAIN = int(env) if env else (os.getpid() % 200) + 1
+    return _DOMAIN
+
+
+def next_domain():
+    """Move to a fresh ROS domain id (called before every test) and return it.
+
+    A fresh domain per test keeps discovery clean: with ``ROS_AUTOMATIC_DISCOVERY_RANGE=
+    LOCALHOST`` Fast DDS finds same-host participants only through the unicast ports of
+    participant ids 0..3 (its default initial-peers range), so participants left over from an
+    earlier test could push a new pair of processes to ids >= 4, where they never meet.
+    """
+    global _DOMAIN
+    _DOMAIN = domain_id() % 200 + 1
+    os.environ['ROS_DOMAIN_ID'] = str(_DOMAIN)
     return _DOMAIN
 
 
