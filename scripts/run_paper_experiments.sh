@@ -4,13 +4,13 @@
 # binomial -> optimal on the running controller), record each as an MCAP bag, analyse.
 #
 # Usage: scripts/run_paper_experiments.sh [OUT_DIR]     (default results/)
-# Environment: RATE (control/simulation rate, default 500 Hz: see README "Main job"),
+# Environment: RATE (control/simulation rate [Hz], default 1000.0),
 #              REALTIME=1 (wall-clock timing instead of lockstep).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/.." && pwd)"
 out="${1:-$root/results}"
-rate="${RATE:-500.0}"
+rate="${RATE:-1000.0}"
 timing=(); [ "${REALTIME:-0}" = 1 ] && timing=(--realtime)
 t_start=$(date +%s)
 

@@ -194,6 +194,7 @@ def test_stops_commanding_without_states_and_resumes(rclpy_context):
 
     spin(20.0, lambda: pub_j.get_subscription_count() > 0 and pub_m.get_subscription_count() > 0)
     k = [0]
+    names = ['joint1', 'joint2']
 
     def send(n):
         for _ in range(n):
@@ -201,10 +202,17 @@ def test_stops_commanding_without_states_and_resumes(rclpy_context):
             ns = k[0] * 2_000_000
             stamp = Time(sec=ns // 10**9, nanosec=ns % 10**9)
             for pub, effort in ((pub_m, [0.0, 0.0]), (pub_j, [1029.0, 245.0])):
-                pub.publish(JointState(header=Header(stamp=stamp),
-                                       name=['joint1', 'joint2'], position=[0.0, 0.0],
-                                       velocity=[0.0, 0.0], effort=effort))
+                n_j = len(names)
+                pub.publish(JointState(header=Header(stamp=stamp), name=list(names),
+                                       position=[0.0] * n_j, velocity=[0.0] * n_j,
+                                       effort=effort[:n_j]))
             spin(0.002)
+    good = ['joint1', 'joint2']
+    names[:] = ['joint1']                         # a state that lacks joint2 is refused
+    send(20)
+    spin(0.3)
+    assert answers == [] and 'joint_states refused' in ctl.log()
+    names[:] = good
     send(100)
     spin(0.5)
     first = len(answers)

@@ -126,6 +126,9 @@ class ControllerNode(Node):
         self.diag.joints = [JointControlState(name=j) for j in self.joints]
         self.index = None                 # joint_states order -> our order
         self.motor_index = None
+        self.joint_names_seen = None      # names of the last state (index maps follow them)
+        self.motor_names_seen = None
+        self.joint_why = self.motor_why = ''
         self.pending_joint = None
         self.last_motor = None
         self.t0_ns = None
@@ -200,13 +203,13 @@ class ControllerNode(Node):
 
     def on_motor_state(self, msg):
         """Keep the motor half of an instant; run the cycle if the link half is waiting."""
-        if self.motor_index is None or len(msg.name) != getattr(self, '_motor_len', -1):
-            self.motor_index, why = self._order(msg.name)
-            self._motor_len = len(msg.name)
-            if self.motor_index is None:
-                self.get_logger().warning(f'motor_states refused: {why}',
-                                          throttle_duration_sec=1.0)
-                return
+        if msg.name != self.motor_names_seen:       # (re)map only when the names change
+            self.motor_index, self.motor_why = self._order(msg.name)
+            self.motor_names_seen = list(msg.name)
+        if self.motor_index is None:
+            self.get_logger().warning(f'motor_states refused: {self.motor_why}',
+                                      throttle_duration_sec=1.0)
+            return
         if len(msg.position) != len(msg.name) or len(msg.velocity) != len(msg.name):
             return
         self.last_motor = msg
@@ -217,13 +220,13 @@ class ControllerNode(Node):
 
     def on_joint_state(self, msg):
         """Run one cycle when the motor half of this instant is there (or not needed)."""
-        if self.index is None or len(msg.name) != getattr(self, '_joint_len', -1):
-            self.index, why = self._order(msg.name)
-            self._joint_len = len(msg.name)
-            if self.index is None:
-                self.get_logger().warning(f'joint_states refused: {why}',
-                                          throttle_duration_sec=1.0)
-                return
+        if msg.name != self.joint_names_seen:
+            self.index, self.joint_why = self._order(msg.name)
+            self.joint_names_seen = list(msg.name)
+        if self.index is None:
+            self.get_logger().warning(f'joint_states refused: {self.joint_why}',
+                                      throttle_duration_sec=1.0)
+            return
         m = self.last_motor
         if not self.needs_motor or (
                 m is not None and _stamp_ns(m.header.stamp) == _stamp_ns(msg.header.stamp)):
