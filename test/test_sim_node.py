@@ -160,7 +160,10 @@ def test_goes_safe_when_commands_stop(probe):
 def _lockstep_run(probe, steps):
     probe.joint.clear()
     sim = start_sim('timing_mode:=lockstep', f'max_duration:={steps / 1000.0}',
-                    'lockstep_timeout:=30.0', 'start_delay:=1.5')   # let this probe subscribe
+                    'lockstep_timeout:=30.0')
+    # time stands still until someone answers: wait until this probe hears the first state,
+    # then start the commander, so the probe cannot miss the beginning of the stream
+    assert probe.spin_until(lambda: len(probe.joint) > 0, 30.0), sim.log()
     echo = NodeProcess([installed_executable('flexible_arm_sim', 'command_echo'),
                         '--ros-args', '-p', f'offset:=[{HOLD[0]}, {HOLD[1]}]',
                         '-p', 'amplitude:=[300.0, 150.0]', '-p', 'frequency:=6.0'], name='echo')
