@@ -1,10 +1,12 @@
 """Running a node: the executor choice and a shutdown-safe main loop (the only rclpy here)."""
 
 import os
+import signal
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
+from rclpy.signals import SignalHandlerOptions
 
 __all__ = ['make_executor', 'run_node']
 
@@ -35,17 +37,22 @@ def run_node(make_node, args=None, done=None):
 
     Notes
     -----
-    Waits are bounded (0.25 s): with rclpy 7.1.6 a signal that lands between the executor's
-    context check and an unbounded wait can leave the process asleep for good (seen in our
-    shutdown tests). Callbacks that fail while a signal shuts the context down are ignored.
+    SIGINT and SIGTERM only set a flag that the loop checks between bounded (0.25 s) waits; the
+    node then shuts down as usual. rclpy's own handlers are not installed: with rclpy 7.1.6 a
+    signal that lands just before an unbounded wait can leave the process asleep for good, and
+    with the EventsExecutor a KeyboardInterrupt raised inside a callback surfaces as a
+    RuntimeError (both seen in our shutdown tests).
     """
-    rclpy.init(args=args)
-    node = None
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda sig, frame: stop.append(sig))
+    node = executor = None
     try:
         node = make_node()
         executor = make_executor()
         executor.add_node(node)
-        while rclpy.ok() and not (done is not None and done(node)):
+        while rclpy.ok() and not stop and not (done is not None and done(node)):
             executor.spin_once(timeout_sec=0.25)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -55,9 +62,11 @@ def run_node(make_node, args=None, done=None):
         rclpy.logging.get_logger('startup').fatal(str(err))
         raise SystemExit(2)
     except Exception:
-        if rclpy.ok():
+        if rclpy.ok() and not stop:
             raise           # a real error; during a signal-driven shutdown callbacks may fail
     finally:
+        if executor is not None:
+            executor.shutdown()     # release the node's entities first (EventsExecutor holds them)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
