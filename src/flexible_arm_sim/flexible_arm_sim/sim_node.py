@@ -130,6 +130,7 @@ class SimNode(Node):
         self.dt = self.period_ns * 1e-9
         self.substeps = int(g('substeps').value)
         self.stepper = ArmStepper(self.arm, self.substeps)
+        self.K_f = self.arm.K_f           # shaft stiffnesses, for the measured shaft torque
         self.max_steps = int(round(g('max_duration').value / self.dt)) \
             if g('max_duration').value > 0.0 else None
         _, self.x = equilibrium_for_posture(self.arm, np.asarray(q0, dtype=float))
@@ -281,7 +282,7 @@ class SimNode(Node):
         j.header.stamp = stamp
         j.position = x[0:n].tolist()
         j.velocity = x[n:2 * n].tolist()
-        j.effort = (np.asarray(self.arm.K_f) * (x[2 * n:3 * n] - x[0:n])).tolist()
+        j.effort = (self.K_f * (x[2 * n:3 * n] - x[0:n])).tolist()
         self.pub_joint.publish(j)
         self.last_publish_wall = time.monotonic()
 
