@@ -1,0 +1,337 @@
+#!/usr/bin/env python3
+"""Loop cost: CPU per control cycle of each process of the lockstep loop (issue 13).
+
+Measured in one run, side by side, on this machine, each in lockstep at ``--rate`` (1 kHz):
+
+1. **floor**: the raw rclpy ping-pong - a minimal lockstep "simulator" (this script with
+   ``--pinger``: publish a JointState, wait for the answer, publish the next) against
+   ``command_echo`` (a bare subscriber that answers every state with one JointState);
+2. ``sim_node`` + ``controller_node``;
+3. ``sim_node`` + ``controller_node`` + ``recorder_node`` (all topics).
+
+For each: the real-time factor (simulated steps per wall second over the window, from the
+simulator's ``~/status``), and the CPU per cycle of every process from its own CPU time
+(``utime + stime`` of ``/proc/<pid>/stat``) over the same window, divided by the cycles
+simulated in it. Then, unless ``--no-profile``, run 3 is run once more and every process is
+sampled by ``py-spy`` (a sampling profiler attached by PID, pinned in requirements/pins.txt)
+over the same kind of window: idle samples are left out, so the samples are the process's CPU
+time, and each is put in the category of the innermost frame that has one: message
+construction, publishing, taking, logging, writing (MCAP), timers, callbacks (our code,
+numpy included), executor (wait sets, dispatch, rclpy internals) and other. Each category's
+share of the samples times the process's measured CPU per cycle gives its ms per cycle.
+
+Ends with one line ``loop cost: total X ms/cycle, RTF Y (recorded), floor Z``.
+
+Run with the workspace sourced (``. scripts/env.sh``): ``python benchmarks/bench_loop_cost.py``.
+Every process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and this run's ROS_DOMAIN_ID.
+"""
+
+import argparse
+import os
+import collections
+import subprocess
+import shutil
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, '..', 'test'))
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.setdefault('DOB_TEST_DOMAIN_ID', str(os.getpid() % 100 + 101))
+
+from ros_harness import domain_id, installed_executable, next_domain, NodeProcess  # noqa: E402
+from ros_harness import WORKSPACE  # noqa: E402
+
+PARAMS = os.path.join(WORKSPACE, 'src', 'dob_controller', 'config', 'paper_dob.yaml')
+TICK = os.sysconf('SC_CLK_TCK')
+
+# profile categories of a py-spy frame 'function (file:line)'; the innermost frame that
+# matches one decides the sample's category
+CATEGORIES = (
+    ('message construction', ('/msg/_', 'builtin_interfaces/')),
+    ('publishing', ('publish (',)),
+    ('taking', ('take_message', '_take', 'take (')),
+    ('logging', ('rcutils_logger', 'logging')),
+    ('writing (MCAP)', ('mcap', 'dob_tools/bag/')),
+    ('timers', ('timer.py', 'clock.py')),
+    ('callbacks (our code)', ('dob_controller/', 'flexible_arm_sim/', 'dob_tools/')),
+    ('executor', ('rclpy/', 'executors', 'events_executor')),
+)
+OTHER = 'other'
+
+
+def cpu_seconds(pid):
+    """Return utime + stime [s] of process ``pid`` (and its threads)."""
+    with open(f'/proc/{pid}/stat') as f:
+        fields = f.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / TICK
+
+
+# ---- the floor: a minimal lockstep pinger ----------------------------------------------------
+def pinger(rate, seconds):
+    """Lockstep ping-pong against command_echo; prints 'PINGER steps wall'."""
+    import rclpy
+    from builtin_interfaces.msg import Time
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    rclpy.init()
+    node = rclpy.create_node('bench_pinger')
+    pub = node.create_publisher(JointState, 'joint_states', qos)
+    got = []
+    node.create_subscription(JointState, 'effort_command', got.append, qos)
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    msg = JointState(name=['joint1', 'joint2'], position=[0.0, 0.0], velocity=[0.0, 0.0],
+                     effort=[0.0, 0.0])
+    while pub.get_subscription_count() == 0:
+        ex.spin_once(timeout_sec=0.05)
+    period_ns = int(round(1e9 / rate))
+    k = 0
+    t_end = None
+    start = None
+    while True:
+        k += 1
+        ns = k * period_ns
+        msg.header.stamp = Time(sec=ns // 10**9, nanosec=ns % 10**9)
+        got.clear()
+        pub.publish(msg)
+        deadline = time.monotonic() + 1.0
+        while not got and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.1)
+        if k == 200:                       # warm-up done: the window starts
+            start = time.monotonic()
+            cpu0 = time.process_time()
+            print(f'PINGER start {k}', flush=True)
+            t_end = start + seconds
+        if t_end is not None and time.monotonic() >= t_end:
+            print(f'PINGER steps {k - 200} wall {time.monotonic() - start:.6f} '
+                  f'cpu {time.process_time() - cpu0:.6f}', flush=True)
+            break
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+# ---- one configuration -----------------------------------------------------------------------
+class Run:
+    """Processes of one configuration, started in this run's fresh domain."""
+
+    def __init__(self, label, rate, record):
+        self.label = label
+        self.rate = rate
+        self.procs = {}
+        self.bag_dir = None
+        next_domain()
+        exe = installed_executable
+
+        def start(name, argv):
+            self.procs[name] = NodeProcess(argv, f'loopcost-{name}')
+
+        if record:
+            self.bag_dir = tempfile.mkdtemp(prefix='dob-loopcost-bag-')
+            start('recorder', [exe('dob_tools', 'recorder_node'), '--ros-args', '-p',
+                               f'output:={os.path.join(self.bag_dir, "bag")}'])
+        start('controller', [exe('dob_controller', 'controller_node'), '--ros-args',
+                             '--params-file', PARAMS, '-p', f'rate_hz:={rate}',
+                             '-p', 'use_sim_time:=true'])
+        time.sleep(2.0 if record else 1.0)     # let the recorder/controller come up first
+        start('sim', [exe('flexible_arm_sim', 'sim_node'), '--ros-args', '-p',
+                      'timing_mode:=lockstep', '-p', f'rate_hz:={rate}',
+                      '-p', 'lockstep_timeout:=5.0'])
+
+    def measure(self, seconds, profile_dir=None):
+        """Return (rtf, {process: cpu ms per cycle}) over a window of ``seconds``.
+
+        With ``profile_dir``, every process is sampled by py-spy over the window into
+        ``<profile_dir>/<process>.txt`` (collapsed stacks).
+        """
+        import rclpy
+        from dob_msgs.msg import SimulatorStatus
+        from rclpy.executors import SingleThreadedExecutor
+        ctx = rclpy.context.Context()
+        rclpy.init(context=ctx, domain_id=domain_id())
+        node = rclpy.create_node('bench_loop_cost', context=ctx)
+        status = []
+        node.create_subscription(SimulatorStatus, '/flexible_arm_sim/status', status.append, 10)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+
+        def spin_until(pred, timeout):
+            deadline = time.monotonic() + timeout
+            while not pred() and time.monotonic() < deadline:
+                ex.spin_once(timeout_sec=0.05)
+            return pred()
+
+        ok = spin_until(lambda: status and status[-1].steps > 2 * self.rate, 60.0)
+        if not ok:
+            raise RuntimeError(f'{self.label}: the loop did not start; logs: ' + ', '.join(
+                p.log_path for p in self.procs.values()))
+        n0 = len(status)
+        spin_until(lambda: len(status) > n0, 5.0)
+        s0, w0 = status[-1].steps, time.monotonic()
+        c0 = {k: cpu_seconds(p.pid) for k, p in self.procs.items()}
+        spies = []
+        if profile_dir:
+            spy = os.path.join(os.path.dirname(sys.executable), 'py-spy')
+            for k, p in self.procs.items():
+                spies.append(subprocess.Popen(
+                    [spy, 'record', '--pid', str(p.pid), '--duration', str(int(seconds)),
+                     '--rate', '200', '--nonblocking', '--format', 'raw', '--output',
+                     os.path.join(profile_dir, k + '.txt')],
+                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        end = w0 + seconds
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        n1 = len(status)
+        spin_until(lambda: len(status) > n1, 5.0)
+        s1, w1 = status[-1].steps, time.monotonic()
+        c1 = {k: cpu_seconds(p.pid) for k, p in self.procs.items()}
+        for spy in spies:
+            spy.wait(timeout=60)
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        steps = s1 - s0
+        rtf = steps / self.rate / (w1 - w0)
+        cpu = {k: 1e3 * (c1[k] - c0[k]) / steps for k in self.procs}
+        return rtf, cpu
+
+    def close(self):
+        """Stop every process by PID (SIGINT first) and remove the bag."""
+        for name in ('sim', 'controller', 'recorder'):
+            if name in self.procs:
+                self.procs[name].close()
+        if self.bag_dir:
+            shutil.rmtree(self.bag_dir, ignore_errors=True)
+
+
+def floor_run(rate, seconds):
+    """Return (rtf, {process: cpu ms per cycle}, round trip ms) of the raw ping-pong."""
+    next_domain()
+    echo = NodeProcess([installed_executable('flexible_arm_sim', 'command_echo')],
+                       'loopcost-echo')
+    ping = NodeProcess([sys.executable, os.path.abspath(__file__), '--pinger',
+                        '--rate', str(rate), '--seconds', str(seconds)], 'loopcost-pinger')
+    deadline = time.monotonic() + 60.0 + seconds
+    c0 = c1 = None
+    while time.monotonic() < deadline and ping.alive():
+        log = ping.log()
+        if c0 is None and 'PINGER start' in log:
+            c0 = cpu_seconds(echo.pid)
+        if 'PINGER steps' in log:
+            c1 = cpu_seconds(echo.pid)
+            break
+        time.sleep(0.01)
+    line = [ln for ln in ping.log().splitlines() if ln.startswith('PINGER steps')]
+    ping.close()
+    echo.close()
+    if not line or c0 is None or c1 is None:
+        raise RuntimeError('ping-pong floor did not run; log: ' + ping.log_path)
+    _, _, steps, _, wall, _, cpu_ping = line[0].split()
+    steps, wall = int(steps), float(wall)
+    cpu = {'pinger': 1e3 * float(cpu_ping) / steps, 'echo': 1e3 * (c1 - c0) / steps}
+    return steps / rate / wall, cpu, 1e3 * wall / steps
+
+
+def breakdown(path):
+    """Return {category: share of the CPU samples} of a py-spy collapsed-stack file."""
+    counts = collections.Counter()
+    with open(path) as f:
+        for line in f:
+            stack, _, n = line.rstrip().rpartition(' ')
+            if not stack or not n.isdigit():
+                continue
+            frames = stack.split(';')
+            for frame in reversed(frames):           # innermost first
+                cat = next((name for name, pats in CATEGORIES
+                            if any(p in frame for p in pats)), None)
+                if cat:
+                    break
+            counts[cat or OTHER] += int(n)
+    total = sum(counts.values()) or 1
+    return {name: counts[name] / total for name, _ in CATEGORIES + ((OTHER, ()),)}, total
+
+
+def main():
+    """Measure the three configurations, print the table and the breakdown."""
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--seconds', type=float, default=15.0, help='measurement window [s]')
+    ap.add_argument('--rate', type=float, default=1000.0, help='[Hz]')
+    ap.add_argument('--no-profile', action='store_true', help='skip the cProfile breakdown')
+    ap.add_argument('--pinger', action='store_true', help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.pinger:
+        pinger(args.rate, args.seconds)
+        return
+    print(f'loop cost benchmark: lockstep {args.rate:g} Hz, {args.seconds:g} s windows, '
+          f'ROS_DOMAIN_ID from {domain_id()}, executor {os.environ.get("DOB_EXECUTOR", "events")}'
+          f', {os.cpu_count()} cores', flush=True)
+    rows = []
+    rtf_f, cpu_f, rt_ms = floor_run(args.rate, args.seconds)
+    rows.append(('raw ping-pong (pinger + command_echo)', rtf_f, cpu_f))
+    print(f'  floor: RTF {rtf_f:.2f}, round trip {rt_ms:.3f} ms', flush=True)
+    results = {}
+    for label, record in (('sim + controller', False),
+                          ('sim + controller + recorder (all topics)', True)):
+        run = Run(label, args.rate, record)
+        try:
+            rtf, cpu = run.measure(args.seconds)
+        finally:
+            run.close()
+        results[record] = (rtf, cpu)
+        rows.append((label, rtf, cpu))
+        print(f'  {label}: RTF {rtf:.2f}', flush=True)
+
+    print()
+    print('| run | real-time factor | CPU per cycle: sim | controller | recorder | total |')
+    print('|---|---|---|---|---|---|')
+    for label, rtf, cpu in rows:
+        if 'pinger' in cpu:
+            cells = (f'{cpu["pinger"]:.2f} ms (pinger)', f'{cpu["echo"]:.2f} ms (echo)', '-')
+        else:
+            cells = (f'{cpu["sim"]:.2f} ms', f'{cpu["controller"]:.2f} ms',
+                     f'{cpu["recorder"]:.2f} ms' if 'recorder' in cpu else '-')
+        print(f'| {label} | {rtf:.2f}x | ' + ' | '.join(cells) +
+              f' | {sum(cpu.values()):.2f} ms |')
+
+    if not args.no_profile:
+        prof_dir = tempfile.mkdtemp(prefix='dob-loopcost-prof-')
+        run = Run('profiled', args.rate, True)
+        try:
+            rtf_p, cpu_p = run.measure(args.seconds, profile_dir=prof_dir)
+        finally:
+            run.close()
+        print()
+        print(f'where each process spends its cycle (py-spy CPU samples of a recorded run, '
+              f'RTF {rtf_p:.2f}x while sampled; ms per cycle and share of the process):')
+        names = [n for n in ('sim', 'controller', 'recorder') if n in cpu_p]
+        table = {}
+        for name in names:
+            path = os.path.join(prof_dir, name + '.txt')
+            if os.path.exists(path):
+                table[name] = breakdown(path)
+        print('| category | ' + ' | '.join(names) + ' |')
+        print('|---|' + '---|' * len(names))
+        for cat in [c for c, _ in CATEGORIES] + [OTHER]:
+            cells = []
+            for name in names:
+                if name not in table:
+                    cells.append('-')
+                    continue
+                share = table[name][0][cat]
+                cells.append(f'{share * cpu_p[name]:.3f} ms ({100 * share:.0f} %)')
+            print(f'| {cat} | ' + ' | '.join(cells) + ' |')
+        samples = [str(table[n][1]) if n in table else '-' for n in names]
+        print('| samples | ' + ' | '.join(samples) + ' |')
+        shutil.rmtree(prof_dir, ignore_errors=True)
+
+    rtf_rec, cpu_rec = results[True]
+    print()
+    print(f'loop cost: total {sum(cpu_rec.values()):.2f} ms/cycle, RTF {rtf_rec:.2f} '
+          f'(recorded), floor {rt_ms:.3f} ms/cycle (RTF {rtf_f:.2f})')
+
+
+if __name__ == '__main__':
+    main()
