@@ -11,6 +11,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ControllerState.msg"
   "msg/QFilter.msg"
   "msg/SimulatorStatus.msg"
+  "msg/RecorderTopicStatus.msg"
+  "msg/RecorderStatus.msg"
   DEPENDENCIES builtin_interfaces std_msgs
 )
 

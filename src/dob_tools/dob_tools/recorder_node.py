@@ -10,8 +10,11 @@ import importlib
 import os
 import time
 
+from builtin_interfaces.msg import Time
+from dob_msgs.msg import RecorderStatus, RecorderTopicStatus
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -22,7 +25,11 @@ from dob_tools.bag import BagWriter, MessageNotFoundError, qos_dict
 
 __all__ = ['RecorderNode', 'main']
 
+NODE_NAME = 'dob_recorder'
 SUBSCRIPTION_DEPTH = 1000       # keep_last depth of every recording subscription
+STATUS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STATUS_PERIOD = 1.0             # [s] status also on every change of a matched count
 
 
 def _import_message(type_name):
@@ -38,6 +45,11 @@ def _qos_as_dict(qos):
         lifespan_ns=qos.lifespan.nanoseconds, liveliness=qos.liveliness.name,
         liveliness_lease_duration_ns=qos.liveliness_lease_duration.nanoseconds,
         avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions)
+
+
+def _wall_stamp():
+    ns = time.time_ns()
+    return Time(sec=ns // 10**9, nanosec=ns % 10**9)
 
 
 def _normalize(name):
@@ -77,7 +89,7 @@ class RecorderNode(Node):
     """
 
     def __init__(self, **kwargs):
-        super().__init__('recorder', **kwargs)
+        super().__init__(NODE_NAME, **kwargs)
         stamp = time.strftime('%Y_%m_%d-%H_%M_%S')
         self.declare_parameter('output', f'bags/rosbag2_{stamp}')
         self.declare_parameter('topics', Parameter.Type.STRING_ARRAY)
@@ -98,7 +110,13 @@ class RecorderNode(Node):
         self._skipped = set()
         self._reported = {}
         self._closed = False
+        self._matched = {}
+        self._lost = {}
+        self._status_pub = self.create_publisher(RecorderStatus, '~/status', STATUS_QOS)
+        self._status_topic = self._status_pub.topic_name
+        self._exclude.add(self._status_topic)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._status_timer = self.create_timer(STATUS_PERIOD, self.publish_status, clock=steady)
         self._discovery_timer = self.create_timer(
             periods['discovery_period'], self._on_discovery_timer, clock=steady)
         self._flush_timer = self.create_timer(
@@ -161,8 +179,25 @@ class RecorderNode(Node):
         def on_message(data, info):
             self._on_message(topic, data, info)
 
+        def on_matched(event):
+            self._matched[topic] = event.current_count
+            self.get_logger().info(f'{topic}: {event.current_count} publisher(s) matched')
+            self.publish_status()
+
+        def on_lost(event):
+            self._lost[topic] = event.total_count
+            self.get_logger().warning(
+                f'{topic}: {event.total_count_change} message(s) lost in DDS '
+                f'({event.total_count} so far)')
+            self.publish_status()
+
+        self._matched[topic] = 0
+        self._lost[topic] = 0
+        events = SubscriptionEventCallbacks(matched=on_matched, message_lost=on_lost)
         self._subscriptions_by_topic[topic] = self.create_subscription(
-            msg_class, topic, on_message, qos, raw=True)
+            msg_class, topic, on_message, qos, raw=True, event_callbacks=events)
+        self._matched[topic] = self._subscriptions_by_topic[topic].get_publisher_count()
+        self.publish_status()
         self.get_logger().info(
             f'subscribed to {topic} [{type_name}] ({qos.reliability.name.lower()}, '
             f'{qos.durability.name.lower()}, {len(offered)} publisher(s))')
@@ -192,6 +227,33 @@ class RecorderNode(Node):
         parts = [f'{t} {n} (+{n - self._reported.get(t, 0)})' for t, n in sorted(counts.items())]
         self._reported = counts
         self.get_logger().info(f'recorded {sum(counts.values())}: ' + ', '.join(parts))
+
+    # -- status -----------------------------------------------------------------------------
+    def publish_status(self, state=None):
+        """Publish :class:`dob_msgs.msg.RecorderStatus` on ``~/status`` (latched)."""
+        counts = self._writer.topic_counts()
+        msg = RecorderStatus()
+        msg.stamp = _wall_stamp()
+        msg.output = self.output
+        msg.state = state if state is not None else (
+            RecorderStatus.STATE_CLOSED if self._closed else RecorderStatus.STATE_RECORDING)
+        for topic, sub in self._subscriptions_by_topic.items():
+            entry = RecorderTopicStatus()
+            entry.name = topic
+            entry.type = self._writer.topics.get(topic, '')
+            try:
+                entry.matched_publishers = sub.get_publisher_count()
+            except Exception:       # noqa: B902 - subscription already destroyed
+                entry.matched_publishers = self._matched.get(topic, 0)
+            entry.received = entry.written = counts.get(topic, 0)
+            entry.lost = entry.lost_dds = self._lost.get(topic, 0)
+            msg.topics.append(entry)
+        msg.received = msg.written = sum(counts.values())
+        msg.lost = sum(e.lost for e in msg.topics)
+        try:
+            self._status_pub.publish(msg)
+        except Exception:           # noqa: B902 - context already down at close
+            pass
 
     # -- shutdown ---------------------------------------------------------------------------
     @property
