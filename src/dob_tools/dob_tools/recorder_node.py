@@ -4,316 +4,579 @@
 The node only moves bytes: it finds topics, matches the publishers' QoS, takes the serialized CDR
 of every message with its receive info and hands it to :class:`dob_tools.bag.BagWriter`, which
 owns the file format. ``ros2 bag record -s mcap`` writes the same layout where rosbag2 exists.
+
+Three threads, so that taking messages from DDS never waits for Python callbacks or the disk:
+
+- the *main* thread spins an executor for discovery, status, progress and the subscriptions'
+  DDS events (matched publishers, sample lost); it also owns the signal flag;
+- the *taker* thread takes every subscription's queued samples in batches, directly from the
+  subscription (``take_message(raw=True)``; the subscriptions sit in a callback group that no
+  executor runs, so there is no executor round trip per message), checks the publishers'
+  sequence numbers for gaps and appends ``(topic, cdr, times)`` to an in-memory queue;
+- the *writer* thread appends the queue to the MCAP file, compresses chunks and flushes
+  (``flush_period``) - a slow disk or a compression burst only lengthens the queue.
+
+The module imports only the standard library at import time and :func:`main` installs the
+SIGINT/SIGTERM handlers before rclpy is even imported, so a signal at any moment ends the
+recording cleanly (also a SIGINT that the shell started us with as ignored).
 """
 
-import importlib
+import collections
+import json
 import os
+import signal
+import sys
+import threading
 import time
 
-from builtin_interfaces.msg import Time
-from dob_msgs.msg import RecorderStatus, RecorderTopicStatus
-import rclpy
-from rclpy.clock import Clock, ClockType
-from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.exceptions import ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
-
-from dob_tools.bag import BagWriter, MessageNotFoundError, qos_dict
-
-__all__ = ['RecorderNode', 'main']
+__all__ = ['NODE_NAME', 'RecorderNode', 'main']  # noqa: F822 - RecorderNode is built lazily
 
 NODE_NAME = 'dob_recorder'
-SUBSCRIPTION_DEPTH = 1000       # keep_last depth of every recording subscription
-STATUS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
-STATUS_PERIOD = 1.0             # [s] status also on every change of a matched count
-
-
-def _import_message(type_name):
-    """Return the Python class of ``'pkg/msg/Type'``."""
-    pkg, kind, name = type_name.split('/')
-    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
-
-
-def _qos_as_dict(qos):
-    return qos_dict(
-        history=qos.history.name, depth=qos.depth, reliability=qos.reliability.name,
-        durability=qos.durability.name, deadline_ns=qos.deadline.nanoseconds,
-        lifespan_ns=qos.lifespan.nanoseconds, liveliness=qos.liveliness.name,
-        liveliness_lease_duration_ns=qos.liveliness_lease_duration.nanoseconds,
-        avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions)
-
-
-def _wall_stamp():
-    ns = time.time_ns()
-    return Time(sec=ns // 10**9, nanosec=ns % 10**9)
+SUBSCRIPTION_DEPTH = 10000      # keep_last depth of every recording subscription (10 s at 1 kHz)
+STATUS_PERIOD = 1.0             # [s] ~/status also on every change of matched counts or losses
+TAKE_PERIOD = 0.002             # [s] the taker sleeps this long when every queue was empty
+DETECTION = ('dds_message_lost_events; publication sequence gaps while one publisher is '
+             'matched; queue overflow')
 
 
 def _normalize(name):
     return name if name.startswith('/') else '/' + name
 
 
-class RecorderNode(Node):
-    """Record topics into ``<output>/<name>_0.mcap`` + ``metadata.yaml`` (rosbag2 layout).
+class _TopicState:
+    """Counters of one recorded topic (taker thread writes, others read)."""
 
-    Topics: subscribes (raw) to every topic it discovers, or to ``topics`` only; ``/clock`` and
-    ``/parameter_events`` are recorded like any other topic. Hidden topics (``/_...``) are not.
+    __slots__ = ('name', 'type', 'sub', 'received', 'written', 'lost_dds', 'lost_sequence',
+                 'lost_queue', 'last_seq')
 
-    Parameters (ROS)
-    ----------------
-    output : str
-        Bag directory (default ``bags/rosbag2_<YYYY_MM_DD-HH_MM_SS>``); must not hold a bag yet.
-    topics : string array
-        Topics to record; empty (default) = all.
-    exclude : string array
-        Topics never recorded.
-    discovery_period : float > 0 [s]
-        Graph re-scan period (default 0.5).
-    flush_period : float > 0 [s]
-        Period of :meth:`BagWriter.flush` (default 1.0): what a SIGKILL can lose at most.
-    progress_period : float > 0 [s]
-        Period of the per-topic message count log (default 5.0).
+    def __init__(self, name, type_name, sub):
+        self.name = name
+        self.type = type_name
+        self.sub = sub
+        self.received = 0
+        self.written = 0
+        self.lost_dds = 0
+        self.lost_sequence = 0
+        self.lost_queue = 0
+        self.last_seq = None
 
-    Notes
-    -----
-    Subscriptions request ``keep_last(1000)``, reliable only when every publisher offers
-    reliable, transient local only when every publisher offers it (rosbag2's adaptation).
-    ``log_time`` is the wall-clock reception time (the middleware's ``received_timestamp``,
-    else ``time.time_ns()`` in the callback), ``publish_time`` the publisher's
-    ``source_timestamp`` - both independent of ``use_sim_time``, which affects logging only.
-    Timers run on the steady clock so a stopped ``/clock`` cannot stall discovery or flushing.
+    @property
+    def lost(self):
+        # DDS events and sequence gaps may see the same samples: count the larger once
+        return max(self.lost_dds, self.lost_sequence) + self.lost_queue
 
-    """
+    def loss(self):
+        return {'lost': self.lost, 'dds': self.lost_dds, 'sequence': self.lost_sequence,
+                'queue': self.lost_queue}
 
-    def __init__(self, **kwargs):
-        super().__init__(NODE_NAME, **kwargs)
-        stamp = time.strftime('%Y_%m_%d-%H_%M_%S')
-        self.declare_parameter('output', f'bags/rosbag2_{stamp}')
-        self.declare_parameter('topics', Parameter.Type.STRING_ARRAY)
-        self.declare_parameter('exclude', Parameter.Type.STRING_ARRAY)
-        self.declare_parameter('discovery_period', 0.5)
-        self.declare_parameter('flush_period', 1.0)
-        self.declare_parameter('progress_period', 5.0)
-        self._only = {_normalize(t) for t in self._string_array('topics')}
-        self._exclude = {_normalize(t) for t in self._string_array('exclude')}
-        periods = {k: self.get_parameter(k).value
-                   for k in ('discovery_period', 'flush_period', 'progress_period')}
-        for key, value in periods.items():
-            if not value > 0.0:
-                raise ValueError(f'{key} must be > 0, got {value}')
-        self.output = os.path.abspath(self.get_parameter('output').value)
-        self._writer = BagWriter(self.output)
-        self._subscriptions_by_topic = {}
-        self._skipped = set()
-        self._reported = {}
-        self._closed = False
-        self._matched = {}
-        self._lost = {}
-        self._status_pub = self.create_publisher(RecorderStatus, '~/status', STATUS_QOS)
-        self._status_topic = self._status_pub.topic_name
-        self._exclude.add(self._status_topic)
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._status_timer = self.create_timer(STATUS_PERIOD, self.publish_status, clock=steady)
-        self._discovery_timer = self.create_timer(
-            periods['discovery_period'], self._on_discovery_timer, clock=steady)
-        self._flush_timer = self.create_timer(
-            periods['flush_period'], self._on_flush_timer, clock=steady)
-        self._progress_timer = self.create_timer(
-            periods['progress_period'], self._on_progress_timer, clock=steady)
-        self.get_logger().info(f'recording to {self.output}'
-                               + (f' (topics {sorted(self._only)})' if self._only else ''))
-        self._on_discovery_timer()
 
-    def _string_array(self, name):
-        try:
-            return list(self.get_parameter(name).value)
-        except ParameterUninitializedException:
-            return []
+def _node_class():
+    """Define :class:`RecorderNode` (imports rclpy: called after the signal handlers exist)."""
+    from builtin_interfaces.msg import Time
+    from dob_msgs.msg import RecorderStatus, RecorderTopicStatus
+    from rclpy.callback_groups import CallbackGroup
+    from rclpy.clock import Clock, ClockType
+    from rclpy.event_handler import SubscriptionEventCallbacks
+    from rclpy.exceptions import ParameterUninitializedException
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.subscription import Subscription
 
-    # -- discovery --------------------------------------------------------------------------
-    def _wanted(self, topic):
-        if topic in self._exclude or topic in self._skipped:
-            return False
-        if self._only:
-            return topic in self._only
-        return not any(part.startswith('_') for part in topic.split('/'))
+    from dob_tools.bag import BagWriter, MessageNotFoundError, qos_dict
+    from dob_tools.bag.loss import COMPLETE_KEY, DETECTION_KEY, LOSS_KEY
 
-    def _on_discovery_timer(self):
-        for topic, types in self.get_topic_names_and_types():
-            if topic in self._subscriptions_by_topic or not self._wanted(topic):
-                continue
-            publishers = self.get_publishers_info_by_topic(topic)
-            if not publishers:
-                continue            # QoS to match is unknown until someone publishes
-            self._subscribe(topic, types, publishers)
+    status_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
-    def _subscribe(self, topic, types, publishers):
-        type_name = types[0]
-        if len(types) > 1:
-            self.get_logger().warning(f'{topic} has several types {types}: recording {type_name}')
-        try:
-            msg_class = _import_message(type_name)
-        except (ImportError, AttributeError, ValueError) as err:
-            self._skip(topic, f'type {type_name} not importable ({err})')
-            return
-        offered = [p.qos_profile for p in publishers if p.topic_type == type_name]
-        type_hash = next((str(p.topic_type_hash) for p in publishers
-                          if p.topic_type == type_name), '')
-        try:
-            self._writer.add_topic(topic, type_name, [_qos_as_dict(q) for q in offered],
-                                   type_hash=type_hash)
-        except MessageNotFoundError as err:
-            self._skip(topic, str(err))
-            return
-        reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
-        latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
-        qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
-            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-            durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
-                        else DurabilityPolicy.VOLATILE))
+    def import_message(type_name):
+        import importlib
+        pkg, kind, name = type_name.split('/')
+        return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
 
-        def on_message(data, info):
-            self._on_message(topic, data, info)
+    def qos_as_dict(qos):
+        return qos_dict(
+            history=qos.history.name, depth=qos.depth, reliability=qos.reliability.name,
+            durability=qos.durability.name, deadline_ns=qos.deadline.nanoseconds,
+            lifespan_ns=qos.lifespan.nanoseconds, liveliness=qos.liveliness.name,
+            liveliness_lease_duration_ns=qos.liveliness_lease_duration.nanoseconds,
+            avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions)
 
-        def on_matched(event):
-            self._matched[topic] = event.current_count
-            self.get_logger().info(f'{topic}: {event.current_count} publisher(s) matched')
-            self.publish_status()
+    def wall_stamp():
+        ns = time.time_ns()
+        return Time(sec=ns // 10**9, nanosec=ns % 10**9)
 
-        def on_lost(event):
-            self._lost[topic] = event.total_count
-            self.get_logger().warning(
-                f'{topic}: {event.total_count_change} message(s) lost in DDS '
-                f'({event.total_count} so far)')
-            self.publish_status()
+    class TakenByRecorder(CallbackGroup):
+        """Subscriptions here are taken by the taker thread, never by an executor.
 
-        self._matched[topic] = 0
-        self._lost[topic] = 0
-        events = SubscriptionEventCallbacks(matched=on_matched, message_lost=on_lost)
-        self._subscriptions_by_topic[topic] = self.create_subscription(
-            msg_class, topic, on_message, qos, raw=True, event_callbacks=events)
-        self._matched[topic] = self._subscriptions_by_topic[topic].get_publisher_count()
-        self.publish_status()
-        self.get_logger().info(
-            f'subscribed to {topic} [{type_name}] ({qos.reliability.name.lower()}, '
-            f'{qos.durability.name.lower()}, {len(offered)} publisher(s))')
+        Their event handlers (matched, message lost) do run in the executor.
+        """
 
-    def _skip(self, topic, reason):
-        self._skipped.add(topic)
-        self.get_logger().warning(f'not recording {topic}: {reason}')
+        def can_execute(self, entity):
+            return not isinstance(entity, Subscription)
 
-    # -- messages ---------------------------------------------------------------------------
-    def _on_message(self, topic, data, info):
-        if self._closed:
-            return
-        received = info.get('received_timestamp') or time.time_ns()
-        source = info.get('source_timestamp') or received
-        sequence = info.get('publication_sequence_number') or 0
-        self._writer.write(topic, data, received, source, sequence)
+        def beginning_execution(self, entity):
+            return not isinstance(entity, Subscription)
 
-    def _on_flush_timer(self):
-        if not self._closed:
-            self._writer.flush()
-
-    def _on_progress_timer(self):
-        counts = self._writer.topic_counts()
-        # /rosout alone does not count as progress: this very line would feed it forever
-        if all(n == self._reported.get(t, 0) for t, n in counts.items() if t != '/rosout'):
-            return
-        parts = [f'{t} {n} (+{n - self._reported.get(t, 0)})' for t, n in sorted(counts.items())]
-        self._reported = counts
-        self.get_logger().info(f'recorded {sum(counts.values())}: ' + ', '.join(parts))
-
-    # -- status -----------------------------------------------------------------------------
-    def publish_status(self, state=None):
-        """Publish :class:`dob_msgs.msg.RecorderStatus` on ``~/status`` (latched)."""
-        counts = self._writer.topic_counts()
-        msg = RecorderStatus()
-        msg.stamp = _wall_stamp()
-        msg.output = self.output
-        msg.state = state if state is not None else (
-            RecorderStatus.STATE_CLOSED if self._closed else RecorderStatus.STATE_RECORDING)
-        for topic, sub in self._subscriptions_by_topic.items():
-            entry = RecorderTopicStatus()
-            entry.name = topic
-            entry.type = self._writer.topics.get(topic, '')
-            try:
-                entry.matched_publishers = sub.get_publisher_count()
-            except Exception:       # noqa: B902 - subscription already destroyed
-                entry.matched_publishers = self._matched.get(topic, 0)
-            entry.received = entry.written = counts.get(topic, 0)
-            entry.lost = entry.lost_dds = self._lost.get(topic, 0)
-            msg.topics.append(entry)
-        msg.received = msg.written = sum(counts.values())
-        msg.lost = sum(e.lost for e in msg.topics)
-        try:
-            self._status_pub.publish(msg)
-        except Exception:           # noqa: B902 - context already down at close
+        def ending_execution(self, entity):
             pass
 
-    # -- shutdown ---------------------------------------------------------------------------
-    @property
-    def writer(self):
-        """Return the :class:`~dob_tools.bag.BagWriter` of this recording."""
-        return self._writer
+    class RecorderNode(Node):
+        """Record topics into ``<output>/<name>_0.mcap`` + ``metadata.yaml`` (rosbag2 layout).
 
-    def close(self):
-        """Finish the bag (summary, footer, ``metadata.yaml``), then destroy the node."""
-        if self._closed:
-            return
-        self._closed = True
-        # take what the middleware already delivered but the executor has not run yet
-        drained = self._drain()
-        self._writer.close()
-        counts = self._writer.topic_counts()
-        print(f'[recorder] closed {self.output}: {sum(counts.values())} messages'
-              + (f' ({drained} drained at shutdown)' if drained else '')
-              + ''.join(f'\n  {t}: {n}' for t, n in sorted(counts.items())), flush=True)
-        self.destroy_node()
+        Topics: subscribes (raw) to every topic it discovers, or to ``topics`` only; ``/clock``
+        and ``/parameter_events`` are recorded like any other topic. Hidden topics (``/_...``)
+        and the recorder's own ``~/status`` are not.
 
-    def _drain(self):
-        """Write every message still queued in the subscriptions; return how many."""
-        count = 0
-        for topic, sub in self._subscriptions_by_topic.items():
-            while True:
+        Parameters (ROS)
+        ----------------
+        output : str
+            Bag directory (default ``bags/rosbag2_<YYYY_MM_DD-HH_MM_SS>``); must not hold a bag.
+        topics : string array
+            Topics to record; empty (default) = all.
+        exclude : string array
+            Topics never recorded.
+        discovery_period : float > 0 [s]
+            Graph re-scan period (default 0.5).
+        flush_period : float > 0 [s]
+            Period of :meth:`BagWriter.flush` (default 1.0): what a SIGKILL can lose at most.
+        progress_period : float > 0 [s]
+            Period of the per-topic message count log (default 5.0).
+        depth : int > 0
+            ``keep_last`` depth of every subscription (default 10000).
+        max_queue : int > 0
+            Messages taken but not yet written, at most (default 1000000); beyond, messages are
+            dropped and counted as lost (``queue``).
+        compression : str
+            MCAP chunk compression: ``zstd`` (default), ``lz4`` or ``none``.
+
+        Notes
+        -----
+        Subscriptions request ``keep_last(depth)``, reliable only when every publisher offers
+        reliable, transient local only when every publisher offers it (rosbag2's adaptation).
+        ``log_time`` is the wall-clock reception time (the middleware's ``received_timestamp``),
+        ``publish_time`` the publisher's ``source_timestamp``. Timers run on the steady clock.
+
+        """
+
+        def __init__(self, **kwargs):
+            super().__init__(NODE_NAME, **kwargs)
+            stamp = time.strftime('%Y_%m_%d-%H_%M_%S')
+            self.declare_parameter('output', f'bags/rosbag2_{stamp}')
+            self.declare_parameter('topics', Parameter.Type.STRING_ARRAY)
+            self.declare_parameter('exclude', Parameter.Type.STRING_ARRAY)
+            self.declare_parameter('discovery_period', 0.5)
+            self.declare_parameter('flush_period', 1.0)
+            self.declare_parameter('progress_period', 5.0)
+            self.declare_parameter('depth', SUBSCRIPTION_DEPTH)
+            self.declare_parameter('max_queue', 1_000_000)
+            self.declare_parameter('compression', 'zstd')
+            self._only = {_normalize(t) for t in self._string_array('topics')}
+            self._exclude = {_normalize(t) for t in self._string_array('exclude')}
+            periods = {k: self.get_parameter(k).value
+                       for k in ('discovery_period', 'flush_period', 'progress_period')}
+            for key, value in periods.items():
+                if not isinstance(value, (int, float)) or not value > 0.0:
+                    raise ValueError(f'parameter {key} must be a number > 0, got {value!r}')
+            for key in ('depth', 'max_queue'):
+                value = self.get_parameter(key).value
+                if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                    raise ValueError(f'parameter {key} must be an integer >= 1, got {value!r}')
+            self._depth = self.get_parameter('depth').value
+            self._max_queue = self.get_parameter('max_queue').value
+            compression = self.get_parameter('compression').value
+            if compression not in ('zstd', 'lz4', 'none'):
+                raise ValueError(f'parameter compression must be zstd, lz4 or none, '
+                                 f'got {compression!r}')
+            self._flush_period = float(periods['flush_period'])
+            self.output = os.path.abspath(str(self.get_parameter('output').value))
+            self._writer = BagWriter(self.output, compression=compression)   # OSError: caller
+            self._writer.set_custom_data(DETECTION_KEY, DETECTION)
+            self._writer.set_custom_data(COMPLETE_KEY, 'false')
+            self._topics = {}                   # name -> _TopicState (main thread adds)
+            self._take_list = ()                # snapshot the taker iterates
+            self._queue = collections.deque()
+            self._queue_event = threading.Event()
+            self._stop_taking = threading.Event()
+            self._taker_done = threading.Event()
+            self._writer_stop = threading.Event()
+            self._writer_lock = threading.Lock()
+            self._error = None
+            self._state = RecorderStatus.STATE_RECORDING
+            self._skipped = set()
+            self._reported = {}
+            self._reported_lost = {}
+            self._last_status_key = None
+            self._closed = False
+            self._group = TakenByRecorder()
+            self._status_pub = self.create_publisher(RecorderStatus, '~/status', status_qos)
+            self._exclude.add(self._status_pub.topic_name)
+            steady = Clock(clock_type=ClockType.STEADY_TIME)
+            self.create_timer(periods['discovery_period'], self._on_discovery_timer,
+                              clock=steady)
+            self.create_timer(periods['progress_period'], self._on_progress_timer, clock=steady)
+            self.create_timer(STATUS_PERIOD, self.publish_status, clock=steady)
+            self.create_timer(0.1, self._on_change_timer, clock=steady)
+            self._taker = threading.Thread(target=self._take_loop, name='taker', daemon=True)
+            self._writer_thread = threading.Thread(target=self._write_loop, name='writer',
+                                                   daemon=True)
+            self._taker.start()
+            self._writer_thread.start()
+            self.get_logger().info(f'recording to {self.output}'
+                                   + (f' (topics {sorted(self._only)})' if self._only else ''))
+            self._on_discovery_timer()
+            self.publish_status()
+
+        def _string_array(self, name):
+            try:
+                return list(self.get_parameter(name).value)
+            except ParameterUninitializedException:
+                return []
+
+        # -- discovery ----------------------------------------------------------------------
+        def _wanted(self, topic):
+            if topic in self._exclude or topic in self._skipped:
+                return False
+            if self._only:
+                return topic in self._only
+            return not any(part.startswith('_') for part in topic.split('/'))
+
+        def _on_discovery_timer(self):
+            if self._closed or self._error:
+                return
+            for topic, types in self.get_topic_names_and_types():
+                if topic in self._topics or not self._wanted(topic):
+                    continue
+                publishers = self.get_publishers_info_by_topic(topic)
+                if not publishers:
+                    continue            # QoS to match is unknown until someone publishes
+                self._subscribe(topic, types, publishers)
+
+        def _subscribe(self, topic, types, publishers):
+            type_name = types[0]
+            if len(types) > 1:
+                self.get_logger().warning(
+                    f'{topic} has several types {types}: recording {type_name}')
+            try:
+                msg_class = import_message(type_name)
+            except (ImportError, AttributeError, ValueError) as err:
+                self._skip(topic, f'type {type_name} not importable ({err})')
+                return
+            offered = [p.qos_profile for p in publishers if p.topic_type == type_name]
+            type_hash = next((str(p.topic_type_hash) for p in publishers
+                              if p.topic_type == type_name), '')
+            try:
+                # the writer thread is the only other user of the writer: hold it still
+                with self._writer_lock:
+                    self._writer.add_topic(topic, type_name,
+                                           [qos_as_dict(q) for q in offered],
+                                           type_hash=type_hash)
+            except MessageNotFoundError as err:
+                self._skip(topic, str(err))
+                return
+            except ValueError:
+                return                  # the writer failed meanwhile: the loop ends
+            reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+            latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+            qos = QoSProfile(
+                history=HistoryPolicy.KEEP_LAST, depth=self._depth,
+                reliability=(ReliabilityPolicy.RELIABLE if reliable
+                             else ReliabilityPolicy.BEST_EFFORT),
+                durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                            else DurabilityPolicy.VOLATILE))
+
+            def on_matched(event):
+                self.get_logger().info(
+                    f'{topic}: {event.current_count} publisher(s) matched')
+                self.publish_status()
+
+            def on_lost(event):
+                state = self._topics.get(topic)
+                if state is not None:
+                    state.lost_dds = int(event.total_count)
+                self.get_logger().warning(
+                    f'{topic}: {event.total_count_change} message(s) lost in DDS '
+                    f'({event.total_count} so far)')
+                self.publish_status()
+
+            events = SubscriptionEventCallbacks(matched=on_matched, message_lost=on_lost)
+            sub = self.create_subscription(msg_class, topic, lambda *_: None, qos, raw=True,
+                                           callback_group=self._group,
+                                           event_callbacks=events)
+            self._topics[topic] = _TopicState(topic, type_name, sub)
+            self._take_list = tuple(self._topics.values())
+            self.get_logger().info(
+                f'subscribed to {topic} [{type_name}] ({qos.reliability.name.lower()}, '
+                f'{qos.durability.name.lower()}, {len(offered)} publisher(s))')
+            self.publish_status()
+
+        def _skip(self, topic, reason):
+            self._skipped.add(topic)
+            self.get_logger().warning(f'not recording {topic}: {reason}')
+
+        # -- taking (taker thread) ----------------------------------------------------------
+        def _take_loop(self):
+            while not self._stop_taking.is_set():
+                if not self._take_all(limit=self._depth):
+                    self._stop_taking.wait(TAKE_PERIOD)
+            self._take_all(limit=2 * self._depth)   # what DDS holds at the signal
+            self._taker_done.set()
+            self._queue_event.set()
+
+        def _take_all(self, limit):
+            """Take what every subscription holds (``limit`` per topic); return the count."""
+            total = 0
+            for state in self._take_list:
+                sub = state.sub
                 try:
-                    with sub.handle:
-                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                except Exception:       # noqa: B902 - context already down: nothing to take
-                    break
-                if taken is None:
-                    break
-                data, info = taken
-                received = info.get('received_timestamp') or time.time_ns()
-                self._writer.write(topic, data, received, info.get('source_timestamp') or received,
-                                   info.get('publication_sequence_number') or 0)
-                count += 1
-        return count
+                    single = sub.get_publisher_count() == 1
+                except Exception:     # noqa: B902 - destroyed during shutdown: nothing to take
+                    continue
+                taken = 0
+                while limit is None or taken < limit:
+                    try:
+                        with sub.handle:
+                            item = sub.handle.take_message(sub.msg_type, True)
+                    except Exception:  # noqa: B902 - destroyed during shutdown
+                        item = None
+                    if item is None:
+                        break
+                    data, info = item
+                    taken += 1
+                    self._on_taken(state, data, info)
+                if taken:
+                    # a gap counts only if one publisher was matched before and after the batch
+                    try:
+                        single = single and sub.get_publisher_count() == 1
+                    except Exception:  # noqa: B902
+                        single = False
+                    if not single:
+                        state.last_seq = None
+                total += taken
+            return total
+
+        def _on_taken(self, state, data, info):
+            received = info.get('received_timestamp') or time.time_ns()
+            source = info.get('source_timestamp') or received
+            seq = info.get('publication_sequence_number') or 0
+            state.received += 1
+            last = state.last_seq
+            if seq and last is not None and seq > last + 1:
+                state.lost_sequence += seq - last - 1
+            state.last_seq = seq or None
+            if len(self._queue) >= self._max_queue:
+                state.lost_queue += 1
+                return
+            self._queue.append((state, data, received, source, seq))
+            if len(self._queue) == 1:
+                self._queue_event.set()
+
+        # -- writing (writer thread) --------------------------------------------------------
+        def _write_loop(self):
+            next_flush = time.monotonic() + self._flush_period
+            queue = self._queue
+            try:
+                while True:
+                    try:
+                        state, data, received, source, seq = queue.popleft()
+                    except IndexError:
+                        if self._taker_done.is_set():
+                            break
+                        self._queue_event.clear()
+                        if not queue:
+                            self._queue_event.wait(0.05)
+                    else:
+                        with self._writer_lock:
+                            self._writer.write(state.name, data, received, source, seq)
+                        state.written += 1
+                    if time.monotonic() >= next_flush:
+                        next_flush = time.monotonic() + self._flush_period
+                        with self._writer_lock:
+                            self._update_loss_metadata()
+                            self._writer.flush()
+            except Exception as err:   # noqa: B902 - disk full, I/O error: stop and report
+                reason = getattr(err, 'strerror', None) or str(err)
+                where = getattr(err, 'filename', None) or self._writer.mcap_path
+                self._error = f'{where}: {reason}'
+                self._stop_taking.set()
+                self._writer.abort()
+
+        def _update_loss_metadata(self):
+            loss = {s.name: s.loss() for s in self._take_list}
+            self._writer.set_custom_data(LOSS_KEY, json.dumps(loss, sort_keys=True))
+
+        # -- status -------------------------------------------------------------------------
+        @property
+        def error(self):
+            """Return the write error that stopped the recording, or None."""
+            return self._error
+
+        def _status_key(self):
+            return (self._state, self._error,
+                    tuple((s.name, self._matched_count(s), s.lost)
+                          for s in self._topics.values()))
+
+        def _matched_count(self, state):
+            try:
+                return state.sub.get_publisher_count()
+            except Exception:          # noqa: B902 - destroyed at close
+                return 0
+
+        def _on_change_timer(self):
+            if self._status_key() != self._last_status_key:
+                self.publish_status()
+            for state in self._topics.values():
+                lost = state.lost
+                if lost != self._reported_lost.get(state.name, 0):
+                    self.get_logger().warning(
+                        f'{state.name}: {lost} message(s) lost so far ({state.loss()})')
+                    self._reported_lost[state.name] = lost
+
+        def publish_status(self):
+            """Publish :class:`dob_msgs.msg.RecorderStatus` on ``~/status`` (latched)."""
+            self._last_status_key = self._status_key()
+            msg = RecorderStatus()
+            msg.stamp = wall_stamp()
+            msg.output = self.output
+            msg.state = self._state
+            msg.error = self._error or ''
+            for state in self._topics.values():
+                entry = RecorderTopicStatus()
+                entry.name = state.name
+                entry.type = state.type
+                entry.matched_publishers = self._matched_count(state)
+                entry.received = state.received
+                entry.written = state.written
+                entry.lost = state.lost
+                entry.lost_dds = state.lost_dds
+                entry.lost_sequence = state.lost_sequence
+                entry.lost_queue = state.lost_queue
+                msg.topics.append(entry)
+            msg.received = sum(e.received for e in msg.topics)
+            msg.written = sum(e.written for e in msg.topics)
+            msg.queued = len(self._queue)
+            msg.lost = sum(e.lost for e in msg.topics)
+            self._status_pub.publish(msg)
+
+        def _on_progress_timer(self):
+            counts = {s.name: s.written for s in self._take_list}
+            # /rosout alone does not count as progress: this very line would feed it forever
+            if all(n == self._reported.get(t, 0) for t, n in counts.items() if t != '/rosout'):
+                return
+            parts = [f'{t} {n} (+{n - self._reported.get(t, 0)})'
+                     for t, n in sorted(counts.items())]
+            self._reported = counts
+            self.get_logger().info(f'recorded {sum(counts.values())}: ' + ', '.join(parts)
+                                   + f' (queued {len(self._queue)})')
+
+        # -- shutdown -----------------------------------------------------------------------
+        @property
+        def writer(self):
+            """Return the :class:`~dob_tools.bag.BagWriter` of this recording."""
+            return self._writer
+
+        def close(self):
+            """Take what DDS holds, write it, finish the bag, report; then destroy the node.
+
+            Returns
+            -------
+            str or None
+                The error that ended the recording (bag left recoverable), or None.
+
+            """
+            if self._closed:
+                return self._error
+            self._closed = True
+            self._stop_taking.set()
+            self._taker.join()
+            self._writer_thread.join()
+            if self._error is None:
+                try:
+                    self._update_loss_metadata()
+                    self._writer.set_custom_data(COMPLETE_KEY, 'true')
+                    self._writer.close()
+                    self._state = RecorderStatus.STATE_CLOSED
+                except Exception as err:   # noqa: B902 - disk full at the very end
+                    self._error = (f'{getattr(err, "filename", None) or self.output}: '
+                                   f'{getattr(err, "strerror", None) or err}')
+                    self._writer.abort()
+            if self._error is not None:
+                self._state = RecorderStatus.STATE_FAILED
+            try:
+                self.publish_status()
+            except Exception:          # noqa: B902 - context already down
+                pass
+            counts = {s.name: s.written for s in self._take_list}
+            lost = {s.name: s.loss() for s in self._topics.values() if s.lost}
+            verdict = ('closed' if self._error is None
+                       else 'FAILED (bag left recoverable: dob_bag recover)')
+            print(f'[{NODE_NAME}] {verdict} {self.output}: {sum(counts.values())} messages, '
+                  f'{sum(s.lost for s in self._topics.values())} lost'
+                  + ''.join(f'\n  {t}: {n}' + (f' (lost {lost[t]["lost"]}: {lost[t]})'
+                                               if t in lost else '')
+                            for t, n in sorted(counts.items())), flush=True)
+            self.destroy_node()
+            return self._error
+
+    return RecorderNode
+
+
+_CLASS = []
+
+
+def __getattr__(name):
+    """Build :class:`RecorderNode` on first use (keeps ``import`` free of rclpy)."""
+    if name == 'RecorderNode':
+        if not _CLASS:
+            _CLASS.append(_node_class())
+        return _CLASS[0]
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
 
 
 def main(args=None):
-    """Run the recorder until SIGINT/SIGTERM, then finish the bag."""
-    rclpy.init(args=args)
+    """Run the recorder until SIGINT/SIGTERM, then finish the bag; return the exit status.
+
+    0: bag complete. 1: a write error (one line on stderr; the bag stays recoverable).
+    2: bad parameters or unusable output (one line on stderr, nothing written).
+    """
+    stop = threading.Event()
+
+    def on_signal(signum, frame):
+        stop.set()
+
+    # first thing: also replaces an inherited SIG_IGN (background job of a non-interactive shell)
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, on_signal)
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
+    status = 0
     try:
-        node = RecorderNode()
-        # Bounded waits: with rclpy 7.1.6 a SIGINT that lands between the executor's context check
-        # and its wait can leave an unbounded wait asleep for good (seen in our shutdown tests).
-        executor = SingleThreadedExecutor()   # raw subscriptions with message info
+        try:
+            node = __getattr__('RecorderNode')()
+        except (ValueError, OSError) as err:
+            print(f'recorder_node: {err}', file=sys.stderr, flush=True)
+            return 2
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.25)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass                    # SIGINT/SIGTERM: the context is already down
+        while not stop.is_set() and node.error is None and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        executor.remove_node(node)
+        error = node.close()
+        node = None
+        if error is not None:
+            print(f'recorder_node: write error, recording stopped: {error}', file=sys.stderr,
+                  flush=True)
+            status = 1
     finally:
         if node is not None:
-            node.close()        # drain, finish MCAP + metadata.yaml, then destroy_node()
+            node.close()
         rclpy.try_shutdown()
+    return status
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

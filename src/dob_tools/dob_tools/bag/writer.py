@@ -11,6 +11,14 @@ channel per topic whose metadata holds ``offered_qos_profiles`` (YAML text of th
 ``topic_type_hash``; ``metadata.yaml`` lists the same QoS dicts, so readers that compare the two
 (rosbags) see the same profiles.
 
+Library use: the MCAP file is written by the ``mcap`` Writer (records, chunking, compression,
+indexes, statistics, summary, CRCs). Hand-written here, because no pinned library offers it
+separately: ``metadata.yaml`` (``rosbags.rosbag2.Writer`` builds it only inside its own
+``close()`` and owns the MCAP file too, keeping every chunk's index in memory until then, so it
+cannot flush a crash-recoverable file periodically) and the QoS dicts of :func:`qos_dict` (the
+v9 form rosbags' ``parse_qos`` reads back; tested). ``mcap_ros2.writer.Writer`` writes no
+channel metadata (no QoS), so rosbag2 and rosbags would not see the topics' QoS.
+
 Durability: :meth:`BagWriter.flush` ends the current chunk, writes it and its message indexes to
 the file and flushes the file object to the OS, then rewrites ``metadata.yaml``. After a SIGKILL
 the file has no summary and no footer: every message written before the last flush is in complete
@@ -121,8 +129,11 @@ class BagWriter:
     Notes
     -----
     ``metadata.yaml`` is written when the bag is opened (no topics), on every :meth:`flush`
-    (counts of what is in the file) and on :meth:`close`, each time atomically (write + rename).
-    Not thread-safe: call it from one thread.
+    (counts of what is in the file) and on :meth:`close`, each time atomically (write + rename),
+    with the ``custom_data`` set by :meth:`set_custom_data`. Not thread-safe: call it from one
+    thread. An ``OSError`` while writing (disk full, I/O error) propagates; the file then holds
+    every chunk of the last successful :meth:`flush`, and :meth:`abort` closes it without a
+    summary, for :func:`dob_tools.bag.recover.recover_bag`.
 
     """
 
@@ -146,6 +157,7 @@ class BagWriter:
         self._end_ns = None
         self._count = 0
         self._closed = False
+        self._custom_data = {}
         compressions = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                         'none': CompressionType.NONE}
         self._file = open(self.mcap_path, 'wb')
@@ -246,6 +258,19 @@ class BagWriter:
                                                                         log_time_ns)
         self._end_ns = log_time_ns if self._end_ns is None else max(self._end_ns, log_time_ns)
 
+    def set_custom_data(self, key, value):
+        """Set one ``custom_data`` entry of ``metadata.yaml`` (rosbag2: string to string).
+
+        Written with the next :meth:`flush` or :meth:`close` (also into the MCAP ``rosbag2``
+        metadata record at close).
+        """
+        self._custom_data[str(key)] = str(value)
+
+    @property
+    def custom_data(self):
+        """Return a copy of the ``custom_data`` entries."""
+        return dict(self._custom_data)
+
     def flush(self):
         """End the current chunk, hand everything to the OS and rewrite ``metadata.yaml``.
 
@@ -277,6 +302,19 @@ class BagWriter:
         self._file.close()
         self._closed = True
         self.write_metadata()
+
+    def abort(self):
+        """Close the file without a summary (after a write error): recoverable, not readable.
+
+        Never raises; what the last :meth:`flush` wrote stays in the file.
+        """
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._file.close()
+        except OSError:
+            pass
 
     @property
     def closed(self):
@@ -327,13 +365,18 @@ class BagWriter:
                 'duration': {'nanoseconds': duration},
                 'message_count': self._count,
             }],
-            'custom_data': None,
+            'custom_data': dict(self._custom_data) or None,
             'ros_distro': self.ros_distro,
         }}
 
     def write_metadata(self):
         """Write ``metadata.yaml`` atomically (temporary file, then rename)."""
         tmp = f'{self.metadata_path}.tmp.{os.getpid()}.{time.monotonic_ns()}'
-        with open(tmp, 'w', encoding='utf-8') as f:
-            f.write(_dump(self.metadata()))
-        os.replace(tmp, self.metadata_path)
+        try:
+            with open(tmp, 'w', encoding='utf-8') as f:
+                f.write(_dump(self.metadata()))
+            os.replace(tmp, self.metadata_path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.remove(tmp)      # the previous metadata.yaml stays as it was
+            raise

@@ -1,0 +1,154 @@
+# dob_tools/bag/cli.py - ``dob_bag``: info, play, recover for rosbag2-compatible bags.
+"""``dob_bag info|play|recover``: the rosbag2 basics where ``ros2 bag`` is not installed.
+
+- ``dob_bag info BAG``: files, size, storage, duration, start/end, per-topic type, count and
+  QoS, and the recorder's loss report (``dob_tools.bag.loss``);
+- ``dob_bag play BAG [--topics T ...] [--rate R] [--clock HZ] [--delay S]
+  [--wait-for-subscribers S]``: republish (see :mod:`dob_tools.bag.play`);
+- ``dob_bag recover BAG ...``: make a killed recording complete (see :mod:`dob_tools.bag.recover`).
+
+Bad input (missing bag, not a bag, corrupt file, bad arguments) ends with one line naming the
+file and the reason and a non-zero status (1 for a bad bag, 2 for bad arguments).
+"""
+
+import argparse
+import sys
+import time
+
+from dob_tools.bag.loss import BagLossError, read_loss
+from dob_tools.bag.reader import BagError, open_bag
+
+__all__ = ['info_text', 'main']
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line and status 2."""
+
+    def error(self, message):
+        self.exit(2, f'{self.prog}: error: {message} (see {self.prog} --help)\n')
+
+
+def _size(n):
+    for unit in ('B', 'KiB', 'MiB', 'GiB'):
+        if n < 1024 or unit == 'GiB':
+            return f'{n:.1f} {unit}' if unit != 'B' else f'{n} B'
+        n /= 1024.0
+    return f'{n} B'
+
+
+def _time(ns):
+    if not ns:
+        return '-'
+    return (time.strftime('%b %d %Y %H:%M:%S', time.gmtime(ns // 10**9))
+            + f'.{ns % 10**9 // 10**6:03d} UTC ({ns / 1e9:.9f})')
+
+
+def _qos_short(profiles):
+    if not profiles:
+        return '-'
+    out = sorted({f'{p.get("reliability", "?")}/{p.get("durability", "?")}' for p in profiles})
+    return ', '.join(out) + f' ({len(profiles)} publisher(s))'
+
+
+def info_text(path):
+    """Return the ``dob_bag info`` report of a bag as text (raises BagError / BagLossError)."""
+    bag = open_bag(path)
+    loss = read_loss(bag)
+    lines = [
+        f'Files:             {", ".join(bag.files)}',
+        f'Bag size:          {_size(bag.size_bytes)}',
+        f'Storage id:        {bag.storage}',
+        f'ROS distro:        {bag.ros_distro or "-"}',
+        f'Duration:          {bag.duration_ns / 1e9:.9f} s',
+        f'Start:             {_time(bag.start_ns)}',
+        f'End:               {_time(bag.end_ns)}',
+        f'Messages:          {bag.message_count}',
+        'Topic information:',
+    ]
+    width = max((len(t) for t in bag.topics), default=0)
+    for t in bag.topics.values():
+        lost = f' | Lost: {loss.lost(t.name)}' if loss.known else ''
+        lines.append(f'  {t.name:<{width}} | Type: {t.type} | Count: {t.count}{lost} | '
+                     f'Serialization: {t.serialization_format} | QoS: {_qos_short(t.qos)}')
+    if not loss.known:
+        lines.append('Loss report:       none (not recorded by dob_tools recorder_node): '
+                     'loss unknown')
+    else:
+        state = {True: 'closed normally', False: 'NOT closed normally',
+                 None: 'unknown'}[loss.complete]
+        lines.append(f'Loss report:       {loss.total} message(s) lost; recording {state}'
+                     + (f'; recovered: {loss.recovered}' if loss.recovered else ''))
+        for name, counts in loss.topics.items():
+            if int(counts.get('lost', 0)):
+                lines.append(f'  {name}: {counts}')
+        lines.append(f'  detection: {loss.detection}')
+    return '\n'.join(lines)
+
+
+def _info(args):
+    status = 0
+    for path in args.bags:
+        try:
+            print(info_text(path), flush=True)
+        except (BagError, BagLossError) as err:
+            print(f'error: {err}', file=sys.stderr, flush=True)
+            status = 1
+    return status
+
+
+def _play(args):
+    from dob_tools.bag.play import play
+    if not args.rate > 0.0:
+        print(f'dob_bag play: error: --rate must be > 0, got {args.rate}', file=sys.stderr)
+        return 2
+    if args.clock is not None and not args.clock > 0.0:
+        print(f'dob_bag play: error: --clock must be > 0 Hz, got {args.clock}', file=sys.stderr)
+        return 2
+    try:
+        play(args.bag, topics=args.topics, rate=args.rate, clock_hz=args.clock,
+             delay=args.delay, wait_for_subscribers=args.wait_for_subscribers,
+             out=lambda text: print(text, flush=True))
+    except BagError as err:
+        print(f'error: {err}', file=sys.stderr, flush=True)
+        return 1
+    return 0
+
+
+def main(argv=None):
+    """Run ``dob_bag``; return the exit status."""
+    parser = _Parser(prog='dob_bag', description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest='command', metavar='{info,play,recover}',
+                                parser_class=_Parser)
+    p_info = sub.add_parser('info', help='topics, types, counts, duration, loss report')
+    p_info.add_argument('bags', nargs='+', help='bag directories or .mcap files')
+    p_play = sub.add_parser('play', help='republish a bag')
+    p_play.add_argument('bag', help='bag directory or .mcap file')
+    p_play.add_argument('--topics', nargs='+', help='only these topics')
+    p_play.add_argument('--rate', type=float, default=1.0, help='speed factor (default 1)')
+    p_play.add_argument('--clock', type=float, metavar='HZ', nargs='?', const=40.0,
+                        help='publish /clock with the bag time (default 40 Hz)')
+    p_play.add_argument('--delay', type=float, default=0.0,
+                        help='seconds to wait after creating the publishers')
+    p_play.add_argument('--wait-for-subscribers', type=float, default=0.0, metavar='S',
+                        help='wait up to S s until every topic has a subscriber')
+    p_rec = sub.add_parser('recover', help='make a killed recording complete')
+    p_rec.add_argument('bags', nargs='+', help='bag directories (or their .mcap files)')
+    p_rec.add_argument('--keep-original', action='store_true',
+                       help='keep the cut-off file as <bag>_0.mcap.orig (hard link)')
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.error('a command is required: info, play or recover')
+    try:
+        if args.command == 'info':
+            return _info(args)
+        if args.command == 'play':
+            return _play(args)
+        from dob_tools.bag.recover import main as recover_main
+        argv_rec = list(args.bags) + (['--keep-original'] if args.keep_original else [])
+        return recover_main(argv_rec)
+    except BrokenPipeError:
+        return 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

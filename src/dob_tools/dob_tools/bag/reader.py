@@ -1,0 +1,296 @@
+# dob_tools/bag/reader.py - open any rosbag2-compatible bag with a library (ROS-free).
+"""Open a rosbag2 bag (MCAP or SQLite 3 storage) or a bare ``.mcap`` file, written by anyone.
+
+MCAP storage is read with the ``mcap`` library (summary, statistics, channels' QoS metadata,
+messages in log-time order); SQLite 3 storage with ``rosbags``. ``rosbags`` is not used for MCAP
+because it yields no message, silently, for a topic whose QoS in ``metadata.yaml`` differs from
+the channel's (a bag edited or written by another tool would look empty).
+
+Every problem with the input (missing path, not a bag, torn or corrupt file) is a
+:class:`BagError` whose text is one line naming the file and the reason.
+"""
+
+import os
+
+import yaml
+
+__all__ = ['Bag', 'BagError', 'open_bag', 'TopicInfo']
+
+
+class BagError(Exception):
+    """A bag that cannot be read: one line naming the file and the reason."""
+
+
+class TopicInfo:
+    """One topic of a bag: name, type, message count, offered QoS (list of v9 dicts)."""
+
+    __slots__ = ('name', 'type', 'count', 'qos', 'serialization_format')
+
+    def __init__(self, name, type_name, count, qos, serialization_format='cdr'):
+        self.name = name
+        self.type = type_name
+        self.count = int(count)
+        self.qos = list(qos or [])
+        self.serialization_format = serialization_format
+
+    def __repr__(self):
+        """Return ``TopicInfo(name, type, count)``."""
+        return f'TopicInfo({self.name!r}, {self.type!r}, {self.count})'
+
+
+def _parse_qos(text):
+    """Return the QoS list of an ``offered_qos_profiles`` value (YAML text or list)."""
+    if isinstance(text, list):
+        return text
+    if not text:
+        return []
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return []
+    return value if isinstance(value, list) else []
+
+
+def _load_metadata(path):
+    """Return ``rosbag2_bagfile_information`` of ``<dir>/metadata.yaml``, or None if absent."""
+    meta_path = os.path.join(path, 'metadata.yaml')
+    if not os.path.exists(meta_path):
+        return None
+    try:
+        with open(meta_path, encoding='utf-8') as f:
+            info = yaml.safe_load(f)['rosbag2_bagfile_information']
+        if not isinstance(info, dict):
+            raise TypeError('not a mapping')
+        return info
+    except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError) as err:
+        raise BagError(f'{meta_path}: not a rosbag2 metadata.yaml '
+                       f'({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ""})'
+                       ) from None
+
+
+class Bag:
+    """An open bag; see :func:`open_bag`.
+
+    Attributes
+    ----------
+    path : str
+        What was opened (directory or ``.mcap`` file).
+    storage : str
+        ``'mcap'`` or ``'sqlite3'``.
+    files : list of str
+        Absolute paths of the storage files.
+    topics : dict
+        ``{name: TopicInfo}`` in file order.
+    start_ns, end_ns : int
+        Log time of the first and last message (0 if empty).
+    custom_data : dict
+        ``custom_data`` of the bag's metadata (``{}`` if none).
+    ros_distro : str
+        As recorded (``''`` if unknown).
+
+    """
+
+    def __init__(self, path, storage, files, topics, start_ns, end_ns, custom_data,
+                 ros_distro, metadata=None):
+        self.path = path
+        self.storage = storage
+        self.files = files
+        self.topics = topics
+        self.start_ns = start_ns
+        self.end_ns = end_ns
+        self.custom_data = dict(custom_data or {})
+        self.ros_distro = ros_distro or ''
+        self.metadata = metadata
+
+    @property
+    def message_count(self):
+        """Return the number of messages of every topic."""
+        return sum(t.count for t in self.topics.values())
+
+    @property
+    def duration_ns(self):
+        """Return ``end_ns - start_ns``."""
+        return max(0, self.end_ns - self.start_ns)
+
+    @property
+    def size_bytes(self):
+        """Return the total size of the storage files."""
+        return sum(os.path.getsize(f) for f in self.files)
+
+    def messages(self, topics=None):
+        """Yield ``(topic, log_time_ns, publish_time_ns, data)`` in log-time order.
+
+        Parameters
+        ----------
+        topics : iterable of str, optional
+            Only these topics (default all).
+
+        Raises
+        ------
+        BagError
+            If a file turns out to be corrupt while reading.
+
+        """
+        wanted = None if topics is None else set(topics)
+        if self.storage == 'sqlite3':
+            yield from self._sqlite_messages(wanted)
+            return
+        from mcap.exceptions import McapError
+        from mcap.reader import make_reader
+        for path in self.files:
+            try:
+                with open(path, 'rb') as f:
+                    reader = make_reader(f)
+                    for _, channel, message in reader.iter_messages(
+                            topics=None if wanted is None else sorted(wanted),
+                            log_time_order=True):
+                        yield channel.topic, message.log_time, message.publish_time, \
+                            message.data
+            except (McapError, OSError, ValueError, EOFError) as err:
+                raise BagError(f'{path}: cannot read messages ({type(err).__name__}: '
+                               f'{_first_line(err)})') from None
+
+    def _sqlite_messages(self, wanted):
+        from rosbags.rosbag2 import Reader
+        with Reader(self.path) as reader:
+            conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
+            for conn, stamp, raw in reader.messages(connections=conns):
+                yield conn.topic, stamp, stamp, bytes(raw)
+
+
+def _first_line(err):
+    text = str(err)
+    return text.splitlines()[0] if text else type(err).__name__
+
+
+def _read_mcap_summary(path):
+    """Return (topics, start, end, custom_data, ros_distro) of one complete MCAP file."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+    try:
+        with open(path, 'rb') as f:
+            magic = f.read(8)
+            if magic[:5] != b'\x89MCAP':
+                raise BagError(f'{path}: not an MCAP file (bad magic)')
+            f.seek(-8, os.SEEK_END)
+            if f.read(8) != b'\x89MCAP0\r\n':
+                raise BagError(f'{path}: incomplete MCAP file (no footer: writer killed or '
+                               f'disk full?) - run: dob_bag recover '
+                               f'{os.path.dirname(path) or "."}')
+            f.seek(0)
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            if summary is None:
+                raise BagError(f'{path}: incomplete MCAP file (no summary; writer killed?) - '
+                               f'run: dob_bag recover {os.path.dirname(path) or "."}')
+            stats = summary.statistics
+            counts = dict(stats.channel_message_counts) if stats else {}
+            topics = {}
+            for cid, ch in summary.channels.items():
+                schema = summary.schemas.get(ch.schema_id)
+                info = topics.get(ch.topic)
+                if info is None:
+                    topics[ch.topic] = TopicInfo(
+                        ch.topic, schema.name if schema else '', counts.get(cid, 0),
+                        _parse_qos(ch.metadata.get('offered_qos_profiles', '')),
+                        ch.message_encoding)
+                else:
+                    info.count += counts.get(cid, 0)
+            start = stats.message_start_time if stats and stats.message_count else 0
+            end = stats.message_end_time if stats and stats.message_count else 0
+            custom, distro = {}, ''
+            try:
+                for record in reader.iter_metadata():
+                    if record.name == 'rosbag2':
+                        distro = record.metadata.get('ROS_DISTRO', '')
+                        meta = yaml.safe_load(record.metadata.get('serialized_metadata', ''))
+                        if isinstance(meta, dict):
+                            custom = meta.get('custom_data') or {}
+            except (McapError, yaml.YAMLError, ValueError):
+                pass
+            return topics, start, end, custom, distro
+    except BagError:
+        raise
+    except FileNotFoundError:
+        raise BagError(f'{path}: no such file') from None
+    except (McapError, OSError, ValueError, EOFError, KeyError) as err:
+        raise BagError(f'{path}: corrupt MCAP file ({type(err).__name__}: '
+                       f'{_first_line(err)})') from None
+
+
+def open_bag(path):
+    """Open a bag directory or a bare ``.mcap`` file (reads the summary, not the messages).
+
+    Parameters
+    ----------
+    path : str
+        A rosbag2 bag directory (``metadata.yaml`` + storage files; a directory without
+        ``metadata.yaml`` but with exactly one ``.mcap`` file is accepted too) or an ``.mcap``
+        file.
+
+    Returns
+    -------
+    Bag
+
+    Raises
+    ------
+    BagError
+        One line naming the file and the reason: missing, not a bag, incomplete (no summary:
+        run ``dob_bag recover``), corrupt, unsupported storage.
+
+    """
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise BagError(f'{path}: no such file or directory')
+    if os.path.isfile(path):
+        topics, start, end, custom, distro = _read_mcap_summary(path)
+        return Bag(path, 'mcap', [os.path.abspath(path)], topics, start, end, custom, distro)
+    info = _load_metadata(path)
+    if info is None:
+        found = sorted(n for n in os.listdir(path) if n.endswith('.mcap'))
+        if len(found) != 1:
+            raise BagError(f'{path}: not a bag (no metadata.yaml and {len(found)} .mcap files)')
+        file_path = os.path.join(path, found[0])
+        topics, start, end, custom, distro = _read_mcap_summary(file_path)
+        return Bag(path, 'mcap', [os.path.abspath(file_path)], topics, start, end, custom,
+                   distro)
+    storage = str(info.get('storage_identifier', ''))
+    rel = info.get('relative_file_paths') or []
+    files = [os.path.abspath(os.path.join(path, r)) for r in rel]
+    missing = [f for f in files if not os.path.isfile(f)]
+    if not files or missing:
+        raise BagError(f'{path}: storage file missing: {missing[0] if missing else "(none)"}')
+    custom = info.get('custom_data') or {}
+    distro = info.get('ros_distro', '')
+    if storage == 'mcap':
+        topics, start, end = {}, None, None
+        for f in files:
+            t_f, s_f, e_f, _, d_f = _read_mcap_summary(f)
+            for name, t in t_f.items():
+                if name in topics:
+                    topics[name].count += t.count
+                else:
+                    topics[name] = t
+            if t_f and any(t.count for t in t_f.values()):
+                start = s_f if start is None else min(start, s_f)
+                end = e_f if end is None else max(end, e_f)
+            distro = distro or d_f
+        return Bag(path, 'mcap', files, topics, start or 0, end or 0, custom, distro, info)
+    if storage == 'sqlite3':
+        from rosbags.rosbag2 import Reader
+        from rosbags.rosbag2.errors import ReaderError
+        from rosbags.rosbag2.metadata import dump_qos_v9
+        try:
+            with Reader(path) as reader:
+                topics = {}
+                for c in reader.connections:
+                    topics[c.topic] = TopicInfo(
+                        c.topic, c.msgtype, c.msgcount,
+                        dump_qos_v9(list(c.ext.offered_qos_profiles)),
+                        c.ext.serialization_format)
+                start, end = (reader.start_time, reader.end_time) if reader.message_count \
+                    else (0, 0)
+        except (ReaderError, OSError, ValueError) as err:
+            raise BagError(f'{path}: cannot read sqlite3 bag ({_first_line(err)})') from None
+        return Bag(path, 'sqlite3', files, topics, start, end, custom, distro, info)
+    raise BagError(f'{path}: unsupported storage {storage!r} (mcap and sqlite3 are)')
