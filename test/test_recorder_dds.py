@@ -167,7 +167,7 @@ def test_sigkill_keeps_everything_up_to_the_last_flush(tmp_path):
             pass
     _, _, salvage, complete = read_salvageable(bag / 'sigkill_0.mcap')
     assert not complete and len(salvage) >= n1
-    counts = recover_bag(bag)
+    counts = recover_bag(bag).counts
     messages, info, _ = read_bag(bag)
     kept = len(messages['/joint_states'])
     assert counts == {'/joint_states': kept} and info['/joint_states'][1] == kept

@@ -13,6 +13,7 @@ from rosbags.typesys import get_typestore, Stores
 from rosbags.typesys.msg import get_types_from_msg
 import yaml
 
+from dob_tools.bag.reader import BagError
 from dob_tools.bag.recover import read_salvageable, recover_bag
 from dob_tools.bag.writer import BagWriter, qos_dict
 
@@ -203,7 +204,7 @@ def test_flush_makes_everything_written_so_far_recoverable(tmp_path):
     schemas, channels, messages, complete = read_salvageable(killed / 'live_0.mcap')
     assert not complete and len(messages) == 14 and len(channels) == 2
     # ... and recovery makes a complete bag of exactly the flushed messages
-    assert recover_bag(killed) == {'/joint_states': 10, '/dob/controller_state': 4}
+    assert recover_bag(killed).counts == {'/joint_states': 10, '/dob/controller_state': 4}
     msgs, counts = rosbags_messages(killed)
     assert counts == {'/joint_states': 10, '/dob/controller_state': 4}
     for i, got in enumerate(msgs['/joint_states']):
@@ -233,8 +234,13 @@ def test_recovery_of_a_torn_file_keeps_a_prefix_of_whole_chunks(tmp_path):
         dest = tmp_path / f'cut{k}' / 'torn'
         shutil.copytree(bag, dest)
         (dest / 'torn_0.mcap').write_bytes(data[:cut])
-        counts = recover_bag(dest)
-        assert counts == ({'/joint_states': expected} if expected is not None else {}), cut
+        if expected is None:            # nothing to salvage: refused, the file left as it was
+            with pytest.raises(BagError, match='not an MCAP file'):
+                recover_bag(dest)
+            assert (dest / 'torn_0.mcap').read_bytes() == data[:cut]
+            continue
+        result = recover_bag(dest)
+        assert result.changed and result.counts == {'/joint_states': expected}, cut
         msgs, _ = rosbags_messages(dest)
         for i, got in enumerate(msgs.get('/joint_states', [])):
             check_joint_state(got, i)
@@ -245,5 +251,8 @@ def test_recovering_a_closed_bag_changes_nothing_readable(tmp_path):
     bag = tmp_path / 'ok'
     write_sample_bag(bag)
     before = rosbags_messages(bag)[1]
-    assert recover_bag(bag) == before
+    mtime = os.stat(bag / 'ok_0.mcap').st_mtime_ns
+    result = recover_bag(bag)
+    assert result.counts == before and not result.changed
+    assert os.stat(bag / 'ok_0.mcap').st_mtime_ns == mtime
     assert rosbags_messages(bag)[1] == before

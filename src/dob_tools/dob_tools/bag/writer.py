@@ -38,6 +38,7 @@ __all__ = ['BagWriter', 'DURATION_INFINITE_NS', 'METADATA_VERSION', 'qos_dict']
 METADATA_VERSION = 9
 DURATION_INFINITE_NS = 2**63 - 1      # RMW_DURATION_INFINITE
 _LIBRARY = 'dob_tools.bag'
+_open_file = open       # every file this module writes is opened here (fault-injection seam)
 
 
 def _duration(ns):
@@ -160,7 +161,7 @@ class BagWriter:
         self._custom_data = {}
         compressions = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                         'none': CompressionType.NONE}
-        self._file = open(self.mcap_path, 'wb')
+        self._file = _open_file(self.mcap_path, 'wb')
         self._mcap = Writer(self._file, chunk_size=chunk_size,
                             compression=compressions[compression])
         self._mcap.start(profile='ros2', library=_LIBRARY)
@@ -373,7 +374,7 @@ class BagWriter:
         """Write ``metadata.yaml`` atomically (temporary file, then rename)."""
         tmp = f'{self.metadata_path}.tmp.{os.getpid()}.{time.monotonic_ns()}'
         try:
-            with open(tmp, 'w', encoding='utf-8') as f:
+            with _open_file(tmp, 'w', encoding='utf-8') as f:
                 f.write(_dump(self.metadata()))
             os.replace(tmp, self.metadata_path)
         except BaseException:
