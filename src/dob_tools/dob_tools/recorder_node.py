@@ -548,6 +548,7 @@ def main(args=None):
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, on_signal)
     import rclpy
+    from rclpy.exceptions import ParameterException
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
@@ -557,7 +558,7 @@ def main(args=None):
     try:
         try:
             node = __getattr__('RecorderNode')()
-        except (ValueError, OSError) as err:
+        except (ValueError, OSError, ParameterException) as err:
             print(f'recorder_node: {err}', file=sys.stderr, flush=True)
             return 2
         executor = SingleThreadedExecutor()
