@@ -230,7 +230,7 @@ def test_info_reads_bags_written_by_another_tool(tmp_path, storage):
     bag = tmp_path / 'other'
     _rosbags_bag(bag, storage)
     text = info_text(bag)
-    assert '/js | Type: sensor_msgs/msg/JointState | Count: 24' in text
+    assert 'Topic: /js | Type: sensor_msgs/msg/JointState | Count: 24' in text
     assert 'Messages:          24' in text
     assert 'loss unknown' in text
     loaded = open_bag(bag)

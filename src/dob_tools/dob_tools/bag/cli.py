@@ -65,11 +65,11 @@ def info_text(path):
         f'Messages:          {bag.message_count}',
         'Topic information:',
     ]
-    width = max((len(t) for t in bag.topics), default=0)
     for t in bag.topics.values():
         lost = f' | Lost: {loss.lost(t.name)}' if loss.known else ''
-        lines.append(f'  {t.name:<{width}} | Type: {t.type} | Count: {t.count}{lost} | '
-                     f'Serialization: {t.serialization_format} | QoS: {_qos_short(t.qos)}')
+        lines.append(f'  Topic: {t.name} | Type: {t.type} | Count: {t.count}{lost} | '
+                     f'Serialization Format: {t.serialization_format} | '
+                     f'QoS: {_qos_short(t.qos)}')
     if not loss.known:
         lines.append('Loss report:       none (not recorded by dob_tools recorder_node): '
                      'loss unknown')
