@@ -77,3 +77,28 @@ def test_timeout_names_the_missing_topics(tmp_path, rclpy_context):
     with pytest.raises(TimeoutError, match=r'/ready_c \(no recorder status yet\)'):
         wait_recorder_ready(node, ['/ready_c'], timeout_s=1.0, recorder='/no_such_recorder')
     assert rec.stop(signal.SIGINT) == 0, rec.log()
+
+
+def test_dob_bag_ready_for_shell_scripts(tmp_path, rclpy_context):
+    import subprocess
+    from sensor_msgs.msg import JointState
+
+    from ros_harness import ros_env
+    rec = NodeProcess([installed_executable('dob_tools', 'recorder_node'), '--ros-args',
+                       '-p', f'output:={tmp_path / "s"}', '-p', 'topics:=[/ready_f]'],
+                      name='recorder')
+    node = rclpy.create_node('ready_pub', context=rclpy_context)
+    node.create_publisher(JointState, '/ready_f', 10)
+    dob_bag = installed_executable('dob_tools', 'dob_bag')
+    ok = subprocess.run([dob_bag, 'ready', '/ready_f', '--timeout', '60'],
+                        capture_output=True, text=True, env=ros_env())
+    assert ok.returncode == 0, ok.stderr
+    assert 'recorder /dob_recorder ready: /ready_f' in ok.stdout
+    bad = subprocess.run([dob_bag, 'ready', '/ready_f', '/ready_g', '--timeout', '3'],
+                         capture_output=True, text=True, env=ros_env())
+    assert bad.returncode == 1
+    lines = bad.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(
+        'error: recorder /dob_recorder not ready after 3.0 s: ')
+    assert '/ready_g (no publisher in the ROS graph)' in lines[0]
+    assert rec.stop(signal.SIGINT) == 0, rec.log()

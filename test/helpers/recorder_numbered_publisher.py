@@ -1,11 +1,13 @@
 """Publish numbered JointState messages at a fixed rate once the recorder matched, then exit.
 
 Usage: recorder_numbered_publisher.py <topic> <rate_hz> <count> [--depth N] [--burst]
+                                      [--batch B]
 Message i has ``header.frame_id = str(i)`` and ``header.stamp`` = i periods after a fixed start.
 Reliable, keep_last(depth) (default 10, as the loop's publishers). Waits until a subscription is
 matched, publishes on an absolute schedule (a late tick is caught up at once, so the count is
-exact), ``--burst`` publishes as fast as possible. Waits for every sample to be acknowledged (or
-10 s) and prints ``published <count> late <ticks published more than 1 ms late>``.
+exact), ``--burst`` publishes as fast as possible, ``--batch B`` publishes B messages per tick
+(rate_hz / B ticks per second). Waits for every sample to be acknowledged (or 10 s) and prints
+``published <count> late <ticks more than 1 ms late> elapsed <s from first to last publish>``.
 SIGINT/SIGTERM stop it early; it then prints ``published <n> (stopped)``.
 """
 
@@ -29,6 +31,7 @@ def main():
     parser.add_argument('count', type=int)
     parser.add_argument('--depth', type=int, default=10)
     parser.add_argument('--burst', action='store_true')
+    parser.add_argument('--batch', type=int, default=1)
     args = parser.parse_args()
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('recorder_numbered_publisher')
@@ -52,7 +55,7 @@ def main():
     for i in range(args.count):
         if stop:
             break
-        if not args.burst:
+        if not args.burst and i % args.batch == 0:
             due = t0 + i * period
             now = time.perf_counter()
             if due > now:
@@ -65,8 +68,10 @@ def main():
         msg.position[0] = float(i)
         pub.publish(msg)
         sent += 1
+    elapsed = time.perf_counter() - t0
     pub.wait_for_all_acked(rclpy.duration.Duration(seconds=10.0))
-    print(f'published {sent} late {late}' + (' (stopped)' if stop else ''), flush=True)
+    print(f'published {sent} late {late} elapsed {elapsed:.3f}' + (' (stopped)' if stop else ''),
+          flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
 

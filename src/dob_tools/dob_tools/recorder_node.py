@@ -35,8 +35,8 @@ NODE_NAME = 'dob_recorder'
 SUBSCRIPTION_DEPTH = 10000      # keep_last depth of every recording subscription (10 s at 1 kHz)
 STATUS_PERIOD = 1.0             # [s] ~/status also on every change of matched counts or losses
 TAKE_PERIOD = 0.002             # [s] the taker sleeps this long when every queue was empty
-DETECTION = ('dds_message_lost_events; publication sequence gaps while one publisher is '
-             'matched; queue overflow')
+DETECTION = ('dds_message_lost_events; publication sequence gaps on topics that never had more '
+             'than one publisher; queue overflow')
 
 
 def _normalize(name):
@@ -47,7 +47,7 @@ class _TopicState:
     """Counters of one recorded topic (taker thread writes, others read)."""
 
     __slots__ = ('name', 'type', 'sub', 'received', 'written', 'lost_dds', 'lost_sequence',
-                 'lost_queue', 'last_seq')
+                 'lost_queue', 'last_seq', 'multi')
 
     def __init__(self, name, type_name, sub):
         self.name = name
@@ -59,6 +59,7 @@ class _TopicState:
         self.lost_sequence = 0
         self.lost_queue = 0
         self.last_seq = None
+        self.multi = False      # ever more than one publisher: sequence numbers interleave
 
     @property
     def lost(self):
@@ -329,9 +330,11 @@ def _node_class():
             for state in self._take_list:
                 sub = state.sub
                 try:
-                    single = sub.get_publisher_count() == 1
+                    count = sub.get_publisher_count()
                 except Exception:     # noqa: B902 - destroyed during shutdown: nothing to take
                     continue
+                if count > 1:
+                    state.multi = True
                 taken = 0
                 while limit is None or taken < limit:
                     try:
@@ -345,13 +348,11 @@ def _node_class():
                     taken += 1
                     self._on_taken(state, data, info)
                 if taken:
-                    # a gap counts only if one publisher was matched before and after the batch
                     try:
-                        single = single and sub.get_publisher_count() == 1
-                    except Exception:  # noqa: B902
-                        single = False
-                    if not single:
-                        state.last_seq = None
+                        if sub.get_publisher_count() > 1:
+                            state.multi = True
+                    except Exception:  # noqa: B902 - destroyed during shutdown
+                        pass
                 total += taken
             return total
 
@@ -360,10 +361,11 @@ def _node_class():
             source = info.get('source_timestamp') or received
             seq = info.get('publication_sequence_number') or 0
             state.received += 1
-            last = state.last_seq
-            if seq and last is not None and seq > last + 1:
-                state.lost_sequence += seq - last - 1
-            state.last_seq = seq or None
+            if not state.multi:
+                last = state.last_seq
+                if seq and last is not None and seq > last + 1:
+                    state.lost_sequence += seq - last - 1
+                state.last_seq = seq or None    # a smaller one: a new publisher, no loss
             if len(self._queue) >= self._max_queue:
                 state.lost_queue += 1
                 return
@@ -533,6 +535,34 @@ def __getattr__(name):
     raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
 
 
+_FASTDDS_SETTINGS = ('FASTDDS_BUILTIN_TRANSPORTS', 'FASTRTPS_DEFAULT_PROFILES_FILE',
+                     'FASTDDS_DEFAULT_PROFILES_FILE', 'RMW_FASTRTPS_USE_QOS_FROM_XML')
+
+
+def use_kernel_buffered_transport(environ=os.environ):
+    """Make this process's Fast DDS participant use UDPv4 instead of shared memory.
+
+    Why: with Fast DDS's shared-memory transport a sample reaches the reader as a reference to
+    the writer's buffer, which the writer recycles once its history (``keep_last(10)`` for the
+    loop's publishers) has moved on; a reader process not scheduled for ~10 samples (10 ms at
+    1 kHz on a loaded machine) then loses them - seen as DDS sample-lost events, sequence gaps
+    and stamp gaps, all equal (benchmarks/bench_recorder.py). Over UDP loopback the kernel's
+    socket buffer holds the samples until the recorder runs. Only the recorder changes; the
+    other nodes keep shared memory among themselves.
+
+    Not applied if the user configured Fast DDS (any of ``FASTDDS_BUILTIN_TRANSPORTS``,
+    ``FASTRTPS_DEFAULT_PROFILES_FILE``, ``FASTDDS_DEFAULT_PROFILES_FILE``,
+    ``RMW_FASTRTPS_USE_QOS_FROM_XML`` set), if ``DOB_RECORDER_TRANSPORT=default``, or if the
+    RMW is not Fast DDS. Returns the transport set, or None.
+    """
+    rmw = environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
+    if (environ.get('DOB_RECORDER_TRANSPORT', '') == 'default' or 'fastrtps' not in rmw
+            or any(k in environ for k in _FASTDDS_SETTINGS)):
+        return None
+    environ['FASTDDS_BUILTIN_TRANSPORTS'] = 'UDPv4'
+    return 'UDPv4'
+
+
 def main(args=None):
     """Run the recorder until SIGINT/SIGTERM, then finish the bag; return the exit status.
 
@@ -547,6 +577,7 @@ def main(args=None):
     # first thing: also replaces an inherited SIG_IGN (background job of a non-interactive shell)
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, on_signal)
+    transport = use_kernel_buffered_transport()
     import rclpy
     from rclpy.exceptions import ParameterException
     from rclpy.executors import SingleThreadedExecutor
@@ -561,6 +592,8 @@ def main(args=None):
         except (ValueError, OSError, ParameterException) as err:
             print(f'recorder_node: {err}', file=sys.stderr, flush=True)
             return 2
+        if transport:
+            node.get_logger().info(f'Fast DDS transport: {transport} (see recorder_node docs)')
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not stop.is_set() and node.error is None and rclpy.ok():

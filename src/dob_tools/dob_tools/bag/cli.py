@@ -5,7 +5,10 @@
   QoS, and the recorder's loss report (``dob_tools.bag.loss``);
 - ``dob_bag play BAG [--topics T ...] [--rate R] [--clock HZ] [--delay S]
   [--wait-for-subscribers S]``: republish (see :mod:`dob_tools.bag.play`);
-- ``dob_bag recover BAG ...``: make a killed recording complete (see :mod:`dob_tools.bag.recover`).
+- ``dob_bag recover BAG ...``: make a killed recording complete (see :mod:`dob_tools.bag.recover`);
+- ``dob_bag ready TOPIC ... [--timeout S] [--recorder NODE]``: wait until a running recorder has
+  matched every publisher of these topics (:func:`dob_tools.bag.readiness.wait_recorder_ready`),
+  for shell scripts that must not start a loop before the recorder holds it.
 
 Bad input (missing bag, not a bag, corrupt file, bad arguments) ends with one line naming the
 file and the reason and a non-zero status (1 for a bad bag, 2 for bad arguments).
@@ -114,10 +117,34 @@ def _play(args):
     return 0
 
 
+def _ready(args):
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from dob_tools.bag.readiness import wait_recorder_ready
+    if not args.timeout > 0.0:
+        print(f'dob_bag ready: error: --timeout must be > 0, got {args.timeout}',
+              file=sys.stderr)
+        return 2
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = rclpy.create_node('dob_bag_ready')
+        try:
+            wait_recorder_ready(node, args.topics, args.timeout, recorder=args.recorder)
+        except TimeoutError as err:
+            print(f'error: {err}', file=sys.stderr, flush=True)
+            return 1
+        print(f'recorder {args.recorder} ready: ' + ', '.join(args.topics), flush=True)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    return 0
+
+
 def main(argv=None):
     """Run ``dob_bag``; return the exit status."""
     parser = _Parser(prog='dob_bag', description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest='command', metavar='{info,play,recover}',
+    sub = parser.add_subparsers(dest='command', metavar='{info,play,recover,ready}',
                                 parser_class=_Parser)
     p_info = sub.add_parser('info', help='topics, types, counts, duration, loss report')
     p_info.add_argument('bags', nargs='+', help='bag directories or .mcap files')
@@ -131,18 +158,25 @@ def main(argv=None):
                         help='seconds to wait after creating the publishers')
     p_play.add_argument('--wait-for-subscribers', type=float, default=0.0, metavar='S',
                         help='wait up to S s until every topic has a subscriber')
+    p_ready = sub.add_parser('ready', help='wait until a recorder matched every publisher')
+    p_ready.add_argument('topics', nargs='+', help='topics that must be recorded')
+    p_ready.add_argument('--timeout', type=float, default=30.0, help='seconds (default 30)')
+    p_ready.add_argument('--recorder', default='/dob_recorder',
+                         help='recorder node name (default /dob_recorder)')
     p_rec = sub.add_parser('recover', help='make a killed recording complete')
     p_rec.add_argument('bags', nargs='+', help='bag directories (or their .mcap files)')
     p_rec.add_argument('--keep-original', action='store_true',
                        help='keep the cut-off file as <bag>_0.mcap.orig (hard link)')
     args = parser.parse_args(argv)
     if args.command is None:
-        parser.error('a command is required: info, play or recover')
+        parser.error('a command is required: info, play, recover or ready')
     try:
         if args.command == 'info':
             return _info(args)
         if args.command == 'play':
             return _play(args)
+        if args.command == 'ready':
+            return _ready(args)
         from dob_tools.bag.recover import main as recover_main
         argv_rec = list(args.bags) + (['--keep-original'] if args.keep_original else [])
         return recover_main(argv_rec)

@@ -1,0 +1,200 @@
+#!/usr/bin/env python3
+"""Recorder benchmark (issue 10.1): zero loss of a running 1 kHz loop under CPU load; ceiling.
+
+1. The loop in real time: ``sim_node`` (realtime, 1 kHz), ``controller_node`` (1 kHz), two
+   numbered 1 kHz topics (reliable; ``/numbered`` keep_last(10) like the loop's publishers,
+   ``/numbered_deep`` keep_last(1000)) side by side, and ``--burners``
+   CPU-bound processes competing for the cores; the recorder records every topic for
+   ``--duration`` simulated seconds (default 60). Figures: every numbered message present?
+   per-topic messages recorded and lost (the recorder's sequence-gap / DDS-event count), gaps in
+   the header stamps of the periodic loop topics (the simulator's own missed steps show up
+   there too), the first recorded stamp of each loop topic.
+2. Throughput ceiling: two numbered topics published at a total rate stepping up
+   (``--rates``) for ``--step`` seconds each (publisher depth 1000, no competing load); the
+   ceiling is the highest total rate the recorder sustained with zero loss (checked by the
+   numbers in the bag and the recorder's report) while the publishers reached that rate.
+
+Printed last: ``throughput ceiling: N msg/s ...``. Run with the workspace sourced
+(``. scripts/env.sh``): ``python benchmarks/bench_recorder.py [--duration 60]``. Every process
+runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and its own ROS_DOMAIN_ID.
+"""
+
+import argparse
+import os
+import re
+import signal
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, '..', 'test'))
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.setdefault('DOB_TEST_DOMAIN_ID', str(os.getpid() % 100 + 1))
+
+from helpers.recorder_test_tools import burn_cpu, frames, numbered  # noqa: E402
+from helpers.recorder_test_tools import start_recorder  # noqa: E402
+import rclpy  # noqa: E402
+from ros_harness import installed_executable, next_domain, NodeProcess  # noqa: E402
+from ros_harness import domain_id, WORKSPACE  # noqa: E402
+
+from dob_tools.bag.loss import read_loss, stamp_gaps  # noqa: E402
+from dob_tools.bag.reader import open_bag  # noqa: E402
+from dob_tools.bag.readiness import wait_recorder_ready  # noqa: E402
+
+PARAMS = os.path.join(WORKSPACE, 'src', 'dob_controller', 'config', 'paper_dob.yaml')
+LOOP_TOPICS = ['/joint_states', '/motor_states', '/clock', '/effort_command']
+
+
+def _published(pub):
+    m = re.search(r'published (\d+) late (\d+) elapsed ([0-9.]+)', pub.log())
+    return (int(m.group(1)), int(m.group(2)), float(m.group(3))) if m else (0, 0, 0.0)
+
+
+def stop_all(procs):
+    for p in procs:
+        p.close()
+
+
+def loop_run(duration, burners, out, env=None):
+    """Record the running loop + numbered 1 kHz topics under CPU load; print the figures."""
+    next_domain()
+    bag = os.path.join(out, 'loop')
+    n = int(round(duration * 1000))
+    procs = burn_cpu(burners)
+    rec = start_recorder(bag, 'progress_period:=10.0', env=env)
+    procs.append(rec)
+    ctl = NodeProcess([installed_executable('dob_controller', 'controller_node'), '--ros-args',
+                       '--params-file', PARAMS, '-p', 'rate_hz:=1000.0',
+                       '-p', 'use_sim_time:=true'], name='controller')
+    procs.append(ctl)
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, domain_id=domain_id())
+    probe = rclpy.create_node('bench_probe', context=ctx)
+    try:
+        wait_recorder_ready(probe, ['/effort_command', '/dob_controller/controller_state'], 60.0)
+        pub = numbered('/numbered', 1000, n)
+        deep = numbered('/numbered_deep', 1000, n, '--depth', '1000')
+        procs += [pub, deep]
+        sim = NodeProcess([installed_executable('flexible_arm_sim', 'sim_node'), '--ros-args',
+                           '-p', 'timing_mode:=realtime', '-p', 'rate_hz:=1000.0',
+                           '-p', f'max_duration:={duration}', '-p', 'exit_at_end:=true'],
+                          name='sim')
+        procs.append(sim)
+        t0 = time.monotonic()
+        print(f'  loop running: {duration:g} s at 1 kHz, {burners} CPU burner(s) ...', flush=True)
+        sim.proc.wait(duration * 3 + 60)
+        pub.proc.wait(60)
+        deep.proc.wait(60)
+        wall = time.monotonic() - t0
+    finally:
+        probe.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    ctl.stop(signal.SIGINT)
+    code = rec.stop(signal.SIGINT)
+    sent, late, _ = _published(pub)
+    sent_deep, late_deep, _ = _published(deep)
+    rec_tail = rec.log().strip().splitlines()[-1:]
+    stop_all(procs)
+    got = frames(bag, '/numbered')
+    got_deep = frames(bag, '/numbered_deep')
+    missing_numbered = n - len(set(got))
+    missing_deep = n - len(set(got_deep))
+    opened = open_bag(bag)
+    loss = read_loss(opened)
+    if code != 0:
+        print(f'  recorder log ends: {rec_tail}')
+    print(f'  wall {wall:.1f} s, recorder exit {code}, bag {opened.message_count} messages '
+          f'({opened.size_bytes / 2**20:.1f} MiB)')
+    print(f'  /numbered: published {sent} (late ticks {late}), in bag {len(got)}, '
+          f'missing {missing_numbered}, in order {got == sorted(got, key=int)} '
+          f'(publisher keep_last(10), as the loop\'s)')
+    print(f'  /numbered_deep: published {sent_deep} (late ticks {late_deep}), in bag '
+          f'{len(got_deep)}, missing {missing_deep} (publisher keep_last(1000))')
+    total_lost = loss.total
+    for name, info in opened.topics.items():
+        line = f'  {name:<36} {info.count:7d} recorded, lost {loss.lost(name)}'
+        if name in LOOP_TOPICS:
+            gaps = stamp_gaps(opened, name, 1_000_000)
+            line += (f', stamp gaps {len(gaps)} ({sum(g for _, g in gaps)} stamps), '
+                     f'first stamp {_first_stamp(opened, name):.3f} s')
+        print(line)
+    print(f'zero-loss figure ({duration:g} s loop + 1 kHz numbered topics, {burners} CPU '
+          f'burner(s)): numbered missing {missing_deep} of {n} with publisher depth 1000, '
+          f'{missing_numbered} of {n} with depth 10; recorder-reported lost {total_lost} over '
+          f'all topics; exit status {code}', flush=True)
+    return missing_deep == 0 and code == 0
+
+
+def _first_stamp(bag, topic):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(bag.files[0], 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, _, _, msg in reader.iter_decoded_messages(topics=[topic]):
+            st = msg.header.stamp if hasattr(msg, 'header') else msg.clock
+            return st.sec + st.nanosec * 1e-9
+    return float('nan')
+
+
+def ceiling_step(rate, seconds, out):
+    """Record two numbered topics at ``rate`` msg/s in total; return (zero loss, achieved)."""
+    next_domain()
+    bag = os.path.join(out, f'rate{rate}')
+    per = rate // 2
+    n = int(per * seconds)
+    rec = start_recorder(bag, 'topics:=[/tp0, /tp1]', 'progress_period:=10.0')
+    batch = max(1, per // 1000)
+    pubs = [numbered(f'/tp{k}', per, n, '--depth', '1000', '--batch', str(batch))
+            for k in range(2)]
+    for p in pubs:
+        p.proc.wait(seconds * 10 + 60)
+    code = rec.stop(signal.SIGINT)
+    results = [_published(p) for p in pubs]
+    stop_all(pubs + [rec])
+    complete = all(frames(bag, f'/tp{k}') == [str(i) for i in range(n)] for k in range(2))
+    lost = read_loss(bag).total
+    achieved = sum(s for s, _, _ in results) / max(max(e for _, _, e in results), 1e-9)
+    ok = complete and lost == 0 and code == 0
+    print(f'  {rate:6d} msg/s offered, {achieved:8.0f} msg/s achieved by the publishers: '
+          f'{"zero loss" if ok else f"LOSS (lost {lost}, complete {complete}, exit {code})"}',
+          flush=True)
+    return ok, achieved
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--duration', type=float, default=60.0, help='loop seconds (60)')
+    parser.add_argument('--burners', type=int, default=1, help='CPU-bound competitors (1)')
+    parser.add_argument('--rates', type=int, nargs='+',
+                        default=[2000, 4000, 8000, 12000, 16000, 24000, 32000])
+    parser.add_argument('--step', type=float, default=6.0, help='seconds per rate (6)')
+    parser.add_argument('--skip-loop', action='store_true')
+    parser.add_argument('--recorder-env', nargs='*', default=[], metavar='K=V',
+                        help='extra environment of the recorder process only')
+    args = parser.parse_args()
+    out = tempfile.mkdtemp(prefix='bench_recorder_')
+    print(f'bench_recorder: bags under {out}; {os.cpu_count()} CPUs', flush=True)
+    if not args.skip_loop:
+        print('1. running loop under CPU load', flush=True)
+        loop_run(args.duration, args.burners, out,
+                 env=dict(kv.split('=', 1) for kv in args.recorder_env) or None)
+    print('2. throughput ceiling (2 topics, publisher depth 1000, no competing load)',
+          flush=True)
+    best, note = 0, '; highest rate tried - a lower bound'
+    for rate in args.rates:
+        ok, achieved = ceiling_step(rate, args.step, out)
+        if not ok:
+            note = f'; {rate} msg/s offered ({achieved:.0f} achieved) lost messages'
+            break
+        best = rate
+        if achieved < 0.95 * rate:
+            note = '; the publishers could not offer more - a lower bound'
+            break
+    print(f'throughput ceiling: {best} msg/s sustained with zero loss ({args.step:g} s steps, '
+          f'keep_last({10000}) subscriptions{note})', flush=True)
+
+
+if __name__ == '__main__':
+    main()
