@@ -109,7 +109,7 @@ def loop_run(duration, burners, out, env=None):
           f'({opened.size_bytes / 2**20:.1f} MiB)')
     print(f'  /numbered: published {sent} (late ticks {late}), in bag {len(got)}, '
           f'missing {missing_numbered}, in order {got == sorted(got, key=int)} '
-          f'(publisher keep_last(10), as the loop\'s)')
+          f'(publisher keep_last(10), as in the loop)')
     print(f'  /numbered_deep: published {sent_deep} (late ticks {late_deep}), in bag '
           f'{len(got_deep)}, missing {missing_deep} (publisher keep_last(1000))')
     total_lost = loss.total

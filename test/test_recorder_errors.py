@@ -61,7 +61,7 @@ def digest(path):
 
 @pytest.fixture
 def tiny_disk(tmp_path):
-    """A 512 KiB tmpfs (root only; removed after the test), else skip."""
+    """Mount a 512 KiB tmpfs (root only; removed after the test), else skip."""
     mnt = tmp_path / f'tiny-{uuid.uuid4().hex[:8]}'
     mnt.mkdir()
     if os.geteuid() != 0 or subprocess.run(

@@ -65,7 +65,7 @@ def test_info_and_play_round_trip_every_message(tmp_path):
     assert pub.proc.wait(60) == 0, pub.log()
     assert rec.stop(signal.SIGINT) == 0, rec.log()
     recorded, types, counts = bag_messages(bag)
-    assert counts == {t: 40 for t in TOPICS}
+    assert counts == dict.fromkeys(TOPICS, 40)
     # info: every topic, type and count rosbags sees, plus the loss report
     info = subprocess.run([installed_executable('dob_tools', 'dob_bag'), 'info', str(bag)],
                           capture_output=True, text=True, env=ros_env())
@@ -81,10 +81,9 @@ def test_info_and_play_round_trip_every_message(tmp_path):
     assert got == recorded
     assert all(qos[t] == [['reliable', 'volatile']] for t in TOPICS), qos
     # one topic, 4x faster, with /clock from the bag time
-    got, _, stdout = replay(bag, tmp_path, ['/joint_states=' + types['/joint_states'],
-                                           '/clock=rosgraph_msgs/msg/Clock'],
-                            '--topics', '/joint_states', '/clock', '--rate', '4',
-                            '--clock', '200')
+    specs = ['/joint_states=' + types['/joint_states'], '/clock=rosgraph_msgs/msg/Clock']
+    got, _, stdout = replay(bag, tmp_path, specs, '--topics', '/joint_states', '/clock',
+                            '--rate', '4', '--clock', '200')
     assert 'the recorded /clock is not replayed' in stdout
     assert got['/joint_states'] == recorded['/joint_states']
     assert got.get('/clock'), 'no /clock published'

@@ -5,6 +5,12 @@ The text is the type's ``.msg`` file followed, for every type it depends on (eac
 depth first in order of first use), by a line of 80 ``=``, a line ``MSG: pkg/Type`` and that
 type's ``.msg`` file. The files are looked up as ``share/<pkg>/msg/<Type>.msg`` under each prefix
 of ``AMENT_PREFIX_PATH``, as rosbag2's local message definition source does.
+
+Hand-written on purpose (10.7): ``rosbags.typesys.generate_msgdef`` regenerates the text from
+parsed types (comments and original layout lost) and only for types registered in its store,
+which would have to be parsed from these same files first; ``mcap_ros2.writer`` takes the text
+as given. This module gives rosbag2's exact text for any installed type; ``rosbags`` parses it
+back (tested in ``test_bag_schema.py``).
 """
 
 import os
