@@ -57,14 +57,27 @@ def stop_all(procs):
         p.close()
 
 
-def loop_run(duration, burners, out, env=None):
-    """Record the running loop + numbered 1 kHz topics under CPU load; print the figures."""
+def loop_run(duration, burners, out, env=None, compare=False):
+    """Record the running loop + numbered 1 kHz topics under CPU load; print the figures.
+
+    With ``compare``, a second recorder on Fast DDS shared memory records the same run.
+    """
     next_domain()
-    bag = os.path.join(out, 'loop')
     n = int(round(duration * 1000))
     procs = burn_cpu(burners)
-    rec = start_recorder(bag, 'progress_period:=10.0', env=env)
-    procs.append(rec)
+    recorders = [('UDPv4 (default)', 'dob_recorder', env)]
+    if compare:
+        recorders.append(('shared memory', 'dob_recorder_shm',
+                          dict(env or {}, DOB_RECORDER_TRANSPORT='default')))
+    recs = []
+    for label, name, rec_env in recorders:
+        rec = NodeProcess([installed_executable('dob_tools', 'recorder_node'), '--ros-args',
+                           '-r', f'__node:={name}', '-p', f'output:={os.path.join(out, name)}',
+                           '-p', 'progress_period:=10.0',
+                           '-p', 'exclude:=[/dob_recorder/status, /dob_recorder_shm/status]'],
+                          name=name, env=rec_env)
+        recs.append((label, name, rec))
+        procs.append(rec)
     ctl = NodeProcess([installed_executable('dob_controller', 'controller_node'), '--ros-args',
                        '--params-file', PARAMS, '-p', 'rate_hz:=1000.0',
                        '-p', 'use_sim_time:=true'], name='controller')
@@ -73,9 +86,12 @@ def loop_run(duration, burners, out, env=None):
     rclpy.init(context=ctx, domain_id=domain_id())
     probe = rclpy.create_node('bench_probe', context=ctx)
     try:
-        wait_recorder_ready(probe, ['/effort_command', '/dob_controller/controller_state'], 60.0)
-        pub = numbered('/numbered', 1000, n)
-        deep = numbered('/numbered_deep', 1000, n, '--depth', '1000')
+        for _, name, _ in recs:
+            wait_recorder_ready(probe, ['/effort_command', '/dob_controller/controller_state'],
+                                60.0, recorder='/' + name)
+        subs = ['--subscribers', str(len(recs))]
+        pub = numbered('/numbered', 1000, n, *subs)
+        deep = numbered('/numbered_deep', 1000, n, '--depth', '1000', *subs)
         procs += [pub, deep]
         sim = NodeProcess([installed_executable('flexible_arm_sim', 'sim_node'), '--ros-args',
                            '-p', 'timing_mode:=realtime', '-p', 'rate_hz:=1000.0',
@@ -83,7 +99,8 @@ def loop_run(duration, burners, out, env=None):
                           name='sim')
         procs.append(sim)
         t0 = time.monotonic()
-        print(f'  loop running: {duration:g} s at 1 kHz, {burners} CPU burner(s) ...', flush=True)
+        print(f'  loop running: {duration:g} s at 1 kHz, {burners} CPU burner(s), '
+              f'{len(recs)} recorder(s) ...', flush=True)
         sim.proc.wait(duration * 3 + 60)
         pub.proc.wait(60)
         deep.proc.wait(60)
@@ -92,39 +109,35 @@ def loop_run(duration, burners, out, env=None):
         probe.destroy_node()
         rclpy.try_shutdown(context=ctx)
     ctl.stop(signal.SIGINT)
-    code = rec.stop(signal.SIGINT)
+    codes = [rec.stop(signal.SIGINT) for _, _, rec in recs]
     sent, late, _ = _published(pub)
     sent_deep, late_deep, _ = _published(deep)
-    rec_tail = rec.log().strip().splitlines()[-1:]
     stop_all(procs)
-    got = frames(bag, '/numbered')
-    got_deep = frames(bag, '/numbered_deep')
-    missing_numbered = n - len(set(got))
-    missing_deep = n - len(set(got_deep))
-    opened = open_bag(bag)
-    loss = read_loss(opened)
-    if code != 0:
-        print(f'  recorder log ends: {rec_tail}')
-    print(f'  wall {wall:.1f} s, recorder exit {code}, bag {opened.message_count} messages '
-          f'({opened.size_bytes / 2**20:.1f} MiB)')
-    print(f'  /numbered: published {sent} (late ticks {late}), in bag {len(got)}, '
-          f'missing {missing_numbered}, in order {got == sorted(got, key=int)} '
-          f'(publisher keep_last(10), as in the loop)')
-    print(f'  /numbered_deep: published {sent_deep} (late ticks {late_deep}), in bag '
-          f'{len(got_deep)}, missing {missing_deep} (publisher keep_last(1000))')
-    total_lost = loss.total
-    for name, info in opened.topics.items():
-        line = f'  {name:<36} {info.count:7d} recorded, lost {loss.lost(name)}'
-        if name in LOOP_TOPICS:
-            gaps = stamp_gaps(opened, name, 1_000_000)
-            line += (f', stamp gaps {len(gaps)} ({sum(g for _, g in gaps)} stamps), '
-                     f'first stamp {_first_stamp(opened, name):.3f} s')
-        print(line)
+    print(f'  wall {wall:.1f} s for {duration:g} s of loop; /numbered published {sent} '
+          f'(late ticks {late}), /numbered_deep {sent_deep} (late ticks {late_deep})')
+    figures = []
+    for (label, name, _), code in zip(recs, codes):
+        bag = os.path.join(out, name)
+        got = frames(bag, '/numbered')
+        got_deep = frames(bag, '/numbered_deep')
+        missing, missing_deep = n - len(set(got)), n - len(set(got_deep))
+        opened = open_bag(bag)
+        loss = read_loss(opened)
+        print(f'  recorder on {label}: exit {code}, {opened.message_count} messages '
+              f'({opened.size_bytes / 2**20:.1f} MiB); /numbered (publisher keep_last(10), as '
+              f'in the loop) missing {missing}; /numbered_deep (keep_last(1000)) missing '
+              f'{missing_deep}')
+        for topic, info in opened.topics.items():
+            line = f'    {topic:<36} {info.count:7d} recorded, lost {loss.lost(topic)}'
+            if topic in LOOP_TOPICS:
+                gaps = stamp_gaps(opened, topic, 1_000_000)
+                line += (f', stamp gaps {len(gaps)} ({sum(g for _, g in gaps)} stamps), '
+                         f'first stamp {_first_stamp(opened, topic):.3f} s')
+            print(line)
+        figures.append(f'{label}: numbered missing {missing_deep}/{n} (publisher depth 1000), '
+                       f'{missing}/{n} (depth 10), all topics lost {loss.total}, exit {code}')
     print(f'zero-loss figure ({duration:g} s loop + 1 kHz numbered topics, {burners} CPU '
-          f'burner(s)): numbered missing {missing_deep} of {n} with publisher depth 1000, '
-          f'{missing_numbered} of {n} with depth 10; recorder-reported lost {total_lost} over '
-          f'all topics; exit status {code}', flush=True)
-    return missing_deep == 0 and code == 0
+          f'burner(s)): ' + '; '.join(figures), flush=True)
 
 
 def _first_stamp(bag, topic):
@@ -173,13 +186,16 @@ def main():
     parser.add_argument('--skip-loop', action='store_true')
     parser.add_argument('--recorder-env', nargs='*', default=[], metavar='K=V',
                         help='extra environment of the recorder process only')
+    parser.add_argument('--compare-transports', action='store_true',
+                        help='a second recorder on shared memory records the same loop run')
     args = parser.parse_args()
     out = tempfile.mkdtemp(prefix='bench_recorder_')
     print(f'bench_recorder: bags under {out}; {os.cpu_count()} CPUs', flush=True)
     if not args.skip_loop:
         print('1. running loop under CPU load', flush=True)
         loop_run(args.duration, args.burners, out,
-                 env=dict(kv.split('=', 1) for kv in args.recorder_env) or None)
+                 env=dict(kv.split('=', 1) for kv in args.recorder_env) or None,
+                 compare=args.compare_transports)
     print('2. throughput ceiling (2 topics, publisher depth 1000, no competing load)',
           flush=True)
     best, note = 0, '; highest rate tried - a lower bound'

@@ -1,7 +1,7 @@
 """Publish numbered JointState messages at a fixed rate once the recorder matched, then exit.
 
 Usage: recorder_numbered_publisher.py <topic> <rate_hz> <count> [--depth N] [--burst]
-                                      [--batch B]
+                                      [--batch B] [--subscribers N]
 Message i has ``header.frame_id = str(i)`` and ``header.stamp`` = i periods after a fixed start.
 Reliable, keep_last(depth) (default 10, as the loop's publishers). Waits until a subscription is
 matched, publishes on an absolute schedule (a late tick is caught up at once, so the count is
@@ -32,6 +32,8 @@ def main():
     parser.add_argument('--depth', type=int, default=10)
     parser.add_argument('--burst', action='store_true')
     parser.add_argument('--batch', type=int, default=1)
+    parser.add_argument('--subscribers', type=int, default=1,
+                        help='wait until this many subscriptions matched')
     args = parser.parse_args()
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('recorder_numbered_publisher')
@@ -39,9 +41,10 @@ def main():
                                 QoSProfile(depth=args.depth,
                                            reliability=ReliabilityPolicy.RELIABLE))
     deadline = time.monotonic() + 30.0
-    while pub.get_subscription_count() == 0 and time.monotonic() < deadline and not stop:
+    while (pub.get_subscription_count() < args.subscribers and time.monotonic() < deadline
+           and not stop):
         time.sleep(0.01)
-    if pub.get_subscription_count() == 0:
+    if pub.get_subscription_count() < args.subscribers:
         print('no subscriber matched', flush=True)
         raise SystemExit(2)
     time.sleep(0.2)
