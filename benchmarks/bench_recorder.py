@@ -60,21 +60,21 @@ def stop_all(procs):
 def loop_run(duration, burners, out, env=None, compare=False):
     """Record the running loop + numbered 1 kHz topics under CPU load; print the figures.
 
-    With ``compare``, a second recorder on Fast DDS shared memory records the same run.
+    With ``compare``, a second recorder with Fast DDS on UDPv4 only records the same run.
     """
     next_domain()
     n = int(round(duration * 1000))
     procs = burn_cpu(burners)
-    recorders = [('UDPv4 (default)', 'dob_recorder', env)]
+    recorders = [('default transports (shared memory + UDP)', 'dob_recorder', env)]
     if compare:
-        recorders.append(('shared memory', 'dob_recorder_shm',
-                          dict(env or {}, DOB_RECORDER_TRANSPORT='default')))
+        recorders.append(('UDPv4 only', 'dob_recorder_udp',
+                          dict(env or {}, FASTDDS_BUILTIN_TRANSPORTS='UDPv4')))
     recs = []
     for label, name, rec_env in recorders:
         rec = NodeProcess([installed_executable('dob_tools', 'recorder_node'), '--ros-args',
                            '-r', f'__node:={name}', '-p', f'output:={os.path.join(out, name)}',
                            '-p', 'progress_period:=10.0',
-                           '-p', 'exclude:=[/dob_recorder/status, /dob_recorder_shm/status]'],
+                           '-p', 'exclude:=[/dob_recorder/status, /dob_recorder_udp/status]'],
                           name=name, env=rec_env)
         recs.append((label, name, rec))
         procs.append(rec)
@@ -187,7 +187,7 @@ def main():
     parser.add_argument('--recorder-env', nargs='*', default=[], metavar='K=V',
                         help='extra environment of the recorder process only')
     parser.add_argument('--compare-transports', action='store_true',
-                        help='a second recorder on shared memory records the same loop run')
+                        help='a second recorder on Fast DDS UDPv4 only records the same run')
     args = parser.parse_args()
     out = tempfile.mkdtemp(prefix='bench_recorder_')
     print(f'bench_recorder: bags under {out}; {os.cpu_count()} CPUs', flush=True)

@@ -1,7 +1,9 @@
 """Zero loss at 1 kHz under competing CPU load; loss, when forced, is counted and reported.
 
 Real processes: the installed recorder_node, a numbered 1 kHz publisher (reliable,
-keep_last(10) like the loop's publishers) and CPU-bound processes competing for the cores.
+keep_last(1000)) and CPU-bound processes competing for the cores. The publisher's depth is 1000,
+not the loop's 10: with depth 10 a sample is lost by any reader descheduled for more than 10 ms,
+which no recorder can prevent (README, "Zero loss"); this test is about the recorder.
 The bag is read back with rosbags; the loss report with dob_tools.bag.loss. The 60 s figure with
 the whole loop is in benchmarks/bench_recorder.py.
 """
@@ -30,7 +32,7 @@ def test_zero_loss_at_1khz_under_cpu_load(tmp_path):
     n = 6000                                    # 6 s at 1 kHz
     burn_cpu(2)
     rec = start_recorder(bag, 'topics:=[/numbered]', 'progress_period:=1.0')
-    pub = numbered('/numbered', 1000, n)        # keep_last(10), as the loop's publishers
+    pub = numbered('/numbered', 1000, n, '--depth', '1000')
     assert pub.proc.wait(120) == 0, pub.log()
     assert f'published {n}' in pub.log()
     assert rec.stop(signal.SIGINT) == 0, rec.log()

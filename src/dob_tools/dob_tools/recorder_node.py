@@ -535,34 +535,6 @@ def __getattr__(name):
     raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
 
 
-_FASTDDS_SETTINGS = ('FASTDDS_BUILTIN_TRANSPORTS', 'FASTRTPS_DEFAULT_PROFILES_FILE',
-                     'FASTDDS_DEFAULT_PROFILES_FILE', 'RMW_FASTRTPS_USE_QOS_FROM_XML')
-
-
-def use_kernel_buffered_transport(environ=os.environ):
-    """Make this process's Fast DDS participant use UDPv4 instead of shared memory.
-
-    Why: with Fast DDS's shared-memory transport a sample reaches the reader as a reference to
-    the writer's buffer, which the writer recycles once its history (``keep_last(10)`` for the
-    loop's publishers) has moved on; a reader process not scheduled for ~10 samples (10 ms at
-    1 kHz on a loaded machine) then loses them - seen as DDS sample-lost events, sequence gaps
-    and stamp gaps, all equal (benchmarks/bench_recorder.py). Over UDP loopback the kernel's
-    socket buffer holds the samples until the recorder runs. Only the recorder changes; the
-    other nodes keep shared memory among themselves.
-
-    Not applied if the user configured Fast DDS (any of ``FASTDDS_BUILTIN_TRANSPORTS``,
-    ``FASTRTPS_DEFAULT_PROFILES_FILE``, ``FASTDDS_DEFAULT_PROFILES_FILE``,
-    ``RMW_FASTRTPS_USE_QOS_FROM_XML`` set), if ``DOB_RECORDER_TRANSPORT=default``, or if the
-    RMW is not Fast DDS. Returns the transport set, or None.
-    """
-    rmw = environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
-    if (environ.get('DOB_RECORDER_TRANSPORT', '') == 'default' or 'fastrtps' not in rmw
-            or any(k in environ for k in _FASTDDS_SETTINGS)):
-        return None
-    environ['FASTDDS_BUILTIN_TRANSPORTS'] = 'UDPv4'
-    return 'UDPv4'
-
-
 def main(args=None):
     """Run the recorder until SIGINT/SIGTERM, then finish the bag; return the exit status.
 
@@ -577,7 +549,6 @@ def main(args=None):
     # first thing: also replaces an inherited SIG_IGN (background job of a non-interactive shell)
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, on_signal)
-    transport = use_kernel_buffered_transport()
     import rclpy
     from rclpy.exceptions import ParameterException
     from rclpy.executors import SingleThreadedExecutor
@@ -592,8 +563,6 @@ def main(args=None):
         except (ValueError, OSError, ParameterException) as err:
             print(f'recorder_node: {err}', file=sys.stderr, flush=True)
             return 2
-        if transport:
-            node.get_logger().info(f'Fast DDS transport: {transport} (see recorder_node docs)')
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not stop.is_set() and node.error is None and rclpy.ok():
