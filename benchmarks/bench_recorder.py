@@ -14,6 +14,9 @@
    ceiling is the highest total rate the recorder sustained with zero loss (checked by the
    numbers in the bag and the recorder's report) while the publishers reached that rate.
 
+Options: ``--compare-transports`` adds a second recorder on Fast DDS UDPv4 only, and
+``--old-recorder FILE`` runs another recorder_node.py (e.g. the one before issue 10:
+``git show 8b36a52:src/dob_tools/dob_tools/recorder_node.py > old.py``) on the same loop run.
 Printed last: ``throughput ceiling: N msg/s ...``. Run with the workspace sourced
 (``. scripts/env.sh``): ``python benchmarks/bench_recorder.py [--duration 60]``. Every process
 runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and its own ROS_DOMAIN_ID.
@@ -57,7 +60,7 @@ def stop_all(procs):
         p.close()
 
 
-def loop_run(duration, burners, out, env=None, compare=False):
+def loop_run(duration, burners, out, env=None, compare=False, old=None):
     """Record the running loop + numbered 1 kHz topics under CPU load; print the figures.
 
     With ``compare``, a second recorder with Fast DDS on UDPv4 only records the same run.
@@ -65,17 +68,20 @@ def loop_run(duration, burners, out, env=None, compare=False):
     next_domain()
     n = int(round(duration * 1000))
     procs = burn_cpu(burners)
-    recorders = [('default transports (shared memory + UDP)', 'dob_recorder', env)]
+    recorders = [('recorder (Fast DDS default transports)', 'dob_recorder', env)]
     if compare:
-        recorders.append(('UDPv4 only', 'dob_recorder_udp',
+        recorders.append(('recorder on UDPv4 only', 'dob_recorder_udp',
                           dict(env or {}, FASTDDS_BUILTIN_TRANSPORTS='UDPv4')))
+    if old:
+        recorders.append(('previous recorder (before issue 10)', 'old_recorder', env))
     recs = []
     for label, name, rec_env in recorders:
-        rec = NodeProcess([installed_executable('dob_tools', 'recorder_node'), '--ros-args',
-                           '-r', f'__node:={name}', '-p', f'output:={os.path.join(out, name)}',
-                           '-p', 'progress_period:=10.0',
-                           '-p', 'exclude:=[/dob_recorder/status, /dob_recorder_udp/status]'],
-                          name=name, env=rec_env)
+        exe = ([sys.executable, old] if name == 'old_recorder'
+               else [installed_executable('dob_tools', 'recorder_node')])
+        argv = exe + ['--ros-args', '-r', f'__node:={name}',
+                      '-p', f'output:={os.path.join(out, name)}', '-p', 'progress_period:=10.0',
+                      '-p', 'exclude:=[/dob_recorder/status, /dob_recorder_udp/status]']
+        rec = NodeProcess(argv, name=name, env=rec_env)
         recs.append((label, name, rec))
         procs.append(rec)
     ctl = NodeProcess([installed_executable('dob_controller', 'controller_node'), '--ros-args',
@@ -86,7 +92,11 @@ def loop_run(duration, burners, out, env=None, compare=False):
     rclpy.init(context=ctx, domain_id=domain_id())
     probe = rclpy.create_node('bench_probe', context=ctx)
     try:
-        for _, name, _ in recs:
+        for _, name, rec in recs:
+            if name == 'old_recorder':      # no status topic: wait for its log line
+                while 'subscribed to /dob_controller/controller_state' not in rec.log():
+                    time.sleep(0.1)
+                continue
             wait_recorder_ready(probe, ['/effort_command', '/dob_controller/controller_state'],
                                 60.0, recorder='/' + name)
         subs = ['--subscribers', str(len(recs))]
@@ -123,19 +133,25 @@ def loop_run(duration, burners, out, env=None, compare=False):
         missing, missing_deep = n - len(set(got)), n - len(set(got_deep))
         opened = open_bag(bag)
         loss = read_loss(opened)
-        print(f'  recorder on {label}: exit {code}, {opened.message_count} messages '
+        if name == 'old_recorder':          # no loss report: count from the numbers and stamps
+            figures.append(f'{label}: numbered missing {missing_deep}/{n} (publisher depth '
+                           f'1000), {missing}/{n} (depth 10), exit {code}')
+        print(f'  {label}: exit {code}, {opened.message_count} messages '
               f'({opened.size_bytes / 2**20:.1f} MiB); /numbered (publisher keep_last(10), as '
               f'in the loop) missing {missing}; /numbered_deep (keep_last(1000)) missing '
               f'{missing_deep}')
         for topic, info in opened.topics.items():
-            line = f'    {topic:<36} {info.count:7d} recorded, lost {loss.lost(topic)}'
+            lost = loss.lost(topic) if loss.known else '? (no loss report)'
+            line = f'    {topic:<36} {info.count:7d} recorded, lost {lost}'
             if topic in LOOP_TOPICS:
                 gaps = stamp_gaps(opened, topic, 1_000_000)
                 line += (f', stamp gaps {len(gaps)} ({sum(g for _, g in gaps)} stamps), '
                          f'first stamp {_first_stamp(opened, topic):.3f} s')
             print(line)
-        figures.append(f'{label}: numbered missing {missing_deep}/{n} (publisher depth 1000), '
-                       f'{missing}/{n} (depth 10), all topics lost {loss.total}, exit {code}')
+        if name != 'old_recorder':
+            figures.append(f'{label}: numbered missing {missing_deep}/{n} (publisher depth '
+                           f'1000), {missing}/{n} (depth 10), all topics lost {loss.total}, '
+                           f'exit {code}')
     print(f'zero-loss figure ({duration:g} s loop + 1 kHz numbered topics, {burners} CPU '
           f'burner(s)): ' + '; '.join(figures), flush=True)
 
@@ -186,6 +202,10 @@ def main():
     parser.add_argument('--skip-loop', action='store_true')
     parser.add_argument('--recorder-env', nargs='*', default=[], metavar='K=V',
                         help='extra environment of the recorder process only')
+    parser.add_argument('--old-recorder', metavar='FILE',
+                        help='also run this recorder_node.py on the same loop (e.g. the one '
+                        'before issue 10: git show 8b36a52:src/dob_tools/dob_tools/'
+                        'recorder_node.py > old.py)')
     parser.add_argument('--compare-transports', action='store_true',
                         help='a second recorder on Fast DDS UDPv4 only records the same run')
     args = parser.parse_args()
@@ -195,7 +215,7 @@ def main():
         print('1. running loop under CPU load', flush=True)
         loop_run(args.duration, args.burners, out,
                  env=dict(kv.split('=', 1) for kv in args.recorder_env) or None,
-                 compare=args.compare_transports)
+                 compare=args.compare_transports, old=args.old_recorder)
     print('2. throughput ceiling (2 topics, publisher depth 1000, no competing load)',
           flush=True)
     best, note = 0, '; highest rate tried - a lower bound'
