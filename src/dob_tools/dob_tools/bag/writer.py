@@ -11,6 +11,14 @@ channel per topic whose metadata holds ``offered_qos_profiles`` (YAML text of th
 ``topic_type_hash``; ``metadata.yaml`` lists the same QoS dicts, so readers that compare the two
 (rosbags) see the same profiles.
 
+Library use: the MCAP file is written by the ``mcap`` Writer (records, chunking, compression,
+indexes, statistics, summary, CRCs). Hand-written here, because no pinned library offers it
+separately: ``metadata.yaml`` (``rosbags.rosbag2.Writer`` builds it only inside its own
+``close()`` and owns the MCAP file too, keeping every chunk's index in memory until then, so it
+cannot flush a crash-recoverable file periodically) and the QoS dicts of :func:`qos_dict` (the
+v9 form rosbags' ``parse_qos`` reads back; tested). ``mcap_ros2.writer.Writer`` writes no
+channel metadata (no QoS), so rosbag2 and rosbags would not see the topics' QoS.
+
 Durability: :meth:`BagWriter.flush` ends the current chunk, writes it and its message indexes to
 the file and flushes the file object to the OS, then rewrites ``metadata.yaml``. After a SIGKILL
 the file has no summary and no footer: every message written before the last flush is in complete
@@ -30,6 +38,7 @@ __all__ = ['BagWriter', 'DURATION_INFINITE_NS', 'METADATA_VERSION', 'qos_dict']
 METADATA_VERSION = 9
 DURATION_INFINITE_NS = 2**63 - 1      # RMW_DURATION_INFINITE
 _LIBRARY = 'dob_tools.bag'
+_open_file = open       # every file this module writes is opened here (fault-injection seam)
 
 
 def _duration(ns):
@@ -121,8 +130,11 @@ class BagWriter:
     Notes
     -----
     ``metadata.yaml`` is written when the bag is opened (no topics), on every :meth:`flush`
-    (counts of what is in the file) and on :meth:`close`, each time atomically (write + rename).
-    Not thread-safe: call it from one thread.
+    (counts of what is in the file) and on :meth:`close`, each time atomically (write + rename),
+    with the ``custom_data`` set by :meth:`set_custom_data`. Not thread-safe: call it from one
+    thread. An ``OSError`` while writing (disk full, I/O error) propagates; the file then holds
+    every chunk of the last successful :meth:`flush`, and :meth:`abort` closes it without a
+    summary, for :func:`dob_tools.bag.recover.recover_bag`.
 
     """
 
@@ -146,9 +158,10 @@ class BagWriter:
         self._end_ns = None
         self._count = 0
         self._closed = False
+        self._custom_data = {}
         compressions = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                         'none': CompressionType.NONE}
-        self._file = open(self.mcap_path, 'wb')
+        self._file = _open_file(self.mcap_path, 'wb')
         self._mcap = Writer(self._file, chunk_size=chunk_size,
                             compression=compressions[compression])
         self._mcap.start(profile='ros2', library=_LIBRARY)
@@ -246,6 +259,19 @@ class BagWriter:
                                                                         log_time_ns)
         self._end_ns = log_time_ns if self._end_ns is None else max(self._end_ns, log_time_ns)
 
+    def set_custom_data(self, key, value):
+        """Set one ``custom_data`` entry of ``metadata.yaml`` (rosbag2: string to string).
+
+        Written with the next :meth:`flush` or :meth:`close` (also into the MCAP ``rosbag2``
+        metadata record at close).
+        """
+        self._custom_data[str(key)] = str(value)
+
+    @property
+    def custom_data(self):
+        """Return a copy of the ``custom_data`` entries."""
+        return dict(self._custom_data)
+
     def flush(self):
         """End the current chunk, hand everything to the OS and rewrite ``metadata.yaml``.
 
@@ -277,6 +303,19 @@ class BagWriter:
         self._file.close()
         self._closed = True
         self.write_metadata()
+
+    def abort(self):
+        """Close the file without a summary (after a write error): recoverable, not readable.
+
+        Never raises; what the last :meth:`flush` wrote stays in the file.
+        """
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._file.close()
+        except OSError:
+            pass
 
     @property
     def closed(self):
@@ -327,13 +366,18 @@ class BagWriter:
                 'duration': {'nanoseconds': duration},
                 'message_count': self._count,
             }],
-            'custom_data': None,
+            'custom_data': dict(self._custom_data) or None,
             'ros_distro': self.ros_distro,
         }}
 
     def write_metadata(self):
         """Write ``metadata.yaml`` atomically (temporary file, then rename)."""
         tmp = f'{self.metadata_path}.tmp.{os.getpid()}.{time.monotonic_ns()}'
-        with open(tmp, 'w', encoding='utf-8') as f:
-            f.write(_dump(self.metadata()))
-        os.replace(tmp, self.metadata_path)
+        try:
+            with _open_file(tmp, 'w', encoding='utf-8') as f:
+                f.write(_dump(self.metadata()))
+            os.replace(tmp, self.metadata_path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.remove(tmp)      # the previous metadata.yaml stays as it was
+            raise
