@@ -25,7 +25,9 @@ from dob_controller.reference import validate_reference
 __all__ = [
     'BOOL', 'DOUBLE', 'STRING', 'STRING_ARRAY', 'DOUBLE_ARRAY', 'Spec', 'SCHEMA',
     'PROFILE_SCHEMA', 'expand_schema', 'defaults', 'schema_markdown', 'validate_joints',
-    'validate_types', 'validate_joint', 'validate_profile', 'validate_params',
+    'validate_types', 'validate_joint', 'validate_profile', 'validate_params', 'filter_stems',
+    'MAX_FILTER_ORDER', 'COEFF_LIMIT', 'POLE_FRACTION', 'STATE_POSITION_LIMIT',
+    'STATE_VELOCITY_LIMIT', 'REFERENCE_VELOCITY_LIMIT', 'reference_position_range',
     'complete_request', 'filters_from_params', 'reference_from_params',
     'control_law_from_params', 'apply_params',
 ]
@@ -106,7 +108,28 @@ SCHEMA = (
          '[s]', lo=0.0, hi=1.0e9),
     Spec('{joint}.reference.step_value', DOUBLE, 0.0, 'value after the step [rad]',
          lo=-1.0e3, hi=1.0e3),
+    Spec('state_timeout', DOUBLE, 0.1, 'seconds (wall clock) without an accepted state '
+         'before the controller stops commanding; also the largest stamp step of one '
+         'stream [s]', lo=1.0e-3, hi=60.0),
+    Spec('reference_timeout', DOUBLE, 0.5, 'the ~/reference topic overrides the parameter '
+         'reference for this long after each message [s]', lo=1.0e-3, hi=3600.0),
+    Spec('start_from_measured_torque', BOOL, True, 'on the first state (and on resumption) '
+         'start each observer at the measured joint torque (JointState effort), as if that '
+         'torque had been holding the arm still; false or no effort: start at zero',
+         read_only=True),
 )
+
+#: Largest order of a Q-filter polynomial accepted (numerator or denominator degree).
+MAX_FILTER_ORDER = 20
+#: Largest magnitude of a filter coefficient accepted (keeps the arithmetic finite).
+COEFF_LIMIT = 1.0e100
+#: Every pole p of Q must satisfy ``|p| <= POLE_FRACTION * pi * rate_hz`` (a quarter of the
+#: Nyquist angular frequency): faster poles cannot be represented at the control rate - Tustin
+#: maps them towards z = -1, where the discrete observer rings at the Nyquist frequency.
+POLE_FRACTION = 0.25
+#: Plausibility bounds of a measured state: link/motor angle [rad] and velocity [rad/s].
+STATE_POSITION_LIMIT = 1.0e6
+STATE_VELOCITY_LIMIT = 1.0e4
 
 PROFILE_SCHEMA = (
     Spec('profile.{profile}.description', STRING, '', 'what the profile is'),
@@ -192,6 +215,10 @@ def _check_type(spec, value):
         return f'{name} must be a list of numbers'
     if not all(math.isfinite(v) for v in value):
         return f'{name} must be finite (no NaN or Inf)'
+    if len(value) > MAX_FILTER_ORDER + 1:
+        return f'{name} has {len(value)} coefficients, at most {MAX_FILTER_ORDER + 1}'
+    if not all(abs(v) <= COEFF_LIMIT for v in value):
+        return f'{name} has a coefficient beyond +-{COEFF_LIMIT:g}'
     return None
 
 
@@ -224,16 +251,90 @@ def validate_types(params, specs):
     return reasons
 
 
-def _filter_reasons(prefix, num, den, dt):
-    """Return the reasons for one (num, den) pair, prefixed by the parameter stem."""
-    reasons = [f'{prefix}: {r}' for r in validate_qfilter(num, den)]
-    if not reasons and dt is not None:
-        A = discretise(num, den, dt, 1.0, 0.0)[0]
-        rho = float(np.max(np.abs(np.linalg.eigvals(A))))
-        if rho >= 1.0:
-            reasons.append(f'{prefix}: discrete filter unstable at dt = {dt:g} s '
-                           f'(spectral radius {rho:.9g})')
+def _coeff_key(values):
+    """Return ``values`` as a hashable tuple of floats, or ``None`` if it is not one."""
+    try:
+        if isinstance(values, (str, bytes)) or not all(_is_number(v) for v in values):
+            return None
+        return tuple(float(v) for v in values)
+    except TypeError:
+        return None
+
+
+def _den_reasons(den, dt):
+    """Return the reasons why ``den`` alone cannot be a Q-filter denominator at ``dt``."""
+    a = np.asarray(den, dtype=float)
+    if not np.any(a):
+        return ['denominator is identically zero']
+    a = a[np.flatnonzero(a)[0]:]
+    if a.size < 2:
+        return ['denominator has degree 0; Q must be a dynamic low-pass filter']
+    with np.errstate(all='ignore'):
+        poles = np.roots(a)
+    if not np.all(np.isfinite(poles)):
+        return ['denominator coefficients span too many orders of magnitude (poles overflow)']
+    reasons = []
+    worst = float(np.max(poles.real))
+    if worst >= 0.0:
+        reasons.append(f'unstable denominator: pole with real part {worst:.6g} >= 0')
+    if dt is not None:
+        fastest = float(np.max(np.abs(poles)))
+        limit = POLE_FRACTION * math.pi / dt
+        if fastest > limit:
+            reasons.append(f'pole of magnitude {fastest:.6g} rad/s is faster than the control '
+                           f'rate can represent (|p| <= {POLE_FRACTION:g} * pi * rate_hz = '
+                           f'{limit:.6g} rad/s)')
     return reasons
+
+
+_PAIR_CACHE = {}
+
+
+def _pair_reasons(num, den, dt):
+    """Return the (cached) reasons why ``num/den`` is not a usable filter at period ``dt``."""
+    key = (_coeff_key(num), _coeff_key(den), dt)
+    if key[0] is None or key[1] is None:
+        return ['coefficients must be lists of numbers']
+    hit = _PAIR_CACHE.get(key)
+    if hit is not None:
+        return list(hit)
+    try:
+        reasons = _den_reasons(den, dt)
+        if not reasons:
+            reasons = validate_qfilter(num, den)
+        if not reasons and dt is not None:
+            A = discretise(num, den, dt, 1.0, 0.0)[0]
+            rho = float(np.max(np.abs(np.linalg.eigvals(A))))
+            if not rho < 1.0:
+                reasons.append(f'discrete filter unstable at dt = {dt:g} s '
+                               f'(spectral radius {rho:.9g})')
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
+        reasons = [f'coefficients are numerically unusable ({err})']
+    if len(_PAIR_CACHE) > 4096:
+        _PAIR_CACHE.clear()
+    _PAIR_CACHE[key] = tuple(reasons)
+    return list(reasons)
+
+
+def _filter_reasons(prefix, num, den, dt, stage=None, staged=None):
+    """Return the reasons for one (num, den) pair, prefixed by the parameter stem.
+
+    With ``stage`` true the pair is only being edited one half at a time: the reasons that
+    only the complete pair can answer (relative order, DC gain, discrete stability) go to
+    the list ``staged`` instead, while those about a half on its own (types, bounds, an
+    unstable or too fast denominator) still refuse.
+    """
+    if num is None or den is None or _coeff_key(num) is None or _coeff_key(den) is None:
+        return []                   # missing / mistyped: reported by validate_types
+    if stage:
+        own = [f'{prefix}: {r}' for r in _den_reasons(den, dt)]
+        if own:
+            return own
+        pair = [f'{prefix}: {r}' for r in _pair_reasons(num, den, dt)]
+        if staged is not None:
+            staged.extend(pair)
+        return []
+    return [f'{prefix}: {r}' for r in _pair_reasons(num, den, dt)]
 
 
 _JOINT_DEFAULTS = {s.name[len('{joint}.'):]: s.default for s in SCHEMA
@@ -247,50 +348,89 @@ def _get(params, name):
     return _JOINT_DEFAULTS.get(name.split('.', 1)[-1])
 
 
-def validate_joint(params, joint, dt=None):
-    """Return reasons for one joint: live filter, limits, reference (all in ``params``)."""
+def validate_joint(params, joint, dt=None, stage=(), staged=None):
+    """Return reasons for one joint: live filter, limits, reference (all in ``params``).
+
+    ``stage`` holds the filter stems (``'<joint>'``, ``'profile.<p>.<joint>'``) that may be
+    staged incomplete, ``staged`` collects their notes (see :func:`_filter_reasons`).
+    """
     p = f'{joint}.'
     reasons = _filter_reasons(f'{p}q_num/{p}q_den', params.get(p + 'q_num'),
-                              params.get(p + 'q_den'), dt)
+                              params.get(p + 'q_den'), dt, joint in stage, staged)
     t_lim = _get(params, p + 'torque_limit')
     d_lim = _get(params, p + 'disturbance_limit')
     if _is_number(t_lim) and _is_number(d_lim) and d_lim > t_lim:
         reasons.append(f'{p}disturbance_limit = {d_lim!r} exceeds {p}torque_limit = {t_lim!r}')
     ref = {k: _get(params, f'{p}reference.{k}')
            for k in ('amplitude', 'frequency', 'offset', 'phase', 'step_time', 'step_value')}
-    reasons += [f'{p}{r}' for r in validate_reference(_get(params, p + 'reference.type'),
-                                                      **ref)]
+    kind = _get(params, p + 'reference.type')
+    if not isinstance(kind, str):
+        return reasons              # mistyped: reported by validate_types
+    reasons += [f'{p}{r}' for r in validate_reference(kind, **ref)]
     return reasons
 
 
-def validate_profile(params, profile, joints, dt=None):
+def validate_profile(params, profile, joints, dt=None, stage=(), staged=None):
     """Return reasons for one profile's filters (every joint present and valid)."""
     reasons = []
     for j in joints:
         stem = f'profile.{profile}.{j}'
         reasons += _filter_reasons(f'{stem}.q_num/q_den', params.get(stem + '.q_num'),
-                                   params.get(stem + '.q_den'), dt)
+                                   params.get(stem + '.q_den'), dt, stem in stage, staged)
     return reasons
 
 
 def _same(a, b):
-    """Return True when two coefficient lists are equal to 1e-12 relative."""
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    return a.shape == b.shape and bool(np.allclose(a, b, rtol=1e-12, atol=0.0))
+    """Return True when two coefficient lists are equal to 1e-12 relative (False if not lists)."""
+    a, b = _coeff_key(a), _coeff_key(b)
+    if a is None or b is None or len(a) != len(b):
+        return False
+    return bool(np.allclose(a, b, rtol=1e-12, atol=0.0))
 
 
-def validate_params(params):
+def filter_stems(joints, profiles):
+    """Return the stems of every filter pair: ``'<joint>'`` and ``'profile.<p>.<joint>'``."""
+    return list(joints) + [f'profile.{p}.{j}' for p in profiles for j in joints]
+
+
+def _stageable(request, joints, profiles):
+    """Return the filter stems that ``request`` may leave staged (incomplete).
+
+    A pair may be staged unless the request sets both of its halves, or activates the
+    profile it belongs to (``active_profile`` in the request: the profile's pairs and the
+    live pairs it pulls in must be complete and valid).
+    """
+    activating = request.get('active_profile') if 'active_profile' in request else None
+    out = set()
+    for stem in filter_stems(joints, profiles):
+        halves = sum(f'{stem}.{part}' in request for part in ('q_num', 'q_den'))
+        strict = halves == 2 or (bool(activating) and isinstance(activating, str) and (
+            stem in joints or stem.startswith(f'profile.{activating}.')))
+        if not strict:
+            out.add(stem)
+    return out
+
+
+def validate_params(params, request=None, staged=None):
     """Return every reason why the full merged parameter dict cannot run the controller.
 
-    Checks the joint list, types, finiteness and ranges of every expanded row, each live
-    filter (validity via :func:`validate_qfilter`, discrete stability at ``1/rate_hz``), each
-    profile's filters, that ``active_profile`` is ``''`` or a listed profile whose filters are
-    the live ones, limits and references.
+    Checks the joint list, types, finiteness, bounds and ranges of every expanded row, each
+    live filter (validity via :func:`validate_qfilter`, poles within ``POLE_FRACTION`` of the
+    Nyquist frequency, discrete stability at ``1/rate_hz``), each profile's filters, that
+    ``active_profile`` is ``''`` or a listed profile whose filters are the live ones, limits
+    and references.
 
     Parameters
     ----------
     params : dict
         ``{name: value}``, all parameters (current values merged with a request).
+    request : dict, optional
+        The (completed) runtime request merged into ``params``. Without it (start-up) every
+        filter pair must be complete and valid. With it, a pair the request does not set
+        whole may stay *staged*: its pair-level problems go to ``staged`` instead of the
+        reasons (see :func:`_stageable`); the live filter of such a pair is not replaced.
+    staged : list, optional
+        Receives the notes of the staged pairs.
 
     Returns
     -------
@@ -314,10 +454,15 @@ def validate_params(params):
     reasons += validate_types(params, specs)
     rate = params.get('rate_hz', 1000.0)
     dt = 1.0 / rate if _is_number(rate) and math.isfinite(rate) and rate > 0 else None
+    stage = () if request is None else _stageable(request, joints, profiles)
     for j in joints:
-        reasons += validate_joint(params, j, dt)
+        reasons += validate_joint(params, j, dt, stage, staged)
     for prof in profiles:
-        reasons += validate_profile(params, prof, joints, dt)
+        reasons += validate_profile(params, prof, joints, dt, stage, staged)
+    timeout = params.get('state_timeout')
+    if dt is not None and _is_number(timeout) and timeout < 2.0 * dt:
+        reasons.append(f'state_timeout = {timeout!r} s is shorter than two control periods '
+                       f'({2.0 * dt:g} s)')
     active = params.get('active_profile', '')
     if isinstance(active, str) and active:
         if active not in profiles:
@@ -358,11 +503,13 @@ def complete_request(current, request):
     merged = {**current, **request}
     joints = merged.get('joints') or ()
     active = merged.get('active_profile', '')
+    if not isinstance(active, str) or validate_joints(joints):
+        return out                  # mistyped: nothing to complete, the validator refuses
     if 'active_profile' in request and active:
         for j in joints:
             for part in ('q_num', 'q_den'):
                 key = f'profile.{active}.{j}.{part}'
-                if key in merged:
+                if merged.get(key) is not None:
                     out[f'{j}.{part}'] = merged[key]
         return out
     if active:
@@ -380,6 +527,19 @@ def complete_request(current, request):
                     if stored is None or not _same(merged.get(f'{j}.{part}'), stored):
                         out['active_profile'] = ''
     return out
+
+
+def reference_position_range():
+    """Return ``(lo, hi)`` [rad] of a reference angle: the range of ``reference.offset``."""
+    spec = next(s for s in SCHEMA if s.name == '{joint}.reference.offset')
+    return spec.lo, spec.hi
+
+
+#: Largest reference rate [rad/s] on ``~/reference``: what the parameter reference can reach
+#: (largest sine amplitude times largest frequency).
+REFERENCE_VELOCITY_LIMIT = (
+    next(s.hi for s in SCHEMA if s.name == '{joint}.reference.amplitude')
+    * next(s.hi for s in SCHEMA if s.name == '{joint}.reference.frequency'))
 
 
 def filters_from_params(params):

@@ -56,7 +56,8 @@ class TestSchema:
 
     def test_structure_is_read_only_and_gains_live(self):
         ro = {s.name for s in expand_schema(['a'], ['p']) if s.read_only}
-        assert ro == {'joints', 'rate_hz', 'profiles', 'a.torque_limit', 'a.disturbance_limit'}
+        assert ro == {'joints', 'rate_hz', 'profiles', 'a.torque_limit', 'a.disturbance_limit',
+                      'start_from_measured_torque'}
 
     def test_ranges_only_on_scalar_doubles(self):
         for s in SCHEMA:
@@ -80,7 +81,7 @@ class TestPaperYaml:
         # rclpy types parameters from YAML: 1200 would be an INTEGER and refused as DOUBLE.
         p = load_yaml()
         for s in expand_schema(p['joints'], p['profiles']):
-            if s.type == DOUBLE:
+            if s.type == DOUBLE and (s.name in p or s.default is None):
                 assert isinstance(p[s.name], float), s.name
             if s.type == DOUBLE_ARRAY:
                 assert all(isinstance(v, float) for v in p[s.name]), s.name
