@@ -20,20 +20,25 @@ services is completed (a profile switch pulls in its filters), validated as a wh
 applied atomically - filters swapped bumplessly at the next cycle - or refused with the reasons.
 """
 
+import sys
 import time
+import typing
 
 from dob_msgs.msg import ControllerState, JointControlState
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import ParameterUninitializedException
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+                              ParameterException, ParameterUninitializedException)
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from dob_controller import params as P
-from dob_controller.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY
-from dob_controller.qfilter import filter_structure
+from dob_controller.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY, prepare
+from dob_controller.param_server import ParameterServer
+from dob_controller.qfilter import filter_structure, QFilter
 from dob_controller.spinning import run_node
 
 __all__ = ['ControllerNode', 'main']
@@ -44,6 +49,7 @@ _TYPES = {
     P.STRING: Parameter.Type.STRING, P.STRING_ARRAY: Parameter.Type.STRING_ARRAY,
     P.DOUBLE_ARRAY: Parameter.Type.DOUBLE_ARRAY,
 }
+_WATCHDOG_PERIOD = 0.02     # [s] of the steady clock
 
 
 def _descriptor(spec):
@@ -58,37 +64,52 @@ def _stamp_ns(stamp):
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
+def _plain(value):
+    """Return a parameter value as plain Python (lists for arrays)."""
+    return list(value) if isinstance(value, (list, tuple)) or hasattr(value, 'tolist') \
+        else value
+
+
+class _Update(typing.NamedTuple):
+    """Everything a cycle needs from the parameters, built off the control thread."""
+
+    kp: np.ndarray
+    kd: np.ndarray
+    reference: object
+    filters: tuple
+    j_n: np.ndarray
+    b_n: np.ndarray
+    dob_enabled: bool
+    active: str
+    staged: list
+
+
 class ControllerNode(Node):
     """The DOB controller node; topics and parameters in the module docstring."""
 
     def __init__(self, **kwargs):
+        kwargs.setdefault('start_parameter_services', False)
         super().__init__('dob_controller', **kwargs)
+        self._server = None
         head = {s.name: s for s in P.SCHEMA if s.name in ('joints', 'profiles')}
         for name in ('joints', 'profiles'):
-            self.declare_parameter(name, _TYPES[head[name].type], _descriptor(head[name]))
+            self._declare(name, _TYPES[head[name].type], _descriptor(head[name]))
         joints = self._read('joints')
         profiles = self._read('profiles') or []
         reasons = P.validate_joints(joints)
         if reasons:
-            raise ValueError('; '.join(reasons))
+            raise ValueError('parameter joints: ' + '; '.join(reasons))
+        bad = [p for p in profiles if not P._JOINT_NAME.match(p)] + \
+            [p for p in set(profiles) if profiles.count(p) > 1]
+        if bad:
+            raise ValueError(f'parameter profiles: names must be unique identifiers, got {bad!r}')
         self.joints = list(joints)
         self.profiles = list(profiles)
         self.specs = [s for s in P.expand_schema(self.joints, self.profiles)
                       if s.name not in ('joints', 'profiles')]
         for spec in self.specs:
             default = spec.default if spec.default is not None else _TYPES[spec.type]
-            self.declare_parameter(spec.name, default, _descriptor(spec))
-        self.declare_parameter('state_timeout', 0.1, ParameterDescriptor(
-            description='seconds of state stamps missing before the controller stops '
-                        'commanding and re-initialises its observers on resumption'))
-        self.declare_parameter('start_from_measured_torque', True, ParameterDescriptor(
-            description='on the first state (and on resumption) start each observer at the '
-                        'measured joint torque (JointState effort), as if that torque had been '
-                        'holding the arm still; false or no effort: start at zero',
-            read_only=True))
-        self.declare_parameter('reference_timeout', 0.5, ParameterDescriptor(
-            description='the ~/reference topic overrides the parameter reference for this '
-                        'long after each message [s]'))
+            self._declare(spec.name, default, _descriptor(spec))
 
         # complete (active profile -> live filters), validate the whole initial set, fail fast
         values = self._values()
@@ -103,11 +124,20 @@ class ControllerNode(Node):
             raise ValueError('invalid parameters: ' + '; '.join(reasons))
         if fill:
             self.set_parameters([Parameter(k, value=list(v)) for k, v in fill.items()])
-        self.law = P.control_law_from_params(values)
+        try:
+            self.law = P.control_law_from_params(values)
+        except (ArithmeticError, np.linalg.LinAlgError) as err:
+            raise ValueError(f'invalid parameters: numerically unusable ({err})') from None
+        self.dt = 1.0 / float(values['rate_hz'])
         self.active_name = values.get('active_profile') or 'custom'
-        self.state_timeout = float(self.get_parameter('state_timeout').value)
-        self.start_measured = bool(self.get_parameter('start_from_measured_torque').value)
-        self.reference_timeout = float(self.get_parameter('reference_timeout').value)
+        self.state_timeout = float(values['state_timeout'])
+        self.state_timeout_ns = int(self.state_timeout * 1e9)
+        self.start_measured = bool(values['start_from_measured_torque'])
+        self.reference_timeout = float(values['reference_timeout'])
+        self._pending = self._applied = None    # _Update handed from parameters to cycle
+        self._depth = 0                         # nesting of parameter requests
+        self._dirty = False
+        self._asked_active = None
         self.add_pre_set_parameters_callback(self.on_pre_set)
         self.add_on_set_parameters_callback(self.on_set)
         self.add_post_set_parameters_callback(self.on_post_set)
@@ -118,7 +148,9 @@ class ControllerNode(Node):
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, _QOS)
         self.create_subscription(JointState, 'motor_states', self.on_motor_state, _QOS)
         self.create_subscription(JointState, '~/reference', self.on_reference, 10)
-        self.create_timer(0.5, self.on_watchdog)
+        # the watchdog runs on the steady clock: with use_sim_time a dead simulator stops /clock
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(_WATCHDOG_PERIOD, self.on_watchdog, clock=self._steady)
 
         n = len(self.joints)
         self.cmd = JointState(name=self.joints)
@@ -138,21 +170,51 @@ class ControllerNode(Node):
         self.override = None              # (r, r_dot, wall time) from ~/reference
         self.q_m = np.full(n, np.nan)
         self.qd_m = np.full(n, np.nan)
+        self._limits = np.concatenate((np.full(2 * n, P.STATE_POSITION_LIMIT),
+                                       np.full(2 * n, P.STATE_VELOCITY_LIMIT)))
+        self._ref_lo, self._ref_hi = P.reference_position_range()
         structures = ', '.join(
             f'{j}: (n,k,q)={filter_structure(values[j + ".q_num"], values[j + ".q_den"])}'
             for j in self.joints)
+        self._server = ParameterServer(self)
         self.get_logger().info(
             f'PD + DOB on {n} joints {self.joints}, active profile {self.active_name!r}, '
             f'filters {structures}')
 
+    def destroy_node(self):
+        """Stop the parameter thread, then destroy the node."""
+        if self._server is not None:
+            self._server.shutdown()
+            self._server = None
+        return super().destroy_node()
+
     # ---- parameters -----------------------------------------------------------------------
+    def _declare(self, name, default, descriptor):
+        """Declare one parameter; a refused start-up value becomes one clear ValueError."""
+        try:
+            self.declare_parameter(name, default, descriptor)
+        except InvalidParameterTypeException:
+            given = self._parameter_overrides.get(name)
+            got = f'{given.type_.name.lower()} {given.value!r}' if given is not None else '?'
+            want = (default if isinstance(default, Parameter.Type)
+                    else Parameter.Type.from_parameter_value(default)).name.lower()
+            raise ValueError(f'parameter {name}: expected a {want}, got {got}'
+                             + (' (write it with a decimal point)' if want == 'double' and
+                                got.startswith('integer') else '')) from None
+        except InvalidParameterValueException as err:
+            given = self._parameter_overrides.get(name)
+            reason = str(err).split('Reason: ')[-1].rstrip(': ' + name)
+            raise ValueError(f'parameter {name} = '
+                             f'{given.value if given is not None else "?"!r}: {reason}') from None
+        except (ParameterException, TypeError) as err:
+            raise ValueError(f'parameter {name}: {err}') from None
+
     def _read(self, name):
         try:
             value = self.get_parameter(name).value
         except ParameterUninitializedException:
             return None
-        return list(value) if isinstance(value, (list, tuple)) or hasattr(value, 'tolist') \
-            else value
+        return _plain(value)
 
     def _values(self):
         out = {'joints': self.joints, 'profiles': self.profiles}
@@ -161,39 +223,145 @@ class ControllerNode(Node):
         return out
 
     def on_pre_set(self, parameters):
-        """Complete a request: a profile switch pulls in the profile's filters."""
-        request = {p.name: p.value for p in parameters}
-        completed = P.complete_request(self._values(), request)
-        extra = [Parameter(k, value=list(v) if isinstance(v, (list, tuple)) else v)
-                 for k, v in completed.items() if k not in request]
-        return list(parameters) + extra
+        """Complete a request: a profile switch pulls in the profile's filters.
+
+        Never raises: a request it cannot complete is passed on unchanged (and refused by the
+        type check or by :meth:`on_set`).
+        """
+        try:
+            request = {p.name: _plain(p.value) for p in parameters}
+            known = {s.name for s in self.specs}
+            if not all(name in known for name in request):
+                return list(parameters)         # rclpy refuses undeclared names
+            completed = P.complete_request(self._values(), request)
+            extra = [Parameter(k, value=v) for k, v in completed.items() if k not in request]
+            return list(parameters) + extra
+        except Exception as err:  # noqa: B902 - a pre-set callback must never raise
+            self.get_logger().warning(f'parameter request not completed: {err!r}')
+            return list(parameters)
 
     def on_set(self, parameters):
         """Validate the merged set; refuse the whole request with every reason."""
-        merged = self._values()
-        for p in parameters:
-            value = p.value
-            merged[p.name] = list(value) if isinstance(value, (list, tuple)) else value
-        reasons = P.validate_params(merged)
+        try:
+            merged = self._values()
+            request = {p.name: _plain(p.value) for p in parameters}
+            merged.update(request)
+            staged = []
+            reasons = P.validate_params(merged, request=request, staged=staged)
+        except Exception as err:  # noqa: B902 - a callback must never raise
+            reasons, staged = [f'request could not be validated: {err!r}'], []
         if reasons:
             reason = '; '.join(reasons)
-            self.get_logger().warning(f'parameter change refused: {reason}')
+            self.get_logger().warning(f'parameter change refused: {reason}',
+                                      throttle_duration_sec=1.0)
             return SetParametersResult(successful=False, reason=reason)
+        touched = [n for n in staged if any(n.startswith(k.rsplit('.', 1)[0] + '.')
+                                            for k in request if k.endswith(('q_num', 'q_den')))]
+        if touched:
+            return SetParametersResult(successful=True, reason='staged, live filter kept until '
+                                       'the pair is complete: ' + '; '.join(touched))
         return SetParametersResult(successful=True)
 
     def on_post_set(self, parameters):
-        """Apply the accepted values; a new filter is swapped bumplessly at the next cycle."""
-        names = {p.name for p in parameters}
-        if 'state_timeout' in names:
-            self.state_timeout = float(self.get_parameter('state_timeout').value)
-        if 'reference_timeout' in names:
-            self.reference_timeout = float(self.get_parameter('reference_timeout').value)
-        P.apply_params(self.law, self._values())
-        if 'active_profile' in names or any(n.endswith(('.q_num', '.q_den')) for n in names):
-            self.active_name = self._read('active_profile') or 'custom'
-            self.get_logger().info(f'filters now: profile {self.active_name!r}')
+        """Hand the accepted values to the cycle (at once, or at the end of the request)."""
+        try:
+            for p in parameters:
+                if p.name == 'active_profile' and p.value:
+                    self._asked_active = p.value
+            if self._depth > 0:
+                self._dirty = True
+            else:
+                self._commit()
+        except Exception as err:  # noqa: B902 - a callback must never raise
+            self.get_logger().error(f'accepted parameters not applied: {err!r}')
+
+    def begin_request(self):
+        """Called by the parameter server before a set request."""
+        self._depth += 1
+        if self._depth == 1:
+            self._asked_active = None
+
+    def end_request(self):
+        """Called after a set request: settle ``active_profile``, make the outcome live."""
+        self._depth -= 1
+        if self._depth > 0:
+            return
+        asked, self._asked_active = self._asked_active, None
+        if asked and self._read('active_profile') == '' and asked in self.profiles:
+            values = self._values()
+            if all(P._same(values.get(f'{j}.{part}'), values.get(f'profile.{asked}.{j}.{part}'))
+                   for j in self.joints for part in ('q_num', 'q_den')):
+                # the request asked for profile `asked` and ended with exactly its filters live
+                # (e.g. ros2 param load of a file whose live filters came after active_profile)
+                self._depth += 1
+                try:
+                    self.set_parameters_atomically([Parameter('active_profile', value=asked)])
+                finally:
+                    self._depth -= 1
+        if self._dirty:
+            self._dirty = False
+            self._commit()
+
+    def _commit(self):
+        """Build the cycle's next :class:`_Update` from the parameters (parameter thread)."""
+        values = self._values()
+        self.state_timeout = float(values['state_timeout'])
+        self.state_timeout_ns = int(self.state_timeout * 1e9)
+        self.reference_timeout = float(values['reference_timeout'])
+        running = self._pending.filters if self._pending is not None else self.law.dob.filters
+        filters, staged = [], []
+        for i, j in enumerate(self.joints):
+            num, den = values[f'{j}.q_num'], values[f'{j}.q_den']
+            if P._pair_reasons(num, den, self.dt):
+                filters.append(running[i])
+                staged.append(j)
+            else:
+                filters.append(QFilter(num, den, name=j))
+        for prof in self.profiles:
+            for j in self.joints:
+                stem = f'profile.{prof}.{j}'
+                if P._pair_reasons(values[stem + '.q_num'], values[stem + '.q_den'], self.dt):
+                    staged.append(stem)
+        j_n = P._joint_array(values, 'nominal_inertia')
+        b_n = P._joint_array(values, 'nominal_damping')
+        prepare(filters, j_n, b_n, self.dt)
+        active = values.get('active_profile') or 'custom'
+        if staged:
+            self.get_logger().warning(f'filters staged (incomplete, not live): {staged}')
+        self._pending = _Update(P._joint_array(values, 'kp'), P._joint_array(values, 'kd'),
+                                P.reference_from_params(values), tuple(filters), j_n, b_n,
+                                bool(values['dob_enabled']), active, staged)
+
+    def _apply_update(self, upd):
+        """Take a new :class:`_Update` at a cycle boundary (control thread)."""
+        law = self.law
+        law.kp, law.kd, law.reference = upd.kp, upd.kd, upd.reference
+        bank = law.dob
+        if (upd.filters != bank.filters or np.any(upd.j_n != bank.j_n)
+                or np.any(upd.b_n != bank.b_n)):
+            law.request_swap(upd.filters, upd.j_n, upd.b_n)
+        if upd.dob_enabled != law.dob_enabled:
+            law.set_dob_enabled(upd.dob_enabled)
+        if upd.active != self.active_name:
+            self.get_logger().info(f'filters now: profile {upd.active!r}')
+        self.active_name = upd.active
+        self.diag.staged_filters = upd.staged
+        self._applied = upd
 
     # ---- inputs ---------------------------------------------------------------------------
+    def _refuse(self, kind, why):
+        """Count a refused message; log it throttled (never one line per message)."""
+        d = self.diag
+        if kind == 'reference':
+            d.references_refused += 1
+            n = d.references_refused
+        else:
+            d.states_refused += 1
+            n = d.states_refused
+        d.last_refusal = f'{kind}: {why}'
+        self.get_logger().warning(f'{kind} refused ({n} so far): {why}',
+                                  throttle_duration_sec=1.0)
+
     def _order(self, names):
         pos = {name: i for i, name in enumerate(names)}
         missing = [j for j in self.joints if j not in pos]
@@ -207,10 +375,10 @@ class ControllerNode(Node):
             self.motor_index, self.motor_why = self._order(msg.name)
             self.motor_names_seen = list(msg.name)
         if self.motor_index is None:
-            self.get_logger().warning(f'motor_states refused: {self.motor_why}',
-                                      throttle_duration_sec=1.0)
+            self._refuse('motor_states', self.motor_why)
             return
         if len(msg.position) != len(msg.name) or len(msg.velocity) != len(msg.name):
+            self._refuse('motor_states', 'position/velocity arrays do not match the names')
             return
         self.last_motor = msg
         pj = self.pending_joint
@@ -224,8 +392,7 @@ class ControllerNode(Node):
             self.index, self.joint_why = self._order(msg.name)
             self.joint_names_seen = list(msg.name)
         if self.index is None:
-            self.get_logger().warning(f'joint_states refused: {self.joint_why}',
-                                      throttle_duration_sec=1.0)
+            self._refuse('joint_states', self.joint_why)
             return
         m = self.last_motor
         if not self.needs_motor or (
@@ -237,16 +404,19 @@ class ControllerNode(Node):
     def on_reference(self, msg):
         """Override the reference from ~/reference (names + positions [+ velocities])."""
         order, why = self._order(msg.name)
-        if order is None or len(msg.position) != len(msg.name):
-            self.get_logger().warning(f'reference refused: {why or "positions missing"}',
-                                      throttle_duration_sec=1.0)
+        n = len(msg.name)
+        if order is None or len(msg.position) != n or len(msg.velocity) not in (0, n):
+            self._refuse('reference', why or 'positions (and velocities, if any) must match '
+                         'the names')
             return
         r = np.asarray(msg.position, dtype=float)[order]
         rd = (np.asarray(msg.velocity, dtype=float)[order]
-              if len(msg.velocity) == len(msg.name) else np.zeros(len(self.joints)))
-        if not (np.all(np.isfinite(r)) and np.all(np.isfinite(rd))):
-            self.get_logger().warning('reference refused: non-finite value',
-                                      throttle_duration_sec=1.0)
+              if len(msg.velocity) == n else np.zeros(len(self.joints)))
+        if not (np.all((r >= self._ref_lo) & (r <= self._ref_hi))
+                and np.all(np.abs(rd) <= P.REFERENCE_VELOCITY_LIMIT)):
+            self._refuse('reference', f'positions must lie in [{self._ref_lo:g}, '
+                         f'{self._ref_hi:g}] rad and velocities within '
+                         f'+-{P.REFERENCE_VELOCITY_LIMIT:g} rad/s (finite)')
             return
         self.override = (r, rd, time.monotonic())
 
@@ -254,27 +424,14 @@ class ControllerNode(Node):
     def cycle(self, js, ms):
         """Compute and publish one command answering the joint state ``js``."""
         w0 = time.perf_counter()
+        upd = self._pending
+        if upd is not self._applied:
+            self._apply_update(upd)           # parameters change only at a cycle boundary
         ns = _stamp_ns(js.header.stamp)
-        if self.last_state_ns is not None and ns <= self.last_state_ns:
-            if ns == self.last_state_ns:
-                self.pub_cmd.publish(self.cmd)      # the same state offered again: same answer
-            else:
-                self.get_logger().warning('state older than the last one refused',
-                                          throttle_duration_sec=1.0)
+        last = self.last_state_ns
+        if ns == last:
+            self.pub_cmd.publish(self.cmd)    # the same state offered again: same answer
             return
-        restart = self.t0_ns is None
-        if self.t0_ns is None:
-            self.t0_ns = ns
-        if self.last_state_ns is not None and (ns - self.last_state_ns) * 1e-9 > \
-                self.state_timeout:
-            self.get_logger().info('joint states resumed after a gap: observers re-initialised')
-            restart = True
-        self.last_state_ns = ns
-        self.last_state_wall = time.monotonic()
-        if self.stopped:
-            self.stopped = False
-            self.get_logger().info('joint states resumed: commanding again')
-            restart = True
         idx = self.index
         try:
             q = np.asarray(js.position, dtype=float)[idx]
@@ -285,9 +442,41 @@ class ControllerNode(Node):
             else:
                 q_m, qd_m = q, qd
         except IndexError:
-            self.get_logger().warning('state refused: position/velocity arrays too short',
-                                      throttle_duration_sec=1.0)
+            self._refuse('joint_states', 'position/velocity arrays too short')
             return
+        if not (np.abs(np.concatenate((q, q_m, qd, qd_m))) <= self._limits).all():
+            self._refuse('joint_states', 'non-finite or implausible value (|angle| > '
+                         f'{P.STATE_POSITION_LIMIT:g} rad or |velocity| > '
+                         f'{P.STATE_VELOCITY_LIMIT:g} rad/s)')
+            return
+        now = time.monotonic()
+        restart = last is None
+        if restart:
+            self.t0_ns = ns
+        elif ns < last or ns - last > self.state_timeout_ns:
+            # a stamp discontinuity: followed only once the accepted stream has been silent for
+            # state_timeout (a restarted simulator), never while it goes on (a bogus stamp)
+            if now - self.last_state_wall <= self.state_timeout:
+                self._refuse('joint_states', f'stamp {ns * 1e-9:.9f} s is {(ns - last) * 1e-9:+.6g}'
+                             ' s from the accepted stream (followed once that stream has been '
+                             'silent for state_timeout)')
+                return
+            restart = True
+            self.diag.restarts += 1
+            if ns < last:
+                self.t0_ns = ns
+                self.get_logger().info(f'state stamps went back from {last * 1e-9:.6f} s to '
+                                       f'{ns * 1e-9:.6f} s (clock restarted): observers and '
+                                       'reference time re-initialised')
+            else:
+                self.get_logger().info('joint states resumed after a gap: observers '
+                                       're-initialised')
+        self.last_state_ns = ns
+        self.last_state_wall = now
+        if self.stopped:
+            self.stopped = False
+            self.get_logger().info('joint states resumed: commanding again')
+            restart = True
         t = (ns - self.t0_ns) * 1e-9
         law = self.law
         if restart:
@@ -302,7 +491,7 @@ class ControllerNode(Node):
         try:
             tau, diag = law.update(t, q, qd, q_m, qd_m)
         except ValueError as err:
-            self.get_logger().warning(f'state refused: {err}', throttle_duration_sec=1.0)
+            self._refuse('joint_states', str(err))
             return
         finally:
             if saved_ref is not None:
@@ -340,15 +529,15 @@ class ControllerNode(Node):
         effort = np.asarray(js.effort, dtype=float)
         if self.start_measured and effort.size == len(js.name) and \
                 np.all(np.isfinite(effort[self.index])):
-            hold = effort[self.index]
+            hold = np.clip(effort[self.index], -law.dob.d_limit, law.dob.d_limit)
             law.tau_applied = hold.copy()
             law.dob.initialise(omega, hold, hold)
 
     def on_watchdog(self):
-        """Say so when joint states stop: no state, no command."""
+        """Say so when joint states stop (steady clock): no state, no command."""
         if self.last_state_wall is None or self.stopped:
             return
-        if time.monotonic() - self.last_state_wall > max(self.state_timeout, 0.2):
+        if time.monotonic() - self.last_state_wall > self.state_timeout:
             self.stopped = True
             self.get_logger().warning('no joint states: not commanding until they resume')
 
@@ -366,6 +555,9 @@ class _Fixed:
 
 def main(args=None):
     """Run the controller node until SIGINT/SIGTERM."""
+    # the parameter services run in a thread of their own; a short GIL switch interval keeps a
+    # validation there from holding a state's callback for the default 5 ms
+    sys.setswitchinterval(2e-4)
     run_node(ControllerNode, args)
 
 

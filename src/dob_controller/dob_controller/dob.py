@@ -14,6 +14,7 @@ All joints run in one block-diagonal state space (one matrix-vector product per 
 
 # dob.py - DobBank (vectorised discrete DOB with bumpless swap) and ControlLaw (PD + DOB).
 
+import functools
 import typing
 
 import numpy as np
@@ -21,7 +22,7 @@ import numpy as np
 from dob_controller.loop_analysis import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY
 from dob_controller.qfilter import discretise, QFilter
 
-__all__ = ['DobBank', 'ControlLaw', 'Diagnostics', 'pd_torque']
+__all__ = ['DobBank', 'ControlLaw', 'Diagnostics', 'pd_torque', 'prepare']
 
 
 def _vec(value, n, name):
@@ -34,6 +35,26 @@ def _vec(value, n, name):
     if not np.all(np.isfinite(arr)):
         raise ValueError(f'{name} must be finite')
     return arr.copy()
+
+
+@functools.lru_cache(maxsize=256)
+def _discrete_block(f, dt, j_n, b_n, method):
+    """Return the discrete observer of one joint (cached: a swap back costs no c2d)."""
+    blocks = discretise(f, None, dt, j_n, b_n, method=method)
+    for arr in blocks:
+        arr.setflags(write=False)
+    return blocks
+
+
+def prepare(filters, j_n, b_n, dt, method='tustin'):
+    """Discretise ``filters`` ahead of a swap (fills the cache the next swap reads).
+
+    Called off the control path (parameter thread) so that the swap at the next tick only
+    assembles matrices.
+    """
+    for f, jn, bn in zip(filters, np.broadcast_to(j_n, len(filters)),
+                         np.broadcast_to(b_n, len(filters))):
+        _discrete_block(_as_filter(f), float(dt), float(jn), float(bn), method)
 
 
 def _as_filter(f):
@@ -94,7 +115,7 @@ class DobBank:
     def _build(self):
         """Discretise each joint's filter and assemble the block-diagonal tick matrix."""
         n = self.n_joints
-        self._blocks = [discretise(f, None, self.dt, jn, bn, method=self.method)
+        self._blocks = [_discrete_block(f, self.dt, float(jn), float(bn), self.method)
                         for f, jn, bn in zip(self.filters, self.j_n, self.b_n)]
         orders = [blk[0].shape[0] for blk in self._blocks]
         self._slices = []

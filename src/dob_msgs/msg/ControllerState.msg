@@ -6,3 +6,8 @@ string active_profile                   # Q-filter profile in use ("binomial", "
 bool dob_enabled                        # false: PD only, d_hat not applied
 float64 compute_time                    # wall time spent computing this cycle [s]
 JointControlState[] joints              # one entry per controlled joint, in `joints` order
+uint64 states_refused                   # joint_states / motor_states messages refused so far
+uint64 references_refused               # ~/reference messages refused so far
+string last_refusal                     # reason of the latest refusal ('' = none yet)
+uint32 restarts                         # stamp discontinuities followed (simulator restarts, gaps)
+string[] staged_filters                 # filter pairs staged incomplete (not live): '<joint>' or 'profile.<p>.<joint>'
