@@ -276,13 +276,13 @@ class ControllerNode(Node):
             self.get_logger().error(f'accepted parameters not applied: {err!r}')
 
     def begin_request(self):
-        """Called by the parameter server before a set request."""
+        """Open a set request (called by the parameter server)."""
         self._depth += 1
         if self._depth == 1:
             self._asked_active = None
 
     def end_request(self):
-        """Called after a set request: settle ``active_profile``, make the outcome live."""
+        """Close a set request: settle ``active_profile``, make the outcome live."""
         self._depth -= 1
         if self._depth > 0:
             return
@@ -457,9 +457,9 @@ class ControllerNode(Node):
             # a stamp discontinuity: followed only once the accepted stream has been silent for
             # state_timeout (a restarted simulator), never while it goes on (a bogus stamp)
             if now - self.last_state_wall <= self.state_timeout:
-                self._refuse('joint_states', f'stamp {ns * 1e-9:.9f} s is {(ns - last) * 1e-9:+.6g}'
-                             ' s from the accepted stream (followed once that stream has been '
-                             'silent for state_timeout)')
+                self._refuse('joint_states', f'stamp {ns * 1e-9:.9f} s is '
+                             f'{(ns - last) * 1e-9:+.6g} s from the accepted stream (followed '
+                             'once that stream has been silent for state_timeout)')
                 return
             restart = True
             self.diag.restarts += 1

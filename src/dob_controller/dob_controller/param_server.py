@@ -48,8 +48,9 @@ class ParameterServer:
     def __init__(self, node):
         self._node = node
         base = node.get_fully_qualified_name()
-        self._helper = Node(f'_{node.get_name()}_parameter_services', namespace=node.get_namespace(),
-                            context=node.context, use_global_arguments=False,
+        self._helper = Node(f'_{node.get_name()}_parameter_services',
+                            namespace=node.get_namespace(), context=node.context,
+                            use_global_arguments=False,
                             start_parameter_services=False, enable_rosout=False)
         for srv, name, cb in (
                 (DescribeParameters, 'describe_parameters', self._describe),
