@@ -340,6 +340,7 @@ class ControllerNode(Node):
         if (upd.filters != bank.filters or np.any(upd.j_n != bank.j_n)
                 or np.any(upd.b_n != bank.b_n)):
             law.request_swap(upd.filters, upd.j_n, upd.b_n)
+            self.diag.filter_swaps += 1
         if upd.dob_enabled != law.dob_enabled:
             law.set_dob_enabled(upd.dob_enabled)
         if upd.active != self.active_name:

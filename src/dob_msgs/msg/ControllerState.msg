@@ -11,3 +11,4 @@ uint64 references_refused               # ~/reference messages refused so far
 string last_refusal                     # reason of the latest refusal ('' = none yet)
 uint32 restarts                         # stamp discontinuities followed (simulator restarts, gaps)
 string[] staged_filters                 # filter pairs staged incomplete (not live): '<joint>' or 'profile.<p>.<joint>'
+uint32 filter_swaps                     # filter / nominal-model swaps made live since start

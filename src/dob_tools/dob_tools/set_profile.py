@@ -5,34 +5,50 @@ Examples::
 
     set_profile --profile optimal                     # active_profile := optimal, now
     set_profile --profile optimal --at-time 15.0      # ... when /clock reaches 15 s
-    set_profile --params-file design/controller.yaml  # load a designed YAML atomically
+    set_profile --params-file design/dob_params.yaml  # load a designed YAML atomically
     set_profile --get                                 # print the live filters
 
 Each request is one ``set_parameters_atomically`` call: the controller validates it as a whole
 and applies it bumplessly or refuses it with the reason, which is printed (exit status 1).
+
+``--params-file`` takes any ROS parameter file of the controller: the designer's (``/**``
+key), ``config/paper_dob.yaml``, a ``ros2 param dump`` (``/dob_controller`` key); the ``/**``
+section and the section of the node (with or without the leading ``/``) are merged, the node's
+winning. Read-only parameters (``joints``, ``rate_hz``, ``profiles``, limits) that equal the
+running values are left out of the request; one that differs is refused with the reason (it
+can only change with a restart). A bad argument, file or answer ends with one line on stderr
+and a non-zero status: 2 for usage, files and communication, 1 for a refusal.
 """
 
 import argparse
+import math
 import sys
 import time
-
-import rclpy
-from rclpy.executors import ExternalShutdownException
-from rclpy.parameter import Parameter, parameter_value_to_python
-from rclpy.parameter_client import AsyncParameterClient
-from rosgraph_msgs.msg import Clock
 
 __all__ = ['main']
 
 
+class _Fail(Exception):
+    """One-line failure: message and exit status."""
+
+    def __init__(self, message, status=2):
+        super().__init__(message)
+        self.status = status
+
+
 def _spin_until(node, future, timeout):
+    import rclpy
     deadline = time.monotonic() + timeout
     while not future.done() and time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.05)
-    return future.done()
+    if not future.done():
+        raise _Fail('set_profile: no answer from the controller')
+    return future.result()
 
 
 def _wait_clock(node, t_target, timeout):
+    import rclpy
+    from rosgraph_msgs.msg import Clock
     now = [None]
 
     def on_clock(msg):
@@ -46,6 +62,93 @@ def _wait_clock(node, t_target, timeout):
     return now[0]
 
 
+def file_parameters(path, node_name):
+    """Return the parameters of ``path`` for ``node_name`` in file order (``/**`` first).
+
+    Returns
+    -------
+    list of rcl_interfaces.msg.Parameter
+
+    Raises
+    ------
+    _Fail
+        Unreadable file, not YAML, not a ROS parameter file, no section for the node.
+    """
+    import yaml
+    try:
+        with open(path, encoding='utf-8') as f:
+            data = yaml.safe_load(f)
+    except OSError as err:
+        raise _Fail(f'set_profile: cannot read {path}: {err.strerror}') from None
+    except yaml.YAMLError as err:
+        raise _Fail(f'set_profile: {path} is not YAML: {str(err).splitlines()[0]}') from None
+    if not isinstance(data, dict):
+        raise _Fail(f'set_profile: {path} is not a ROS parameter file (no node keys)')
+    full = node_name if node_name.startswith('/') else '/' + node_name
+    keys = [k for k in ('/**', full.lstrip('/'), full) if k in data]
+    if not keys:
+        raise _Fail(f'set_profile: {path} has no parameters for {full} (keys: '
+                    f'{", ".join(map(str, data))})')
+    from rclpy.parameter import _unpack_parameter_dict    # what parameter_dict_from_yaml_file
+    merged = {}                                              # does with each node section
+    for key in keys:
+        section = data[key]
+        if not isinstance(section, dict) or not isinstance(section.get('ros__parameters'),
+                                                           dict):
+            raise _Fail(f'set_profile: {path}: key {key!r} has no ros__parameters mapping')
+        try:
+            merged.update(_unpack_parameter_dict('', section['ros__parameters']))
+        except Exception as err:  # noqa: B902 - rclpy re-parses each value with yaml
+            raise _Fail(f'set_profile: {path}: unusable value under {key!r}: {err}') from None
+    return list(merged.values())
+
+
+def _python(value):
+    from rclpy.parameter import parameter_value_to_python
+    return parameter_value_to_python(value)
+
+
+def _request_from_file(node, client, path, node_name, timeout):
+    """Return the parameters to send: the file's, less read-only ones equal to the live value."""
+    params = file_parameters(path, node_name)
+    if not params:
+        raise _Fail(f'set_profile: {path} holds no parameters')
+    names = [p.name for p in params]
+    listed = set(_spin_until(node, client.list_parameters(), timeout).result.names)
+    unknown = [n for n in names if n not in listed]
+    if unknown:
+        raise _Fail(f'set_profile: refused: {path}: {node_name} has no parameter(s) '
+                    f'{", ".join(unknown)}', status=1)
+    descriptors = _spin_until(node, client.describe_parameters(names), timeout).descriptors
+    values = _spin_until(node, client.get_parameters(names), timeout).values
+    send, differ = [], []
+    for param, desc, live in zip(params, descriptors, values):
+        if desc.read_only:
+            want, have = _python(param.value), _python(live)
+            if want != have:
+                differ.append(f'{param.name} = {want!r} (running: {have!r})')
+            continue
+        send.append(param)
+    if differ:
+        raise _Fail('set_profile: refused: read-only parameter(s) differ from the running '
+                    f'controller and need a restart: {"; ".join(differ)}', status=1)
+    return send
+
+
+def _positive(text):
+    value = float(text)
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f'must be a finite number > 0, got {text!r}')
+    return value
+
+
+def _time(text):
+    value = float(text)
+    if not (math.isfinite(value) and value >= 0.0):
+        raise argparse.ArgumentTypeError(f'must be a finite time >= 0 s, got {text!r}')
+    return value
+
+
 def main(argv=None):
     """Run the command line; return the exit status."""
     parser = argparse.ArgumentParser(prog='set_profile', description=__doc__.split('\n')[0])
@@ -54,45 +157,58 @@ def main(argv=None):
     group.add_argument('--profile', help='profile to activate (e.g. binomial, optimal)')
     group.add_argument('--params-file', help='parameter YAML to load atomically')
     group.add_argument('--get', action='store_true', help='print the live filters')
-    parser.add_argument('--at-time', type=float, default=None,
+    parser.add_argument('--at-time', type=_time, default=None,
                         help='wait until /clock reaches this simulated time [s]')
-    parser.add_argument('--timeout', type=float, default=30.0, help='[s] for each wait')
+    parser.add_argument('--timeout', type=_positive, default=30.0, help='[s] for each wait')
     args, ros_args = parser.parse_known_args(argv if argv is not None else sys.argv[1:])
-    rclpy.init(args=['set_profile'] + ros_args)
+    try:
+        return _run(args, ros_args)
+    except _Fail as err:
+        print(str(err), file=sys.stderr)
+        return err.status
+
+
+def _run(args, ros_args):
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+    if args.params_file is not None:
+        file_parameters(args.params_file, args.node)        # a bad file fails before ROS
+    try:
+        rclpy.init(args=['set_profile'] + ros_args)
+    except Exception as err:  # noqa: B902 - rclpy raises its own RCLError for bad ROS args
+        raise _Fail(f'set_profile: bad ROS arguments {ros_args}: {err}') from None
     node = rclpy.create_node('set_profile')
     try:
         client = AsyncParameterClient(node, args.node)
         if not client.wait_for_services(timeout_sec=args.timeout):
-            print(f'set_profile: no parameter services of {args.node}', file=sys.stderr)
-            return 2
+            raise _Fail(f'set_profile: no parameter services of {args.node}')
         if args.get:
-            fut = client.list_parameters()
-            _spin_until(node, fut, args.timeout)
-            names = [n for n in fut.result().result.names
-                     if n.endswith(('.q_num', '.q_den')) and not n.startswith('profile.')]
-            names = ['active_profile'] + sorted(names)
-            fut = client.get_parameters(names)
-            _spin_until(node, fut, args.timeout)
-            for name, value in zip(names, fut.result().values):
-                print(f'{name}: {parameter_value_to_python(value)}')
+            names = _spin_until(node, client.list_parameters(), args.timeout).result.names
+            names = ['active_profile'] + sorted(
+                n for n in names if n.endswith(('.q_num', '.q_den'))
+                and not n.startswith('profile.'))
+            values = _spin_until(node, client.get_parameters(names), args.timeout).values
+            for name, value in zip(names, values):
+                print(f'{name}: {_python(value)}')
             return 0
         if args.at_time is not None:
             t = _wait_clock(node, args.at_time, args.timeout + args.at_time * 10)
             print(f'set_profile: /clock at {t} s', flush=True)
         if args.profile is not None:
-            fut = client.set_parameters_atomically([Parameter('active_profile',
-                                                              value=args.profile)])
+            request = [Parameter('active_profile', value=args.profile)]
         else:
-            fut = client.load_parameter_file_atomically(args.params_file)
-        if not _spin_until(node, fut, args.timeout):
-            print('set_profile: no answer from the controller', file=sys.stderr)
-            return 2
-        result = fut.result().result
+            request = [Parameter.from_parameter_msg(p) for p in _request_from_file(
+                node, client, args.params_file, args.node, args.timeout)]
+        result = _spin_until(node, client.set_parameters_atomically(request),
+                             args.timeout).result
         if not result.successful:
-            print(f'set_profile: refused: {result.reason}', file=sys.stderr)
-            return 1
-        print(f'set_profile: {args.node} accepted '
-              f'{"active_profile = " + args.profile if args.profile else args.params_file}')
+            raise _Fail(f'set_profile: refused: {result.reason}', status=1)
+        what = ('active_profile = ' + args.profile if args.profile
+                else f'{args.params_file} ({len(request)} parameters)')
+        print(f'set_profile: {args.node} accepted {what}'
+              + (f' ({result.reason})' if result.reason else ''))
         return 0
     except (KeyboardInterrupt, ExternalShutdownException):
         return 130

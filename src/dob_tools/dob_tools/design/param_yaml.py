@@ -45,7 +45,17 @@ def params_yaml(joints, profiles, active='optimal', node='/**'):
     active : str
         Active profile; its filters are also written as ``<joint>.q_num/q_den``.
     node : str
-        Node name key (``/**`` matches every node).
+        Node name key (``/**`` matches every node; ``ros2 param load`` then needs
+        ``--use-wildcard``).
+
+    Notes
+    -----
+    The order is chosen for ``ros2 param load``, which sets the parameters one by one in file
+    order: the structure (``joints``, ``profiles``, read-only: refused by a running node unless
+    unchanged), then every profile's filters (staged by the controller while a pair is half
+    set), the gains and live filters, and ``active_profile`` **last**, so that the designed
+    profile is (re)activated with all its filters in place. As ``--params-file`` the order
+    does not matter.
     """
     if active not in profiles:
         raise ValueError(f'active profile {active!r} not among {list(profiles)}')
@@ -53,7 +63,13 @@ def params_yaml(joints, profiles, active='optimal', node='/**'):
     out = [f'{node}:', '  ros__parameters:',
            f"    joints: [{', '.join(names)}]",
            f"    profiles: [{', '.join(profiles)}]",
-           f'    active_profile: {active}']
+           '    profile:']
+    for pname, prof in profiles.items():
+        out += [f'      {pname}:', f"        description: {_quote(prof['description'])}"]
+        for name in names:
+            out += [f'        {name}:',
+                    f"          q_num: {_flist(prof[name]['num'])}",
+                    f"          q_den: {_flist(prof[name]['den'])}"]
     for j in joints:
         filt = profiles[active][j['name']]
         out += [f"    {j['name']}:",
@@ -63,13 +79,7 @@ def params_yaml(joints, profiles, active='optimal', node='/**'):
                 f"      nominal_damping: {format_float(j['B_n'])}",
                 f"      q_num: {_flist(filt['num'])}",
                 f"      q_den: {_flist(filt['den'])}"]
-    out.append('    profile:')
-    for pname, prof in profiles.items():
-        out += [f'      {pname}:', f"        description: {_quote(prof['description'])}"]
-        for name in names:
-            out += [f'        {name}:',
-                    f"          q_num: {_flist(prof[name]['num'])}",
-                    f"          q_den: {_flist(prof[name]['den'])}"]
+    out.append(f'    active_profile: {active}')
     return '\n'.join(out) + '\n'
 
 
