@@ -135,6 +135,14 @@ def _request_from_file(node, client, path, node_name, timeout):
     return send
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error (no usage block)."""
+
+    def error(self, message):
+        """Print ``prog: error: message`` and exit with status 2."""
+        self.exit(2, f'{self.prog}: error: {message} (see --help)\n')
+
+
 def _positive(text):
     value = float(text)
     if not (math.isfinite(value) and value > 0.0):
@@ -151,7 +159,7 @@ def _time(text):
 
 def main(argv=None):
     """Run the command line; return the exit status."""
-    parser = argparse.ArgumentParser(prog='set_profile', description=__doc__.split('\n')[0])
+    parser = _Parser(prog='set_profile', description=__doc__.split('\n')[0])
     parser.add_argument('--node', default='/dob_controller', help='controller node name')
     group = parser.add_mutually_exclusive_group(required=True)
     group.add_argument('--profile', help='profile to activate (e.g. binomial, optimal)')
