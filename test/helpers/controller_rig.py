@@ -22,10 +22,13 @@ PERIOD_NS = int(1e9 / RATE)
 NAMES = ['joint1', 'joint2']
 
 
-def controller_argv(params=PAPER_PARAMS, args=()):
-    """Return the command line of a controller at RATE Hz."""
-    return [installed_executable('dob_controller', 'controller_node'), '--ros-args',
-            '--params-file', params, '-p', f'rate_hz:={RATE}'] + list(args)
+def controller_argv(params=PAPER_PARAMS, args=(), rate=RATE):
+    """Return the command line of a controller at ``rate`` Hz (None: the file's rate)."""
+    files = [params] if isinstance(params, str) else list(params)
+    argv = [installed_executable('dob_controller', 'controller_node'), '--ros-args']
+    for f in files:
+        argv += ['--params-file', str(f)]
+    return argv + (['-p', f'rate_hz:={rate}'] if rate else []) + list(args)
 
 
 def stamp(ns):
@@ -36,9 +39,9 @@ def stamp(ns):
 class Rig:
     """Controller process + an in-process node that plays the arm and calls the services."""
 
-    def __init__(self, context, params=PAPER_PARAMS, args=(), start=True):
-        self.ctl = NodeProcess(controller_argv(params, args), name='controller') if start \
-            else None
+    def __init__(self, context, params=PAPER_PARAMS, args=(), start=True, rate=RATE):
+        self.ctl = NodeProcess(controller_argv(params, args, rate), name='controller') \
+            if start else None
         self.node = rclpy.create_node('fault_probe', context=context)
         self.pub_j = self.node.create_publisher(JointState, 'joint_states', QOS)
         self.pub_m = self.node.create_publisher(JointState, 'motor_states', QOS)

@@ -125,6 +125,8 @@ def _request_from_file(node, client, path, node_name, timeout):
     for param, desc, live in zip(params, descriptors, values):
         if desc.read_only:
             want, have = _python(param.value), _python(live)
+            if param.name == 'profiles' and isinstance(want, list) and isinstance(have, list):
+                want, have = sorted(want), sorted(have)     # a set of names: order is free
             if want != have:
                 differ.append(f'{param.name} = {want!r} (running: {have!r})')
             continue
