@@ -217,10 +217,25 @@ class ControllerNode(Node):
         return _plain(value)
 
     def _values(self):
-        out = {'joints': self.joints, 'profiles': self.profiles}
-        for spec in self.specs:
-            out[spec.name] = self._read(spec.name)
-        return out
+        """Return ``{name: value}`` of every schema parameter (cached between changes)."""
+        cached = getattr(self, '_values_cache', None)
+        if cached is None:
+            cached = {'joints': self.joints, 'profiles': self.profiles}
+            for spec in self.specs:
+                cached[spec.name] = self._read(spec.name)
+            if getattr(self, '_depth', None) is not None:      # callbacks are registered
+                self._values_cache = cached
+        return dict(cached)
+
+    def _filter(self, num, den, joint):
+        """Return the QFilter of a valid pair (cached: validation finds the poles)."""
+        key = (tuple(num), tuple(den))
+        cache = self.__dict__.setdefault('_filter_cache', {})
+        if key not in cache:
+            if len(cache) > 256:
+                cache.clear()
+            cache[key] = QFilter(num, den, name=joint)
+        return cache[key]
 
     def on_pre_set(self, parameters):
         """Complete a request: a profile switch pulls in the profile's filters.
@@ -264,6 +279,7 @@ class ControllerNode(Node):
 
     def on_post_set(self, parameters):
         """Hand the accepted values to the cycle (at once, or at the end of the request)."""
+        self._values_cache = None
         try:
             for p in parameters:
                 if p.name == 'active_profile' and p.value:
@@ -316,7 +332,7 @@ class ControllerNode(Node):
                 filters.append(running[i])
                 staged.append(j)
             else:
-                filters.append(QFilter(num, den, name=j))
+                filters.append(self._filter(num, den, j))
         for prof in self.profiles:
             for j in self.joints:
                 stem = f'profile.{prof}.{j}'

@@ -46,15 +46,51 @@ def _discrete_block(f, dt, j_n, b_n, method):
     return blocks
 
 
+@functools.lru_cache(maxsize=64)
+def _plan(filters, j_n, b_n, dt, method):
+    """Return ``(blocks, slices, M, ns, steady)`` of a bank (cached, read-only arrays).
+
+    ``steady[i] = (K, C, D, C.C)`` with ``K = (I - A)^-1 B``: the steady state of joint ``i``
+    for a constant input ``u`` is ``K u`` (used by :meth:`DobBank.initialise`, so that a swap
+    at a tick costs no linear solve).
+    """
+    n = len(filters)
+    blocks = [_discrete_block(f, dt, jn, bn, method) for f, jn, bn in zip(filters, j_n, b_n)]
+    slices = []
+    start = 0
+    for blk in blocks:
+        slices.append(slice(start, start + blk[0].shape[0]))
+        start += blk[0].shape[0]
+    ns = start
+    M = np.zeros((n + ns, ns + 2 * n))
+    steady = []
+    for i, ((A, B, C, D), sl) in enumerate(zip(blocks, slices)):
+        rows = slice(n + sl.start, n + sl.stop)
+        M[i, sl] = C[0]
+        M[i, ns + i] = D[0, 0]
+        M[i, ns + n + i] = D[0, 1]
+        M[rows, sl] = A
+        M[rows, ns + i] = B[:, 0]
+        M[rows, ns + n + i] = B[:, 1]
+        K = np.linalg.solve(np.eye(A.shape[0]) - A, B)
+        c = C[0].copy()
+        for arr in (K, c):
+            arr.setflags(write=False)
+        steady.append((K, c, D[0].copy(), float(c @ c)))
+    M.setflags(write=False)
+    return blocks, slices, M, ns, steady
+
+
 def prepare(filters, j_n, b_n, dt, method='tustin'):
     """Discretise ``filters`` ahead of a swap (fills the cache the next swap reads).
 
     Called off the control path (parameter thread) so that the swap at the next tick only
     assembles matrices.
     """
-    for f, jn, bn in zip(filters, np.broadcast_to(j_n, len(filters)),
-                         np.broadcast_to(b_n, len(filters))):
-        _discrete_block(_as_filter(f), float(dt), float(jn), float(bn), method)
+    filters = tuple(_as_filter(f) for f in filters)
+    n = len(filters)
+    _plan(filters, tuple(float(v) for v in np.broadcast_to(j_n, n)),
+          tuple(float(v) for v in np.broadcast_to(b_n, n)), float(dt), method)
 
 
 def _as_filter(f):
@@ -113,28 +149,10 @@ class DobBank:
         self.reset()
 
     def _build(self):
-        """Discretise each joint's filter and assemble the block-diagonal tick matrix."""
-        n = self.n_joints
-        self._blocks = [_discrete_block(f, self.dt, float(jn), float(bn), self.method)
-                        for f, jn, bn in zip(self.filters, self.j_n, self.b_n)]
-        orders = [blk[0].shape[0] for blk in self._blocks]
-        self._slices = []
-        start = 0
-        for o in orders:
-            self._slices.append(slice(start, start + o))
-            start += o
-        ns = start
-        M = np.zeros((n + ns, ns + 2 * n))
-        for i, ((A, B, C, D), sl) in enumerate(zip(self._blocks, self._slices)):
-            rows = slice(n + sl.start, n + sl.stop)
-            M[i, sl] = C[0]
-            M[i, ns + i] = D[0, 0]
-            M[i, ns + n + i] = D[0, 1]
-            M[rows, sl] = A
-            M[rows, ns + i] = B[:, 0]
-            M[rows, ns + n + i] = B[:, 1]
-        self._M = M
-        self._ns = ns
+        """Take the (cached) block-diagonal tick matrix of the current filters."""
+        plan = _plan(self.filters, tuple(float(v) for v in self.j_n),
+                     tuple(float(v) for v in self.b_n), self.dt, self.method)
+        self._blocks, self._slices, self._M, self._ns, self._ss = plan
 
     @property
     def state(self):
@@ -182,9 +200,9 @@ class DobBank:
 
     def _steady_state(self, i, u):
         """Return ``(x_ss, y_ss)`` of joint ``i`` for the constant input ``u = (omega, tau)``."""
-        A, B, C, D = self._blocks[i]
-        x_ss = np.linalg.solve(np.eye(A.shape[0]) - A, B @ u)
-        return x_ss, float(C[0] @ x_ss + D[0] @ u)
+        K, C, D = self._ss[i][:3]
+        x_ss = K @ u
+        return x_ss, float(C @ x_ss + D @ u)
 
     def initialise(self, omega, tau_applied_prev, d_target, joints=None):
         r"""Set the state so that the output for these inputs equals ``d_target``.
@@ -203,13 +221,16 @@ class DobBank:
             Joints to re-initialise (default all).
 
         """
-        omega = _vec(omega, self.n_joints, 'omega')
-        tau = _vec(tau_applied_prev, self.n_joints, 'tau_applied_prev')
-        d_target = _vec(d_target, self.n_joints, 'd_target')
+        self._initialise(_vec(omega, self.n_joints, 'omega'),
+                         _vec(tau_applied_prev, self.n_joints, 'tau_applied_prev'),
+                         _vec(d_target, self.n_joints, 'd_target'), joints)
+
+    def _initialise(self, omega, tau, d_target, joints):
+        """:meth:`initialise` on checked float arrays."""
         for i in (range(self.n_joints) if joints is None else joints):
-            C = self._blocks[i][2][0]
+            C, cc = self._ss[i][1], self._ss[i][3]
             x_ss, y_ss = self._steady_state(i, np.array([omega[i], tau[i]]))
-            self._xu[self._slices[i]] = x_ss + C * ((d_target[i] - y_ss) / (C @ C))
+            self._xu[self._slices[i]] = x_ss + C * ((d_target[i] - y_ss) / cc)
         self.d_raw = self.output(omega, tau)
 
     def swap(self, filters, omega, tau_applied_prev, j_n=None, b_n=None):
@@ -254,7 +275,7 @@ class DobBank:
         for i, sl in enumerate(self._slices):
             if i not in changed:
                 self._xu[sl] = old_x[i]
-        self.initialise(omega, tau, d_old, joints=changed)
+        self._initialise(omega, tau, d_old, changed)
 
 
 def pd_torque(kp, kd, error, error_rate):

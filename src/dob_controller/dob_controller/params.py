@@ -12,6 +12,7 @@ Sec. IV and Tables B-I, C-I give the values in ``config/paper_dob.yaml``.
 # params.py - parameter table, validate_* functions and ControlLaw builders (no rclpy).
 
 import dataclasses
+import functools
 import math
 import re
 
@@ -143,6 +144,8 @@ PROFILE_SCHEMA = (
 def expand_schema(joints, profiles=()):
     """Return the rows with ``{joint}`` and ``{profile}`` expanded, in declaration order.
 
+    Cached per ``(joints, profiles)`` (the rows are immutable).
+
     Parameters
     ----------
     joints : sequence of str
@@ -155,6 +158,11 @@ def expand_schema(joints, profiles=()):
     tuple of Spec
 
     """
+    return _expand(tuple(joints), tuple(profiles))
+
+
+@functools.lru_cache(maxsize=64)
+def _expand(joints, profiles):
     out = []
     for spec in SCHEMA + PROFILE_SCHEMA:
         names = [spec.name]
@@ -183,9 +191,15 @@ def schema_markdown(specs=SCHEMA + PROFILE_SCHEMA):
     return '\n'.join(lines)
 
 
+_NUMBER_TYPES = (int, float, np.integer, np.floating)
+
+
 def _is_number(v):
     """Return True for a real, non-bool number."""
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+    t = type(v)
+    if t is float or t is int:
+        return True
+    return isinstance(v, _NUMBER_TYPES) and not isinstance(v, (bool, np.bool_))
 
 
 def _check_type(spec, value):
@@ -263,6 +277,19 @@ def _coeff_key(values):
 
 def _den_reasons(den, dt):
     """Return the reasons why ``den`` alone cannot be a Q-filter denominator at ``dt``."""
+    key = (_coeff_key(den), dt)
+    hit = _DEN_CACHE.get(key)
+    if hit is None:
+        if len(_DEN_CACHE) > 4096:
+            _DEN_CACHE.clear()
+        hit = _DEN_CACHE[key] = tuple(_den_reasons_uncached(den, dt))
+    return list(hit)
+
+
+_DEN_CACHE = {}
+
+
+def _den_reasons_uncached(den, dt):
     a = np.asarray(den, dtype=float)
     if not np.any(a):
         return ['denominator is identically zero']
@@ -385,7 +412,7 @@ def _same(a, b):
     a, b = _coeff_key(a), _coeff_key(b)
     if a is None or b is None or len(a) != len(b):
         return False
-    return bool(np.allclose(a, b, rtol=1e-12, atol=0.0))
+    return all(abs(x - y) <= 1e-12 * abs(y) for x, y in zip(a, b))
 
 
 def filter_stems(joints, profiles):
