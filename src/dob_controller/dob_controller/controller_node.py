@@ -88,7 +88,9 @@ class ControllerNode(Node):
     """The DOB controller node; topics and parameters in the module docstring."""
 
     def __init__(self, **kwargs):
-        kwargs.setdefault('start_parameter_services', False)
+        # the parameter services run off the control thread (param_server.py) unless the
+        # caller asks for rclpy's own, answered by the node's executor
+        own_services = not kwargs.setdefault('start_parameter_services', False)
         super().__init__('dob_controller', **kwargs)
         self._server = None
         head = {s.name: s for s in P.SCHEMA if s.name in ('joints', 'profiles')}
@@ -176,7 +178,7 @@ class ControllerNode(Node):
         structures = ', '.join(
             f'{j}: (n,k,q)={filter_structure(values[j + ".q_num"], values[j + ".q_den"])}'
             for j in self.joints)
-        self._server = ParameterServer(self)
+        self._server = ParameterServer(self) if own_services else None
         self.get_logger().info(
             f'PD + DOB on {n} joints {self.joints}, active profile {self.active_name!r}, '
             f'filters {structures}')
