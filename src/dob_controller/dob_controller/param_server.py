@@ -138,7 +138,6 @@ class ParameterServer:
             return SetParametersResult(successful=False, reason=f'internal error: {err!r}')
 
     def _set(self, request, response):
-        node = self._node
         self._begin()
         try:
             for p in request.parameters:
@@ -151,7 +150,6 @@ class ParameterServer:
                 response.results.append(self._apply([param]))
         finally:
             self._end()
-        del node
         return response
 
     def _set_atomically(self, request, response):
