@@ -44,6 +44,9 @@ from dob_controller.spinning import run_node
 __all__ = ['ControllerNode', 'main']
 
 _QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# diagnostics at the control rate: a deeper history lets a briefly busy reader (recorder, probe)
+# catch up instead of losing samples of a reliable stream
+_QOS_DIAG = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
 _TYPES = {
     P.BOOL: Parameter.Type.BOOL, P.DOUBLE: Parameter.Type.DOUBLE,
     P.STRING: Parameter.Type.STRING, P.STRING_ARRAY: Parameter.Type.STRING_ARRAY,
@@ -146,7 +149,7 @@ class ControllerNode(Node):
 
         self.needs_motor = 'motor' in (CHOSEN_PD_VELOCITY, CHOSEN_DOB_VELOCITY)
         self.pub_cmd = self.create_publisher(JointState, 'effort_command', _QOS)
-        self.pub_state = self.create_publisher(ControllerState, '~/controller_state', _QOS)
+        self.pub_state = self.create_publisher(ControllerState, '~/controller_state', _QOS_DIAG)
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, _QOS)
         self.create_subscription(JointState, 'motor_states', self.on_motor_state, _QOS)
         self.create_subscription(JointState, '~/reference', self.on_reference, 10)
