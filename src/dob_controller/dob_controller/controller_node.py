@@ -381,8 +381,15 @@ class ControllerNode(Node):
             d.states_refused += 1
             n = d.states_refused
         d.last_refusal = f'{kind}: {why}'
-        self.get_logger().warning(f'{kind} refused ({n} so far): {why}',
-                                  throttle_duration_sec=1.0)
+        msg = f'{kind} refused ({n} so far): {why}'
+        log = self.get_logger()
+        # one call site per topic: rclpy throttles per call site
+        if kind == 'reference':
+            log.warning(msg, throttle_duration_sec=1.0)
+        elif kind == 'motor_states':
+            log.warning(msg, throttle_duration_sec=1.0)
+        else:
+            log.warning(msg, throttle_duration_sec=1.0)
 
     def _order(self, names):
         pos = {name: i for i, name in enumerate(names)}
