@@ -44,9 +44,11 @@ from dob_controller.spinning import run_node
 __all__ = ['ControllerNode', 'main']
 
 _QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-# diagnostics at the control rate: a deeper history lets a briefly busy reader (recorder, probe)
-# catch up instead of losing samples of a reliable stream
-_QOS_DIAG = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+# published at the control rate: a reliable sample that reaches a reader late can only be
+# re-sent from the publisher's history, 10 ms deep at 1 kHz with depth 10; 1000 samples (1 s)
+# let a briefly busy reader (recorder, probe) catch up instead of losing samples (issue 10).
+# Depth plays no part in QoS matching.
+_QOS_PUB = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 _TYPES = {
     P.BOOL: Parameter.Type.BOOL, P.DOUBLE: Parameter.Type.DOUBLE,
     P.STRING: Parameter.Type.STRING, P.STRING_ARRAY: Parameter.Type.STRING_ARRAY,
@@ -148,8 +150,8 @@ class ControllerNode(Node):
         self.add_post_set_parameters_callback(self.on_post_set)
 
         self.needs_motor = 'motor' in (CHOSEN_PD_VELOCITY, CHOSEN_DOB_VELOCITY)
-        self.pub_cmd = self.create_publisher(JointState, 'effort_command', _QOS)
-        self.pub_state = self.create_publisher(ControllerState, '~/controller_state', _QOS_DIAG)
+        self.pub_cmd = self.create_publisher(JointState, 'effort_command', _QOS_PUB)
+        self.pub_state = self.create_publisher(ControllerState, '~/controller_state', _QOS_PUB)
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, _QOS)
         self.create_subscription(JointState, 'motor_states', self.on_motor_state, _QOS)
         self.create_subscription(JointState, '~/reference', self.on_reference, 10)
