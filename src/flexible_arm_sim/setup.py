@@ -22,10 +22,7 @@ setup(
     description='Flexible-joint two-link manipulator simulator node (Yun & Su 2014, eq. (19)).',
     license='Apache-2.0',
     tests_require=['pytest'],
-    entry_points={
-        'console_scripts': [
-            'sim_node = flexible_arm_sim.sim_node:main',
-            'command_echo = flexible_arm_sim.command_echo:main',
-        ],
-    },
+    # plain scripts, not console_scripts: they install the signal handlers before any slow
+    # import (see scripts/sim_node); installed to lib/flexible_arm_sim like console scripts
+    scripts=['scripts/sim_node', 'scripts/command_echo'],
 )

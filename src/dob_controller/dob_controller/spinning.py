@@ -1,14 +1,49 @@
-"""Running a node: the executor choice and a shutdown-safe main loop (the only rclpy here)."""
+"""Running a node: signal handlers first, the executor choice, a shutdown-safe main loop.
 
+This module imports nothing slow at import time (rclpy is imported inside the functions), so a
+console entry point can install the signal handlers before anything else happens:
+
+    def main(args=None):
+        install_signal_handlers()            # first thing: before rclpy and the node's imports
+        run_node('my_pkg.my_node:MyNode', args)
+
+The same file is in flexible_arm_sim and dob_controller (the packages do not depend on each
+other); keep the copies identical.
+"""
+
+import importlib
 import os
 import signal
+import sys
 
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.experimental import EventsExecutor
-from rclpy.signals import SignalHandlerOptions
+__all__ = ['Interrupted', 'install_signal_handlers', 'make_executor', 'run_node']
 
-__all__ = ['make_executor', 'run_node']
+_STATE = {'installed': False, 'spinning': False, 'stop': []}
+
+
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM arrived during start-up (imports, rclpy.init, node construction)."""
+
+
+def _on_signal(signum, frame):
+    _STATE['stop'].append(signum)
+    if not _STATE['spinning']:
+        raise Interrupted(signum)     # abort the start-up at once; run_node exits with 0
+
+
+def install_signal_handlers():
+    """Make SIGINT and SIGTERM end the node cleanly (status 0) from now on; idempotent.
+
+    Before spinning the handler raises :class:`Interrupted` (caught by :func:`run_node`),
+    which aborts slow imports or the node's construction at once; while spinning it only sets
+    a flag that the loop checks between bounded waits. The SIGINT handler is installed even
+    when SIGINT was inherited as ignored (``cmd &`` in a non-interactive shell), so the node
+    still ends on ``kill -INT``.
+    """
+    if not _STATE['installed']:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, _on_signal)
+        _STATE['installed'] = True
 
 
 def make_executor():
@@ -18,8 +53,29 @@ def make_executor():
     ``benchmarks/bench_ros_loop.py``; ``DOB_EXECUTOR=single`` selects the classic one.
     """
     if os.environ.get('DOB_EXECUTOR', 'events') == 'single':
+        from rclpy.executors import SingleThreadedExecutor
         return SingleThreadedExecutor()
+    from rclpy.experimental import EventsExecutor
     return EventsExecutor()
+
+
+def _user_errors():
+    """Exception types that mean a bad parameter or argument, not a bug."""
+    from rclpy.exceptions import ParameterException
+    errors = [ValueError, ParameterException]
+    try:
+        from rclpy._rclpy_pybind11 import RCLError
+        errors.append(RCLError)
+    except ImportError:       # pragma: no cover - other rclpy builds
+        pass
+    return tuple(errors)
+
+
+def _refuse(err):
+    """Print one line (program: reason) and end with status 2."""
+    text = ' '.join(str(err).split()) or type(err).__name__
+    print(f'{os.path.basename(sys.argv[0] or "node")}: {text}', file=sys.stderr, flush=True)
+    raise SystemExit(2)
 
 
 def run_node(make_node, args=None, done=None):
@@ -27,9 +83,9 @@ def run_node(make_node, args=None, done=None):
 
     Parameters
     ----------
-    make_node : callable
-        Returns the node (a ``ValueError`` from it, e.g. bad parameters, ends the process with
-        the reason logged and exit status 2).
+    make_node : callable or str
+        Returns the node; or ``'package.module:Class'``, imported here after the signal
+        handlers are installed (so a signal during a slow import is honoured).
     args : list of str, optional
         Command-line arguments for ``rclpy.init``.
     done : callable, optional
@@ -37,36 +93,53 @@ def run_node(make_node, args=None, done=None):
 
     Notes
     -----
-    SIGINT and SIGTERM only set a flag that the loop checks between bounded (0.25 s) waits; the
-    node then shuts down as usual. rclpy's own handlers are not installed: with rclpy 7.1.6 a
-    signal that lands just before an unbounded wait can leave the process asleep for good, and
-    with the EventsExecutor a KeyboardInterrupt raised inside a callback surfaces as a
-    RuntimeError (both seen in our shutdown tests).
+    Start-up refusals: a ``ValueError`` from the constructor (bad parameters), a parameter
+    exception of rclpy (an override of the wrong type or outside its declared range) or a
+    malformed ``--ros-args`` ends the process with one line ``<program>: <reason>`` on stderr
+    and exit status 2, no traceback.
+
+    Signals: SIGINT and SIGTERM end the process with status 0 at any moment after
+    :func:`install_signal_handlers` (called first here, and earlier by the entry points).
+    While spinning they only set a flag that the loop checks between bounded (0.25 s) waits.
+    rclpy's own handlers are not installed: with rclpy 7.1.6 a signal that lands just before
+    an unbounded wait can leave the process asleep for good, and with the EventsExecutor a
+    KeyboardInterrupt raised inside a callback surfaces as a RuntimeError (both seen in our
+    shutdown tests). The executor is shut down before the node is destroyed (the
+    EventsExecutor holds the node's entities and spun in ``destroy_node`` otherwise).
     """
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = []
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda sig, frame: stop.append(sig))
-    node = executor = None
+    install_signal_handlers()
+    stop = _STATE['stop']
+    node = executor = rclpy = None
     try:
-        node = make_node()
+        if isinstance(make_node, str):
+            module, _, attr = make_node.partition(':')
+            make_node = getattr(importlib.import_module(module), attr)
+        import rclpy
+        from rclpy.executors import ExternalShutdownException
+        from rclpy.signals import SignalHandlerOptions
+        user_errors = _user_errors()
+        try:
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+            node = make_node()
+        except user_errors as err:
+            _refuse(err)
         executor = make_executor()
         executor.add_node(node)
+        _STATE['spinning'] = True
         while rclpy.ok() and not stop and not (done is not None and done(node)):
             executor.spin_once(timeout_sec=0.25)
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except Interrupted:
         pass
-    except ValueError as err:
-        if node is not None:
-            raise
-        rclpy.logging.get_logger('startup').fatal(str(err))
-        raise SystemExit(2)
-    except Exception:
-        if rclpy.ok() and not stop:
+    except Exception as err:
+        if rclpy is None or not (stop or not rclpy.ok()):
             raise           # a real error; during a signal-driven shutdown callbacks may fail
+        if not isinstance(err, ExternalShutdownException):
+            print(f'error during shutdown: {err!r}', file=sys.stderr)
     finally:
+        _STATE['spinning'] = True       # from here on a signal only sets the flag
         if executor is not None:
             executor.shutdown()     # release the node's entities first (EventsExecutor holds them)
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
+        if rclpy is not None:
+            rclpy.try_shutdown()

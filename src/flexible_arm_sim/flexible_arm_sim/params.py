@@ -17,6 +17,7 @@ References
 
 """
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -31,6 +32,15 @@ __all__ = [
     'validate_arm_dict',
     'arm_from_dict',
     'load_arm_params',
+    'Spec',
+    'NODE_SCHEMA',
+    'NODE_SPECS',
+    'STATE_BOUND',
+    'node_defaults',
+    'node_schema_markdown',
+    'check_value',
+    'validate_node_params',
+    'profile_columns',
 ]
 
 PACKAGE_NAME = 'flexible_arm_sim'
@@ -214,3 +224,281 @@ def load_arm_params(path=None):
     except yaml.YAMLError as err:
         raise ValueError(f'{path}: not valid YAML: {err}') from err
     return arm_from_dict(data, source=str(path))
+
+
+# ---- node parameters: one table for declaration, validation and the README ----------------
+
+BOOL = 'bool'
+INTEGER = 'integer'
+DOUBLE = 'double'
+STRING = 'string'
+INTEGER_ARRAY = 'integer_array'
+DOUBLE_ARRAY = 'double_array'
+STRING_ARRAY = 'string_array'
+
+STATE_BOUND = 1.0e6
+"""Largest magnitude of any state entry [rad, rad/s] the simulator accepts as a good state."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Spec:
+    """One row of the simulator's parameter table.
+
+    Parameters
+    ----------
+    name : str
+        Parameter name.
+    type : str
+        ``BOOL, INTEGER, DOUBLE, STRING, INTEGER_ARRAY, DOUBLE_ARRAY, STRING_ARRAY``.
+    default : object
+        Declared default.
+    description : str
+        Text for people (``ParameterDescriptor.description``), with units.
+    read_only : bool
+        Fixed after start-up (refused at runtime by rclpy).
+    lo, hi : float or None
+        Inclusive range of a number (arrays: of every element); declared as the descriptor's
+        ``floating_point_range`` / ``integer_range`` for scalars.
+    choices : tuple of str
+        Allowed values of a string (arrays: of every element).
+    rule : str
+        Further rule in words (cross-parameter checks of :func:`validate_node_params`).
+
+    """
+
+    name: str
+    type: str  # noqa: A003 (the table's column name)
+    default: object
+    description: str
+    read_only: bool = True
+    lo: float = None
+    hi: float = None
+    choices: tuple = ()
+    rule: str = ''
+
+
+NODE_SCHEMA = (
+    Spec('arm_config', STRING, '', 'arm parameter YAML; empty: the paper arm '
+         '(config/paper_arm.yaml)', rule='a readable, valid arm file'),
+    Spec('rate_hz', DOUBLE, 1000.0, 'simulation / publication rate [Hz]', lo=1.0, hi=100000.0),
+    Spec('substeps', INTEGER, 2, 'RK4 substeps per period', lo=1, hi=100),
+    Spec('timing_mode', STRING, 'realtime', 'realtime: one period per wall-timer tick; '
+         'lockstep: one period per answering command', choices=('realtime', 'lockstep')),
+    Spec('lockstep_timeout', DOUBLE, 1.0, 'lockstep: wall seconds to wait for the answer, '
+         'then advance anyway (counted)', lo=0.001, hi=3600.0),
+    Spec('command_timeout', DOUBLE, 0.05, 'simulated seconds without a valid command before '
+         'the motors get zero torque', read_only=False, lo=0.001, hi=3600.0),
+    Spec('torque_limit', DOUBLE, 3000.0, 'largest motor torque a command may ask for, every '
+         'joint [N m]; larger commands are refused', lo=1.0e-6, hi=1.0e6),
+    Spec('payload_limit', DOUBLE, 100.0, 'largest tip payload `payload` may set [kg]',
+         lo=0.0, hi=1.0e6),
+    Spec('payload', DOUBLE, -1.0, 'tip payload [kg]; -1: the value of arm_config',
+         read_only=False, lo=-1.0, hi=1.0e6, rule='-1 or in [0, payload_limit]'),
+    Spec('disturbance_limit', DOUBLE, 1.0e4, 'largest external torque [N m]: bound of each '
+         "joint's sum of |disturbance.amplitude| and of every disturbance_torque effort",
+         lo=0.0, hi=1.0e12),
+    Spec('initial_positions', DOUBLE_ARRAY, [0.0, 0.0], 'start at rest in gravity '
+         'equilibrium at these link angles [rad]', lo=-10.0, hi=10.0,
+         rule='one per joint'),
+    Spec('disturbance.side', STRING, 'link', 'where the profile and disturbance_torque act',
+         choices=('link', 'motor')),
+    Spec('disturbance.joint', INTEGER_ARRAY, [-1], 'joint index (0-based) of each term; '
+         '-1: none', lo=-1, hi=1000, rule='-1 or a joint index; one entry per term'),
+    Spec('disturbance.type', STRING_ARRAY, ['none'], 'kind of each term',
+         choices=('none', 'step', 'sinusoid')),
+    Spec('disturbance.amplitude', DOUBLE_ARRAY, [0.0], '[N m] per term',
+         lo=-1.0e12, hi=1.0e12, rule='sum of |amplitude| per joint <= disturbance_limit'),
+    Spec('disturbance.t0', DOUBLE_ARRAY, [0.0], 'step time [s] per term', lo=0.0, hi=1.0e9),
+    Spec('disturbance.frequency', DOUBLE_ARRAY, [0.0], 'sinusoid frequency [rad/s] per term',
+         lo=0.0, hi=1.0e5, rule='below the Nyquist frequency pi rate_hz'),
+    Spec('disturbance.phase', DOUBLE_ARRAY, [0.0], 'sinusoid phase [rad] per term',
+         lo=-1.0e3, hi=1.0e3),
+    Spec('max_duration', DOUBLE, 0.0, 'stop stepping at this simulated time [s]; 0: never',
+         lo=0.0, hi=1.0e9),
+    Spec('exit_at_end', BOOL, False, 'end the node when max_duration is reached'),
+    Spec('start_delay', DOUBLE, 0.0, 'lockstep: wall seconds to wait before offering the '
+         'first state (lets recorders discover the topics first)', lo=0.0, hi=3600.0),
+    Spec('sensing.link_resolution', DOUBLE, 0.0, 'encoder resolution of the published link '
+         'angles [rad]; 0: exact', lo=0.0, hi=1.0),
+    Spec('sensing.motor_resolution', DOUBLE, 0.0, 'encoder resolution of the published motor '
+         'angles [rad]; 0: exact', lo=0.0, hi=1.0),
+    Spec('sensing.velocity_noise_std', DOUBLE, 0.0, 'standard deviation of white noise on the '
+         'published link and motor rates [rad/s]; 0: none', lo=0.0, hi=1.0e3),
+    Spec('sensing.delay_samples', INTEGER, 0, 'published states lag the plant by this many '
+         'periods; 0: none', lo=0, hi=1000),
+    Spec('sensing.seed', INTEGER, 0, 'seed of the velocity noise (runs repeat exactly)',
+         lo=0, hi=2**31 - 1),
+)
+
+NODE_SPECS = {s.name: s for s in NODE_SCHEMA}
+
+
+def node_defaults():
+    """Return ``{name: default}`` of every simulator parameter."""
+    return {s.name: (list(s.default) if isinstance(s.default, list) else s.default)
+            for s in NODE_SCHEMA}
+
+
+def _fmt(v):
+    return f'{v:g}' if isinstance(v, float) else str(v)
+
+
+def node_schema_markdown():
+    """Return the simulator parameter table as Markdown (the README's table)."""
+    lines = ['| name | type | default | runtime | range | description |',
+             '|---|---|---|---|---|---|']
+    for s in NODE_SCHEMA:
+        parts = []
+        if s.lo is not None:
+            parts.append(f'[{_fmt(s.lo)}, {_fmt(s.hi)}]')
+        if s.choices:
+            parts.append(' \\| '.join(s.choices))
+        if s.rule:
+            parts.append(s.rule)
+        default = repr(s.default) if isinstance(s.default, str) else str(s.default)
+        default = default.replace('False', 'false').replace('True', 'true')
+        lines.append(f'| `{s.name}` | {s.type} | `{default}` | '
+                     f'{"" if s.read_only else "yes"} | {"; ".join(parts)} | {s.description} |')
+    return '\n'.join(lines)
+
+
+def _is_int(v):
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _is_real(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def check_value(spec, value):
+    """Return why ``value`` does not fit the row ``spec`` (type, finiteness, range, choices).
+
+    Parameters
+    ----------
+    spec : Spec
+        The row.
+    value : object
+        Candidate value (Python types as rclpy gives them: bool, int, float, str, lists).
+
+    Returns
+    -------
+    str or None
+        The reason, ``None`` when the value fits.
+
+    """
+    name, t = spec.name, spec.type
+    scalar = t in (BOOL, INTEGER, DOUBLE, STRING)
+    if scalar:
+        items = [value]
+    else:
+        if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):
+            return f'{name} must be a list, got {value!r}'
+        items = list(value)
+    base = t.replace('_array', '')
+    for i, v in enumerate(items):
+        where = name if scalar else f'{name}[{i}]'
+        if base == BOOL and not isinstance(v, bool):
+            return f'{where} must be a bool, got {v!r}'
+        if base == STRING and not isinstance(v, str):
+            return f'{where} must be a string, got {v!r}'
+        if base == INTEGER and not _is_int(v):
+            return f'{where} must be an integer, got {v!r}'
+        if base == DOUBLE:
+            if not _is_real(v):
+                return f'{where} must be a number, got {v!r}'
+            if not math.isfinite(v):
+                return f'{where} must be finite, got {v!r}'
+        if spec.lo is not None and not spec.lo <= v <= spec.hi:
+            return f'{where} = {v!r} outside [{_fmt(spec.lo)}, {_fmt(spec.hi)}]'
+        if spec.choices and v not in spec.choices:
+            return f'{where} must be one of {"|".join(spec.choices)}, got {v!r}'
+    return None
+
+
+def validate_node_params(values, n_joints):
+    """Return every reason why the simulator parameters ``values`` are unusable (pure).
+
+    The same function checks the start-up values and every runtime request (merged onto the
+    current values); it has no side effects.
+
+    Parameters
+    ----------
+    values : dict
+        ``{name: value}`` of every row of :data:`NODE_SCHEMA` (missing rows: their default).
+    n_joints : int
+        Joint count of the arm.
+
+    Returns
+    -------
+    list of str
+        Empty when accepted.
+
+    """
+    full = node_defaults()
+    full.update(values)
+    reasons = []
+    for spec in NODE_SCHEMA:
+        why = check_value(spec, full[spec.name])
+        if why:
+            reasons.append(why)
+    unknown = sorted(set(values) - set(NODE_SPECS) - {'use_sim_time'})
+    if unknown:
+        reasons.append(f'unknown parameter(s) {unknown}')
+    if reasons:
+        return reasons
+    payload = full['payload']
+    if not (payload == -1.0 or 0.0 <= payload <= full['payload_limit']):
+        reasons.append(f'payload = {payload!r} must be -1 or in [0, {full["payload_limit"]:g}] '
+                       f'(payload_limit)')
+    if len(full['initial_positions']) != n_joints:
+        reasons.append(f'initial_positions needs {n_joints} values, got '
+                       f'{len(full["initial_positions"])}')
+    if full['command_timeout'] < 1.0 / full['rate_hz']:
+        reasons.append(f'command_timeout = {full["command_timeout"]:g} s is shorter than one '
+                       f'period (1/rate_hz = {1.0 / full["rate_hz"]:g} s)')
+    reasons += [f'disturbance: {r}' for r in _profile_reasons(full, n_joints)]
+    return reasons
+
+
+_COLUMNS = ('joint', 'type', 'amplitude', 't0', 'frequency', 'phase')
+
+
+def _profile_reasons(full, n_joints):
+    cols = {k: list(full['disturbance.' + k]) for k in _COLUMNS}
+    n_terms = len(cols['type'])
+    reasons = [f'disturbance.{k} has {len(c)} entries, disturbance.type has {n_terms}'
+               for k, c in cols.items() if len(c) != n_terms]
+    if reasons:
+        return reasons
+    total = [0.0] * n_joints
+    nyquist = math.pi * full['rate_hz']
+    for i in range(n_terms):
+        j, kind = cols['joint'][i], cols['type'][i]
+        if j == -1 or kind == 'none':
+            continue
+        if not 0 <= j < n_joints:
+            reasons.append(f'disturbance.joint[{i}] = {j} is not a joint index in '
+                           f'[0, {n_joints})')
+            continue
+        total[j] += abs(cols['amplitude'][i])
+        if kind == 'sinusoid' and cols['frequency'][i] >= nyquist:
+            reasons.append(f'disturbance.frequency[{i}] = {cols["frequency"][i]:g} rad/s is not '
+                           f'below the Nyquist frequency pi rate_hz = {nyquist:g} rad/s')
+    limit = full['disturbance_limit']
+    for j, v in enumerate(total):
+        if v > limit:
+            reasons.append(f'joint {j}: sum of |disturbance.amplitude| = {v:g} N m exceeds '
+                           f'disturbance_limit = {limit:g} N m')
+    return reasons
+
+
+def profile_columns(full):
+    """Return the kept disturbance terms as columns for :func:`spec_from_columns`.
+
+    Terms with joint -1 or type ``none`` are dropped; ``full`` must have passed
+    :func:`validate_node_params`.
+    """
+    cols = {k: list(full['disturbance.' + k]) for k in _COLUMNS}
+    keep = [i for i, (j, kind) in enumerate(zip(cols['joint'], cols['type']))
+            if j >= 0 and kind != 'none']
+    return [[cols[k][i] for i in keep] for k in _COLUMNS]

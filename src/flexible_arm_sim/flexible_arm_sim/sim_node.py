@@ -3,32 +3,36 @@
 
 Topics (relative names; remap as usual):
 
-- publishes ``joint_states`` (``sensor_msgs/JointState``): link angle q [rad], link rate
-  [rad/s], measured shaft torque ``K_f (q_M - q)`` [N m] as effort.
-- publishes ``motor_states`` (``sensor_msgs/JointState``): motor angle q_M, motor rate, and the
-  motor torque applied in the step that led to this state. Same stamp as the ``joint_states``
-  message of the same instant (published just before it).
+- publishes ``joint_states`` (``sensor_msgs/JointState``): measured link angle q [rad], link
+  rate [rad/s] and shaft torque ``K_f (q_M - q)`` [N m] (from the measured angles) as effort.
+- publishes ``motor_states`` (``sensor_msgs/JointState``): measured motor angle q_M, motor rate,
+  and the motor torque applied in the step that led to this state. Same stamp as the
+  ``joint_states`` message of the same instant (published just before it).
 - publishes ``/clock`` (``rosgraph_msgs/Clock``) at every simulation step, and ``~/status``
-  (``dob_msgs/SimulatorStatus``) at about 10 Hz wall time.
+  (``dob_msgs/SimulatorStatus``) at about 10 Hz wall time and at once on a safe-state change.
 - subscribes ``effort_command`` (``sensor_msgs/JointState``, names + efforts; its stamp names the
   state it answers) and ``effort_controller/commands`` (``std_msgs/Float64MultiArray`` in joint
-  order, the ros2_controllers forward-command convention).
+  order, the ros2_controllers forward-command convention; answers the current state).
 - subscribes ``disturbance_torque`` (``sensor_msgs/JointState``: names + efforts [N m]) for an
   arbitrary external torque added to the parameter profile until the next message.
+
+Parameters: the table :data:`flexible_arm_sim.params.NODE_SCHEMA` (declaration with ranges,
+one validator for start-up and runtime requests, the README table).
 
 Timing modes (``timing_mode``): ``realtime`` steps on a wall timer at ``rate_hz``; ``lockstep``
 advances one period only when the command answering the last published state arrived (or after
 ``lockstep_timeout`` wall seconds, counted in ``~/status``), so results do not depend on load.
-Every message is stamped with the simulated time ``k / rate_hz``.
+Every message is stamped with the simulated time ``k / rate_hz``. The stamp rule, the ranges
+and the safe state are in the package README.
 """
 
-import math
 import time
 
 from builtin_interfaces.msg import Time
 from dob_msgs.msg import SimulatorStatus
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
@@ -36,20 +40,69 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from flexible_arm_sim.commands import array_command, named_command, saturate
+from flexible_arm_sim import params as P
+from flexible_arm_sim.commands import array_command, check_stamp, named_command, REJECT_KINDS
 from flexible_arm_sim.disturbances import build_profile, spec_from_columns
-from flexible_arm_sim.integrators import ArmStepper, DEFAULT_SUBSTEPS
+from flexible_arm_sim.integrators import ArmStepper
 from flexible_arm_sim.model import equilibrium_for_posture, with_payload
-from flexible_arm_sim.params import load_arm_params
+from flexible_arm_sim.sensing import SensorModel
 from flexible_arm_sim.spinning import run_node
 
 __all__ = ['SimNode', 'main']
 
 _STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+_LOG_PERIOD = 1.0            # [s] wall: at most one warning of each kind per period
 
 
-def _desc(text, read_only=False):
-    return ParameterDescriptor(description=text, read_only=read_only)
+def _descriptor(spec, hi=None):
+    d = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+    if spec.type in (P.DOUBLE, P.INTEGER) and spec.lo is not None:
+        top = spec.hi if hi is None else hi
+        if spec.type == P.DOUBLE:
+            d.floating_point_range = [FloatingPointRange(
+                from_value=float(spec.lo), to_value=float(top), step=0.0)]
+        else:
+            d.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(top), step=0)]
+    extra = []
+    if spec.lo is not None and spec.type not in (P.DOUBLE, P.INTEGER):
+        extra.append(f'every element in [{spec.lo:g}, {spec.hi:g}]')
+    if spec.choices:
+        extra.append('one of ' + '|'.join(spec.choices))
+    if spec.rule:
+        extra.append(spec.rule)
+    if extra:
+        d.additional_constraints = '; '.join(extra)
+    return d
+
+
+def _plain(value):
+    """Parameter value as plain Python (arrays as lists)."""
+    if isinstance(value, (str, bytes, bool, int, float)) or value is None:
+        return value
+    return list(value)
+
+
+def _stamp(ns):
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+class _Throttle:
+    """At most one log line per key and period; counts what it held back."""
+
+    def __init__(self, logger):
+        self.logger = logger
+        self.last = {}
+        self.held = {}
+
+    def warn(self, key, text):
+        now = time.monotonic()
+        if now - self.last.get(key, -1e9) >= _LOG_PERIOD:
+            held = self.held.pop(key, 0)
+            more = f' (+{held} more in the last {_LOG_PERIOD:g} s)' if held else ''
+            self.logger.warning(text + more)
+            self.last[key] = now
+        else:
+            self.held[key] = self.held.get(key, 0) + 1
 
 
 class SimNode(Node):
@@ -57,92 +110,59 @@ class SimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('flexible_arm_sim', **kwargs)
-        p = self.declare_parameter
-        p('arm_config', '', _desc('arm parameter YAML; empty: the paper arm', True))
-        p('rate_hz', 1000.0, _desc('simulation / publication rate [Hz]', True))
-        p('substeps', DEFAULT_SUBSTEPS, _desc('RK4 substeps per period', True))
-        p('timing_mode', 'realtime', _desc('realtime | lockstep', True))
-        p('lockstep_timeout', 1.0, _desc('lockstep: wall seconds to wait for a command', True))
-        p('command_timeout', 0.05,
-          _desc('simulated seconds without a valid command before the motors get zero torque'))
-        p('torque_limit', 3000.0, _desc('motor torque saturation, every joint [N m]', True))
-        p('payload', -1.0, _desc('tip payload [kg]; -1: the value of arm_config'))
-        p('initial_positions', [0.0, 0.0],
-          _desc('start at rest in gravity equilibrium at these link angles [rad]', True))
-        p('disturbance.side', 'link', _desc('link | motor: where the profile acts', True))
-        p('disturbance.joint', [-1], _desc('joint index (0-based) of each term; -1: none', True))
-        p('disturbance.type', ['none'], _desc('none | step | sinusoid per term', True))
-        p('disturbance.amplitude', [0.0], _desc('[N m] per term', True))
-        p('disturbance.t0', [0.0], _desc('step time [s] per term', True))
-        p('disturbance.frequency', [0.0], _desc('sinusoid frequency [rad/s] per term', True))
-        p('disturbance.phase', [0.0], _desc('sinusoid phase [rad] per term', True))
-        p('max_duration', 0.0, _desc('stop stepping at this simulated time [s]; 0: never', True))
-        p('exit_at_end', False, _desc('end the node when max_duration is reached', True))
-        p('start_delay', 0.0,
-          _desc('lockstep: wall seconds to wait before offering the first state (lets '
-                'recorders discover the topics first)', True))
-
-        g = self.get_parameter
-        cfg = g('arm_config').value or None
-        self.arm = load_arm_params(cfg)
-        payload = g('payload').value
-        if payload >= 0.0:
-            self.arm = with_payload(self.arm, payload)
+        for spec in P.NODE_SCHEMA:
+            hi = None
+            if spec.name == 'payload':
+                hi = max(float(self.get_parameter('payload_limit').value), 0.0)
+            self.declare_parameter(spec.name, spec.default, _descriptor(spec, hi))
+        values = self._values()
+        self.arm = P.load_arm_params(values['arm_config'] or None)
         self.joint_names = list(self.arm.joint_names)
         n = len(self.joint_names)
-        self.rate_hz = float(g('rate_hz').value)
-        reasons = []
-        if not (math.isfinite(self.rate_hz) and 1.0 <= self.rate_hz <= 100000.0):
-            reasons.append(f'rate_hz must be in [1, 100000], got {self.rate_hz}')
-        self.mode = g('timing_mode').value
-        if self.mode not in ('realtime', 'lockstep'):
-            reasons.append(f"timing_mode must be 'realtime' or 'lockstep', got {self.mode!r}")
-        self.side = g('disturbance.side').value
-        if self.side not in ('link', 'motor'):
-            reasons.append(f"disturbance.side must be 'link' or 'motor', got {self.side!r}")
-        limit = float(g('torque_limit').value)
-        if not (math.isfinite(limit) and limit > 0.0):
-            reasons.append(f'torque_limit must be > 0, got {limit}')
-        q0 = list(g('initial_positions').value)
-        if len(q0) != n or not all(math.isfinite(v) for v in q0):
-            reasons.append(f'initial_positions needs {n} finite values, got {q0}')
-        self.command_timeout = float(g('command_timeout').value)
-        if not self.command_timeout > 0.0:
-            reasons.append(f'command_timeout must be > 0, got {self.command_timeout}')
-        columns = [g('disturbance.' + k).value for k in
-                   ('joint', 'type', 'amplitude', 't0', 'frequency', 'phase')]
-        keep = [i for i, j in enumerate(columns[0]) if j >= 0 and columns[1][i] != 'none'] \
-            if len(columns[0]) == len(columns[1]) else None
-        if keep is None:
-            reasons.append('disturbance.joint and disturbance.type differ in length')
-            spec = None
-        else:
-            cols = [[c[i] for i in keep] if len(c) == len(columns[0]) else c for c in columns]
-            spec, why = spec_from_columns(n, cols[0], cols[1], cols[2], cols[3], cols[4],
-                                          cols[5])
-            reasons += [f'disturbance: {r}' for r in why]
+        reasons = P.validate_node_params(values, n)
         if reasons:
             raise ValueError('invalid simulator parameters: ' + '; '.join(reasons))
+        cols = P.profile_columns(values)
+        spec, why = spec_from_columns(n, *cols)
+        if why:
+            raise ValueError('invalid simulator parameters: disturbance: ' + '; '.join(why))
         self.profile = build_profile(spec, n)
+        if values['payload'] >= 0.0:
+            self.arm = with_payload(self.arm, values['payload'])
+        self.values = values
+        self.index = {name: i for i, name in enumerate(self.joint_names)}
 
-        self.limits = np.full(n, limit)
+        self.rate_hz = float(values['rate_hz'])
+        self.mode = values['timing_mode']
+        self.side = values['disturbance.side']
+        self.torque_limit = float(values['torque_limit'])
+        self.disturbance_limit = float(values['disturbance_limit'])
+        self.command_timeout = float(values['command_timeout'])
         self.period_ns = int(round(1e9 / self.rate_hz))
         self.dt = self.period_ns * 1e-9
-        self.substeps = int(g('substeps').value)
+        self.substeps = int(values['substeps'])
         self.stepper = ArmStepper(self.arm, self.substeps)
         self.K_f = self.arm.K_f           # shaft stiffnesses, for the measured shaft torque
-        self.max_steps = int(round(g('max_duration').value / self.dt)) \
-            if g('max_duration').value > 0.0 else None
-        _, self.x = equilibrium_for_posture(self.arm, np.asarray(q0, dtype=float))
+        self.max_steps = int(round(values['max_duration'] / self.dt)) \
+            if values['max_duration'] > 0.0 else None
+        self.sensor = SensorModel.from_params(values)
+        _, self.x = equilibrium_for_posture(self.arm,
+                                            np.asarray(values['initial_positions'], float))
         self.k = 0
         self.tau = np.zeros(n)               # command held for the next step (after checks)
         self.tau_applied = np.zeros(n)       # what the motors got in the last step
+        self.zero = np.zeros(n)
         self.extra = np.zeros(n)             # disturbance_torque topic
         self.last_command_step = None        # step index at which the last command arrived
-        self.answered = False                # lockstep: command for the current state arrived
-        self.counters = {'accepted': 0, 'rejected': 0, 'lockstep_timeouts': 0}
+        self.last_stamp_ns = None            # stamp of the last accepted named command
+        self.counters = dict.fromkeys(
+            ('accepted', 'rejected', 'duplicate', 'dist_accepted', 'dist_rejected',
+             'lockstep_timeouts', 'bad_steps') + REJECT_KINDS, 0)
         self.last_rejection = ''
+        self.fault = ''
+        self.safe = False
         self.timeout_active = False
+        self.throttle = _Throttle(self.get_logger())
 
         self.pub_joint = self.create_publisher(JointState, 'joint_states', _STATE_QOS)
         self.pub_motor = self.create_publisher(JointState, 'motor_states', _STATE_QOS)
@@ -153,10 +173,12 @@ class SimNode(Node):
                                  self.on_array_command, _STATE_QOS)
         self.create_subscription(JointState, 'disturbance_torque', self.on_disturbance, 10)
         self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.add_post_set_parameters_callback(self.on_parameters_set)
 
         self.msg_joint = JointState(name=self.joint_names)
         self.msg_motor = JointState(name=self.joint_names)
         self.msg_clock = Clock()
+        self._measure()
         self.status_wall = (time.monotonic(), 0)
         self.create_timer(0.1, self.on_status_timer)
         self.last_publish_wall = time.monotonic()
@@ -164,75 +186,105 @@ class SimNode(Node):
             self.create_timer(self.dt, self.on_step_timer)
         else:
             self.create_timer(0.05, self.on_lockstep_watchdog)
-        self.lockstep_timeout = float(self.get_parameter('lockstep_timeout').value)
-        self.exit_at_end = bool(self.get_parameter('exit_at_end').value)
+        self.lockstep_timeout = float(values['lockstep_timeout'])
+        self.exit_at_end = bool(values['exit_at_end'])
         self.finished = Future()
-        self.start_wall = time.monotonic() + float(self.get_parameter('start_delay').value)
+        self.start_wall = time.monotonic() + float(values['start_delay'])
         if self.mode == 'realtime' or self.start_wall <= time.monotonic():
             self.publish_state()
+        sensing = 'exact sensing' if not self.sensor.enabled else (
+            f'sensing: resolution link {self.sensor.link_resolution:g} / motor '
+            f'{self.sensor.motor_resolution:g} rad, rate noise {self.sensor.velocity_noise_std:g}'
+            f' rad/s (seed {self.sensor.seed}), delay {self.sensor.delay_samples} samples')
         self.get_logger().info(
             f'{self.mode} simulation of {n} joints {self.joint_names} at {self.rate_hz:g} Hz, '
             f'{self.substeps} RK4 substeps, payload {self.arm.payload:g} kg, disturbance on '
-            f'the {self.side} side')
+            f'the {self.side} side, {sensing}')
 
     # ---- parameters -----------------------------------------------------------------------
+    def _values(self):
+        return {s.name: _plain(self.get_parameter(s.name).value) for s in P.NODE_SCHEMA}
+
     def on_set_parameters(self, params):
-        """Validate runtime changes (payload, command_timeout); refuse with a reason."""
+        """Validate a runtime request merged onto the current values (no side effects)."""
+        merged = dict(self.values)
         for prm in params:
-            if prm.name == 'payload' and not (math.isfinite(prm.value) and
-                                              (prm.value >= 0.0 or prm.value == -1.0)):
-                return SetParametersResult(successful=False,
-                                           reason=f'payload must be >= 0 [kg], got {prm.value}')
-            if prm.name == 'command_timeout' and not (math.isfinite(prm.value) and
-                                                      prm.value > 0.0):
-                return SetParametersResult(
-                    successful=False, reason=f'command_timeout must be > 0, got {prm.value}')
-        for prm in params:
-            if prm.name == 'payload' and prm.value >= 0.0 and hasattr(self, 'stepper'):
-                self.arm = with_payload(self.arm, prm.value)
-                self.stepper = ArmStepper(self.arm, self.substeps)
-                self.get_logger().info(f'payload set to {prm.value:g} kg')
-            elif prm.name == 'command_timeout':
-                self.command_timeout = float(prm.value)
+            merged[prm.name] = _plain(prm.value)
+        reasons = P.validate_node_params(merged, len(self.joint_names))
+        if reasons:
+            return SetParametersResult(successful=False, reason='; '.join(reasons))
         return SetParametersResult(successful=True)
 
-    # ---- inputs ---------------------------------------------------------------------------
-    def _reject(self, reason):
-        self.counters['rejected'] += 1
-        self.last_rejection = reason
-        self.get_logger().warning(f'command refused: {reason}', throttle_duration_sec=1.0)
+    def on_parameters_set(self, params):
+        """Apply accepted changes (payload, command_timeout)."""
+        for prm in params:
+            value = _plain(prm.value)
+            self.values[prm.name] = value
+            if prm.name == 'payload':
+                base = P.load_arm_params(self.values['arm_config'] or None).payload
+                self.arm = with_payload(self.arm, base if value == -1.0 else value)
+                self.stepper = ArmStepper(self.arm, self.substeps)
+                self.get_logger().info(f'payload set to {self.arm.payload:g} kg')
+            elif prm.name == 'command_timeout':
+                self.command_timeout = float(value)
 
-    def _accept(self, torques, answers_current):
+    # ---- inputs ---------------------------------------------------------------------------
+    def _reject(self, kind, reason, topic='effort_command'):
+        c = self.counters
+        c['rejected'] += 1
+        c[kind] += 1
+        self.last_rejection = f'{topic}: {reason}'
+        self.throttle.warn('command', f'command refused ({kind}): {self.last_rejection}')
+
+    def _accept(self, torques, advance):
         self.tau = torques
         self.counters['accepted'] += 1
         self.last_command_step = self.k
-        if self.mode == 'lockstep' and answers_current:
+        if self.safe:
+            self.safe = False
+            self.get_logger().info('valid command after the safe state: motors resume')
+            self.publish_status()
+        if advance:
             self.advance()
 
     def on_named_command(self, msg):
         """Take a named effort command (stamp = the state it answers)."""
-        torques, reason = named_command(msg.name, msg.effort, self.joint_names)
+        torques, kind, reason = named_command(msg.name, msg.effort, self.joint_names,
+                                              self.torque_limit, self.index)
         if torques is None:
-            self._reject(reason)
+            self._reject(kind, reason)
             return
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        self._accept(torques, stamp == self.k * self.period_ns)
+        lockstep = self.mode == 'lockstep'
+        if lockstep and stamp == self.last_stamp_ns and stamp < self.k * self.period_ns:
+            self.counters['duplicate'] += 1     # a re-offered state answered twice
+            return
+        why = check_stamp(stamp, self.k, self.period_ns, lockstep, self.last_stamp_ns,
+                          int(self.command_timeout * 1e9))
+        if why:
+            self._reject('stamp', why)
+            return
+        self.last_stamp_ns = stamp
+        self._accept(torques, lockstep)
 
     def on_array_command(self, msg):
         """Take a joint-order effort array (answers the latest published state)."""
-        torques, reason = array_command(msg.data, len(self.joint_names))
+        torques, kind, reason = array_command(msg.data, len(self.joint_names), self.torque_limit)
         if torques is None:
-            self._reject(reason)
+            self._reject(kind, reason, 'effort_controller/commands')
             return
-        self._accept(torques, True)
+        self._accept(torques, self.mode == 'lockstep')
 
     def on_disturbance(self, msg):
         """Replace the topic part of the external torque (names + efforts)."""
-        torques, reason = named_command(msg.name, msg.effort, self.joint_names)
+        torques, kind, reason = named_command(msg.name, msg.effort, self.joint_names,
+                                              self.disturbance_limit, self.index)
         if torques is None:
-            self.get_logger().warning(f'disturbance_torque refused: {reason}',
-                                      throttle_duration_sec=1.0)
+            self.counters['dist_rejected'] += 1
+            self.last_rejection = f'disturbance_torque: {reason}'
+            self.throttle.warn('disturbance', f'disturbance_torque refused ({kind}): {reason}')
             return
+        self.counters['dist_accepted'] += 1
         self.extra = torques
 
     # ---- stepping -------------------------------------------------------------------------
@@ -252,37 +304,62 @@ class SimNode(Node):
                                           % self.command_timeout)
             elif not stale:
                 self.get_logger().info('commands resumed')
-        tau = np.zeros_like(self.tau) if stale else self.tau
-        tau, _ = saturate(tau, self.limits)
+        tau = self.zero if (stale or self.safe) else self.tau
         t = self.k * self.dt
         ext = self.profile.evaluate(t) + self.extra
         if self.side == 'link':
-            self.x = self.stepper.step(self.x, tau, self.dt, tau_link=ext)
+            x = self.stepper.step(self.x, tau, self.dt, tau_link=ext)
         else:
-            self.x = self.stepper.step(self.x, tau, self.dt, tau_motor=ext)
+            x = self.stepper.step(self.x, tau, self.dt, tau_motor=ext)
+        if float(np.max(np.abs(x))) <= P.STATE_BOUND:      # NaN fails the comparison too
+            self.x = x
+        else:
+            self._state_fault(x, tau, ext)
+            tau = self.zero
         self.tau_applied = tau
         self.k += 1
+        self._measure()
         self.publish_state()
+
+    def _state_fault(self, x, tau, ext):
+        """Refuse a non-finite (or diverged) step: keep the last good state, go safe."""
+        self.counters['bad_steps'] += 1
+        self.fault = (f'step {self.k} (t = {self.k * self.dt:.6g} s) gave a '
+                      f'{"non-finite" if not np.all(np.isfinite(x)) else "diverged"} state '
+                      f'(bound {P.STATE_BOUND:g}); motor torque {np.round(tau, 6).tolist()}, '
+                      f'external torque {ext.tolist()} N m: state kept, zero motor torque until '
+                      f'a valid command')
+        self.tau = self.zero
+        if not self.safe:
+            self.safe = True
+            self.get_logger().error('safe state: ' + self.fault)
+            self.publish_status()
+        else:
+            self.throttle.warn('fault', 'still safe: ' + self.fault)
+
+    def _measure(self):
+        """Take the published (measured) values of the current state from the sensor model."""
+        n = len(self.joint_names)
+        x = self.x
+        self.meas = self.sensor.measure(x[0:n], x[n:2 * n], x[2 * n:3 * n], x[3 * n:4 * n])
 
     def publish_state(self):
         """Publish /clock, motor_states and joint_states of the current instant."""
-        ns = self.k * self.period_ns
-        stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-        n = len(self.joint_names)
-        x = self.x
+        stamp = _stamp(self.k * self.period_ns)
+        q, qd, q_m, qd_m = self.meas
         self.msg_clock.clock = stamp
         self.pub_clock.publish(self.msg_clock)
         m = self.msg_motor
         m.header.stamp = stamp
-        m.position = x[2 * n:3 * n].tolist()
-        m.velocity = x[3 * n:4 * n].tolist()
+        m.position = q_m.tolist()
+        m.velocity = qd_m.tolist()
         m.effort = self.tau_applied.tolist()
         self.pub_motor.publish(m)
         j = self.msg_joint
         j.header.stamp = stamp
-        j.position = x[0:n].tolist()
-        j.velocity = x[n:2 * n].tolist()
-        j.effort = (self.K_f * (x[2 * n:3 * n] - x[0:n])).tolist()
+        j.position = q.tolist()
+        j.velocity = qd.tolist()
+        j.effort = (self.K_f * (q_m - q)).tolist()
         self.pub_joint.publish(j)
         self.last_publish_wall = time.monotonic()
 
@@ -305,32 +382,50 @@ class SimNode(Node):
         if self.max_steps is not None and self.k >= self.max_steps:
             return
         self.counters['lockstep_timeouts'] += 1
-        self.get_logger().warning('lockstep: no command within %.3f s (timeouts: %d)'
-                                  % (self.lockstep_timeout, self.counters['lockstep_timeouts']),
-                                  throttle_duration_sec=1.0)
+        self.throttle.warn('lockstep', 'lockstep: no command within %.3f s (timeouts: %d)'
+                           % (self.lockstep_timeout, self.counters['lockstep_timeouts']))
         self.advance()
 
-    def on_status_timer(self):
-        """Publish ~/status with counters and the real-time factor of the last period."""
+    def publish_status(self):
+        """Publish ~/status with the counters and the real-time factor since the last one."""
         now = time.monotonic()
         wall0, k0 = self.status_wall
         self.status_wall = (now, self.k)
+        c = self.counters
         msg = SimulatorStatus()
-        ns = self.k * self.period_ns
-        msg.header.stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        msg.header.stamp = _stamp(self.k * self.period_ns)
         msg.steps = self.k
-        msg.commands_accepted = self.counters['accepted']
-        msg.commands_rejected = self.counters['rejected']
-        msg.lockstep_timeouts = self.counters['lockstep_timeouts']
+        msg.commands_accepted = c['accepted']
+        msg.commands_rejected = c['rejected']
+        msg.rejected_size = c['size']
+        msg.rejected_names = c['names']
+        msg.rejected_non_finite = c['non_finite']
+        msg.rejected_range = c['range']
+        msg.rejected_stamp = c['stamp']
+        msg.commands_duplicate = c['duplicate']
+        msg.disturbances_accepted = c['dist_accepted']
+        msg.disturbances_rejected = c['dist_rejected']
+        msg.lockstep_timeouts = c['lockstep_timeouts']
+        msg.non_finite_steps = c['bad_steps']
         msg.command_timeout_active = self.timeout_active
+        msg.safe_state = self.safe
         msg.lockstep = self.mode == 'lockstep'
         msg.real_time_factor = (self.k - k0) * self.dt / max(now - wall0, 1e-9)
         msg.last_rejection = self.last_rejection
+        msg.fault = self.fault
         self.pub_status.publish(msg)
+
+    def on_status_timer(self):
+        """Publish ~/status at about 10 Hz."""
+        self.publish_status()
 
 
 def main(args=None):
-    """Run the simulator node until SIGINT/SIGTERM (or the end of max_duration)."""
+    """Run the simulator node until SIGINT/SIGTERM (or the end of max_duration).
+
+    The console script ``sim_node`` is :func:`flexible_arm_sim.entry_points.sim_node`, which
+    installs the signal handlers before importing this module.
+    """
     run_node(SimNode, args, done=lambda node: node.finished.done())
 
 
