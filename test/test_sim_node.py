@@ -138,22 +138,42 @@ def test_lockstep_responds_to_commands_and_refuses_malformed_ones(probe):
 
 
 def test_goes_safe_when_commands_stop(probe):
-    sim = start_sim('timing_mode:=realtime', 'command_timeout:=0.05')
+    # realtime, observed in simulated time: the probe answers every state (stamped with it,
+    # as a controller does), then falls silent; the motors must get zero torque once
+    # command_timeout of simulated time has passed since the last answered state, whatever
+    # the load did to wall-clock timing
+    timeout = 0.05
+    sim = start_sim('timing_mode:=realtime', f'command_timeout:={timeout}')
     assert probe.spin_until(lambda: len(probe.joint) > 10, 20.0), sim.log()
     names = ['joint1', 'joint2']
-    t_end = time.monotonic() + 1.0
-    while time.monotonic() < t_end:            # command at ~100 Hz for 1 s
-        probe.command(names, HOLD)
-        probe.spin_until(lambda: False, 0.01)
-    applied = [list(m.effort) for m in probe.motor[-100:]]
-    assert any(e == HOLD for e in applied), applied[-3:]
-    probe.spin_until(lambda: False, 0.5)       # commands stopped: > 0.05 s of silence
-    assert list(probe.motor[-1].effort) == [0.0, 0.0]
-    assert probe.spin_until(lambda: probe.status and probe.status[-1].command_timeout_active,
-                            2.0)
+    answered = []
+    answering = [True]
+
+    def answer(msg):
+        if answering[0]:
+            answered.append(stamp_ns(msg))
+            probe.command(names, HOLD, msg)
+    probe.on_state = answer
+    held = lambda: sum(1 for m in probe.motor if list(m.effort) == HOLD)  # noqa: E731
+    assert probe.spin_until(lambda: held() > 200, 60.0), sim.log()
+    answering[0] = False
+    last = answered[-1]
+    # wait (generously) until simulated time is well past the timeout and status says so
+    assert probe.spin_until(
+        lambda: stamp_ns(probe.motor[-1]) > last + int(5 * timeout * 1e9) and probe.status and
+        probe.status[-1].command_timeout_active, 60.0), sim.log()
+    after = [(stamp_ns(m), list(m.effort)) for m in probe.motor if stamp_ns(m) > last]
+    first_zero = next(s for s, e in after if e == [0.0, 0.0])
+    assert all(e == [0.0, 0.0] for s, e in after if s >= first_zero)   # and stays safe
+    # the timeout counts from the arrival of the last command (a few periods after its
+    # state under load), so the zero torque starts between timeout and timeout + 0.1 s
+    # of simulated time after the last answered state
+    assert timeout * 1e9 < first_zero - last <= (timeout + 0.1) * 1e9, (first_zero, last)
     assert 'zero torque' in sim.log()
-    probe.command(names, HOLD)                 # resumes cleanly
-    assert probe.spin_until(lambda: list(probe.motor[-1].effort) == HOLD, 2.0)
+    answering[0] = True                        # resumes cleanly
+    n = len(probe.motor)
+    assert probe.spin_until(lambda: any(list(m.effort) == HOLD for m in probe.motor[n:]),
+                            30.0), sim.log()
     assert sim.stop() == 0
 
 

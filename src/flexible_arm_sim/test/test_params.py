@@ -1,6 +1,7 @@
 """Tests of flexible_arm_sim.params: the paper's file, malformed files, core purity."""
 
 import copy
+from pathlib import Path
 import subprocess
 import sys
 
@@ -105,3 +106,86 @@ def test_core_modules_do_not_import_rclpy():
             'assert "rclpy" not in sys.modules')
     pkg_dir = str(default_config_path().parent.parent)
     subprocess.run([sys.executable, '-c', code], check=True, cwd=pkg_dir)
+
+
+# ---- the node parameter table ---------------------------------------------------------------
+
+from flexible_arm_sim.params import (check_value, NODE_SCHEMA, NODE_SPECS, node_defaults,  # noqa
+                                     node_schema_markdown, validate_node_params)
+
+
+def test_defaults_are_valid_and_every_row_has_a_range_or_choices():
+    assert validate_node_params(node_defaults(), 2) == []
+    for spec in NODE_SCHEMA:
+        if spec.type in ('double', 'integer', 'double_array', 'integer_array'):
+            assert spec.lo is not None and spec.hi is not None, spec.name
+        if spec.name in ('timing_mode', 'disturbance.side', 'disturbance.type'):
+            assert spec.choices, spec.name
+        assert spec.description
+
+
+def test_readme_table_is_the_generated_one():
+    readme = (Path(__file__).resolve().parents[1] / 'README.md').read_text()
+    assert node_schema_markdown() in readme
+
+
+@pytest.mark.parametrize('name, value, fragment', [
+    ('payload', -5.0, 'outside [-1, 1e+06]'),
+    ('payload', -0.5, 'must be -1 or in [0, 100]'),
+    ('payload', 1e30, 'outside'),
+    ('payload', 150.0, 'payload_limit'),
+    ('payload', float('nan'), 'must be finite'),
+    ('payload', 'abc', 'must be a number'),
+    ('payload', True, 'must be a number'),
+    ('payload', [1.0], 'must be a number'),
+    ('lockstep_timeout', -1.0, 'outside'),
+    ('command_timeout', float('inf'), 'must be finite'),
+    ('command_timeout', 0.0015, 'shorter than one period'),
+    ('rate_hz', 0.0, 'outside'),
+    ('substeps', 2.5, 'must be an integer'),
+    ('timing_mode', 'fast', 'one of realtime|lockstep'),
+    ('initial_positions', [0.0], 'needs 2 values'),
+    ('initial_positions', [0.0, float('nan')], 'initial_positions[1] must be finite'),
+    ('initial_positions', 'zero', 'must be a list'),
+    ('disturbance.amplitude', [1e300], 'outside'),
+    ('disturbance_limit', -1.0, 'outside'),
+    ('sensing.delay_samples', -1, 'outside'),
+    ('sensing.velocity_noise_std', float('nan'), 'must be finite'),
+    ('exit_at_end', 1, 'must be a bool'),
+    ('no_such_parameter', 1.0, 'unknown parameter'),
+])
+def test_validator_refuses_with_the_reason(name, value, fragment):
+    values = {'rate_hz': 500.0}          # (a rate at which 1.5 ms is shorter than a period)
+    values[name] = value
+    reasons = validate_node_params(values, 2)
+    assert any(fragment in r and name.split('[')[0] in r for r in reasons), reasons
+
+
+def test_disturbance_columns_are_checked_together():
+    base = {'disturbance.joint': [0, 1], 'disturbance.type': ['step', 'sinusoid'],
+            'disturbance.amplitude': [1.0, 1.0], 'disturbance.t0': [0.5, 0.0],
+            'disturbance.frequency': [0.0, 0.5], 'disturbance.phase': [0.0, 0.0]}
+    assert validate_node_params(base, 2) == []
+    for change, fragment in [
+            ({'disturbance.joint': [0, 2]}, 'not a joint index'),
+            ({'disturbance.t0': [0.5]}, 'has 1 entries'),
+            ({'disturbance.amplitude': [6000.0, 6000.0], 'disturbance.joint': [1, 1]},
+             'exceeds disturbance_limit'),
+            ({'disturbance.frequency': [0.0, 4000.0]}, 'Nyquist'),
+            ({'disturbance.type': ['step', 'ramp']}, 'one of none|step|sinusoid')]:
+        reasons = validate_node_params(dict(base, **change), 2)
+        assert any(fragment in r for r in reasons), (change, reasons)
+
+
+def test_validator_has_no_side_effects():
+    values = node_defaults()
+    before = repr(values)
+    validate_node_params(dict(values, payload=-5.0), 2)
+    validate_node_params(values, 2)
+    assert repr(values) == before and repr(node_defaults()) == before
+
+
+def test_check_value_accepts_the_edges_of_the_range():
+    spec = NODE_SPECS['payload_limit']
+    assert check_value(spec, spec.lo) is None and check_value(spec, spec.hi) is None
+    assert check_value(spec, spec.hi * (1 + 1e-12)) is not None
