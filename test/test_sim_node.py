@@ -177,10 +177,10 @@ def test_goes_safe_when_commands_stop(probe):
     assert sim.stop() == 0
 
 
-def _lockstep_run(probe, steps):
+def _lockstep_run(probe, steps, *extra):
     probe.joint.clear()
     sim = start_sim('timing_mode:=lockstep', f'max_duration:={steps / 1000.0}',
-                    'lockstep_timeout:=30.0')
+                    'lockstep_timeout:=30.0', *extra)
     # time stands still until someone answers: wait until this probe hears the first state,
     # then start the commander, so the probe cannot miss the beginning of the stream
     assert probe.spin_until(lambda: len(probe.joint) > 0, 30.0), sim.log()
@@ -204,6 +204,35 @@ def test_lockstep_runs_are_bit_identical(probe):
     assert len(a) == 1501
     assert a == b                             # exact float equality, every field
     assert max(abs(v[0][1]) for v in a.values()) > 1e-3   # the arm really moved
+
+
+def test_sensing_publishes_measured_values_repeatably_per_seed(probe):
+    res, sigma = 1e-4, 0.01
+    sensing = (f'sensing.link_resolution:={res}', f'sensing.motor_resolution:={res}',
+               f'sensing.velocity_noise_std:={sigma}', 'sensing.delay_samples:=1',
+               'sensing.seed:=42')
+    exact = _lockstep_run(probe, 400)
+    a = _lockstep_run(probe, 400, *sensing)
+    b = _lockstep_run(probe, 400, *sensing)
+    assert a == b                                   # same seed: bit-identical measurements
+    c = _lockstep_run(probe, 400, *sensing[:-1], 'sensing.seed:=43')
+    assert c != a
+    stamps = sorted(a)
+    assert len(stamps) == 401
+    for t in stamps:
+        pos, vel, eff = a[t]
+        assert all(abs(p / res - round(p / res)) < 1e-6 for p in pos)      # encoder counts
+    # one sample of delay: the state published at k is the measurement of k - 1; the first
+    # two are the same sample. The true rates (sensing off) are smooth; the measured ones
+    # carry the noise (std sigma) around the true rate of the previous step
+    assert a[stamps[0]] == a[stamps[1]]
+    ex = sorted(exact)
+    dv = [a[stamps[k]][1][j] - exact[ex[k - 1]][1][j] for k in range(2, 401) for j in (0, 1)]
+    mean = sum(dv) / len(dv)
+    std = (sum((d - mean) ** 2 for d in dv) / len(dv)) ** 0.5
+    assert 0.8 * sigma < std < 1.2 * sigma and abs(mean) < 0.2 * sigma, (mean, std)
+    dq = [a[stamps[k]][0][j] - exact[ex[k - 1]][0][j] for k in range(2, 401) for j in (0, 1)]
+    assert max(abs(d) for d in dq) <= res / 2 + 1e-12          # quantised true angle of k-1
 
 
 def test_disturbance_topic_adds_an_external_torque(probe):
