@@ -76,10 +76,16 @@ def probe(rclpy_context):
 def test_publishes_joint_states_at_the_set_rate(probe):
     sim = start_sim('timing_mode:=realtime', 'rate_hz:=500.0')
     assert probe.spin_until(lambda: len(probe.joint) > 50, 20.0), sim.log()
-    n0, t0 = len(probe.joint), time.monotonic()
+    n0, t0, s0 = len(probe.joint), time.monotonic(), stamp_ns(probe.joint[-1])
     probe.spin_until(lambda: False, 2.0)
-    rate = (len(probe.joint) - n0) / (time.monotonic() - t0)
-    assert 0.8 * 500 < rate < 1.2 * 500, rate
+    wall = time.monotonic() - t0
+    rate = (len(probe.joint) - n0) / wall
+    sim_per_wall = (stamp_ns(probe.joint[-1]) - s0) * 1e-9 / wall
+    # a wall timer never runs ahead of real time; how far it falls behind depends on the load
+    # of the machine (a load average of 9 on 2 cores gave 0.7), so the lower bound only says
+    # it runs on its own, not stalled
+    assert sim_per_wall < 1.1 and rate < 1.1 * 500, (sim_per_wall, rate)
+    assert sim_per_wall > 0.2 and rate > 0.2 * 500, (sim_per_wall, rate)
     stamps = [stamp_ns(m) for m in probe.joint[-200:]]
     steps = {b - a for a, b in zip(stamps, stamps[1:])}
     assert steps == {2_000_000}                    # simulated time advances 1/rate per message
@@ -178,20 +184,30 @@ def test_goes_safe_when_commands_stop(probe):
 
 
 def _lockstep_run(probe, steps, *extra):
+    """Run ``steps`` lockstep periods under a fixed open-loop command sequence.
+
+    The probe itself answers every state with the law of ``command_echo`` (offset + amplitude
+    sin(frequency t) of the state's stamp): the simulator publishes state k + 1 only after the
+    answer to state k, so the probe cannot miss a state however loaded the machine is (an
+    observer beside a separate commander lost samples of the fast stream at a load of 9).
+    """
     probe.joint.clear()
     sim = start_sim('timing_mode:=lockstep', f'max_duration:={steps / 1000.0}',
                     'lockstep_timeout:=30.0', *extra)
-    # time stands still until someone answers: wait until this probe hears the first state,
-    # then start the commander, so the probe cannot miss the beginning of the stream
-    assert probe.spin_until(lambda: len(probe.joint) > 0, 30.0), sim.log()
-    echo = NodeProcess([installed_executable('flexible_arm_sim', 'command_echo'),
-                        '--ros-args', '-p', f'offset:=[{HOLD[0]}, {HOLD[1]}]',
-                        '-p', 'amplitude:=[300.0, 150.0]', '-p', 'frequency:=6.0'], name='echo')
+    offset, amplitude, frequency = HOLD, [300.0, 150.0], 6.0
+    names = ['joint1', 'joint2']
+
+    def answer(msg):
+        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        s = math.sin(frequency * t)
+        probe.command(names, [o + a * s for o, a in zip(offset, amplitude)], msg)
+    probe.on_state = answer
     ok = probe.spin_until(lambda: probe.joint and stamp_ns(probe.joint[-1]) >= steps * 10**6,
                           120.0)
-    assert ok, sim.log() + echo.log()
+    probe.on_state = None
+    assert ok, sim.log()
     probe.spin_until(lambda: False, 0.2)
-    assert sim.stop() == 0 and echo.stop() == 0
+    assert sim.stop() == 0
     stream = {}
     for m in probe.joint:       # the first state may be offered more than once
         stream[stamp_ns(m)] = (tuple(m.position), tuple(m.velocity), tuple(m.effort))

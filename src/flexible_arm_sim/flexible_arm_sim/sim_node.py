@@ -51,6 +51,9 @@ from flexible_arm_sim.spinning import run_node
 __all__ = ['SimNode', 'main']
 
 _STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# states are kept for 1000 periods for readers that lag (a recorder or a probe on a loaded
+# machine): with a history of 10 a reader 10 ms behind lost samples of a fast lockstep run
+_PUB_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 _LOG_PERIOD = 1.0            # [s] wall: at most one warning of each kind per period
 
 
@@ -127,6 +130,7 @@ class SimNode(Node):
         if why:
             raise ValueError('invalid simulator parameters: disturbance: ' + '; '.join(why))
         self.profile = build_profile(spec, n)
+        self.base_payload = self.arm.payload        # of arm_config: what payload = -1 means
         if values['payload'] >= 0.0:
             self.arm = with_payload(self.arm, values['payload'])
         self.values = values
@@ -164,8 +168,8 @@ class SimNode(Node):
         self.timeout_active = False
         self.throttle = _Throttle(self.get_logger())
 
-        self.pub_joint = self.create_publisher(JointState, 'joint_states', _STATE_QOS)
-        self.pub_motor = self.create_publisher(JointState, 'motor_states', _STATE_QOS)
+        self.pub_joint = self.create_publisher(JointState, 'joint_states', _PUB_QOS)
+        self.pub_motor = self.create_publisher(JointState, 'motor_states', _PUB_QOS)
         self.pub_clock = self.create_publisher(Clock, '/clock', 10)
         self.pub_status = self.create_publisher(SimulatorStatus, '~/status', 10)
         self.create_subscription(JointState, 'effort_command', self.on_named_command, _STATE_QOS)
@@ -221,8 +225,7 @@ class SimNode(Node):
             value = _plain(prm.value)
             self.values[prm.name] = value
             if prm.name == 'payload':
-                base = P.load_arm_params(self.values['arm_config'] or None).payload
-                self.arm = with_payload(self.arm, base if value == -1.0 else value)
+                self.arm = with_payload(self.arm, self.base_payload if value == -1.0 else value)
                 self.stepper = ArmStepper(self.arm, self.substeps)
                 self.get_logger().info(f'payload set to {self.arm.payload:g} kg')
             elif prm.name == 'command_timeout':
