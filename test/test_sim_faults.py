@@ -339,23 +339,25 @@ def test_a_late_answer_is_refused_and_never_applied_later(probe):
 
 
 def test_realtime_stamps_that_do_not_answer_a_state_are_refused(probe):
-    sim = start_sim('timing_mode:=realtime', 'command_timeout:=0.5')
-    assert probe.spin_until(lambda: len(probe.joint) > 100 and probe.status, 30.0), sim.log()
+    # a long command_timeout: the probe's view of the current state may lag the simulator by
+    # a second on a loaded machine, and its valid answers must stay within the timeout
+    sim = start_sim('timing_mode:=realtime', 'command_timeout:=3.0')
+    assert probe.spin_until(lambda: probe.joint and ns(probe.joint[-1]) > 3.5e9 and
+                            probe.status, 60.0), sim.log()
     assert probe.spin_until(lambda: probe.cmd.get_subscription_count() > 0, 20.0)
-    k = ns(probe.joint[-1])
-    probe.command(NAMES, HOLD, k)                                     # a valid late answer
-    ok = probe.fresh_status(lambda s: s.commands_accepted >= 1)
-    cases = [('off-grid stamp', k + 1),
-             ('future stamp', k + 10**12),
-             ('older than command_timeout', max(k - 2 * 10**9, 0) if k > 2 * 10**9 else 0),
-             ('older than the last accepted command', k - 1_000_000)]
-    for label, stamp in cases:
+    cases = [('off-grid stamp', -999_999, 'names no published state'),
+             ('future stamp', 10**12, 'in the future'),
+             ('older than command_timeout', -3_300_000_000, 'older than command_timeout'),
+             ('older than the last accepted command', -1_000_000, 'last accepted')]
+    for label, offset, fragment in cases:
         before = probe.fresh_status()
-        probe.command(NAMES, [HOLD[0] + 700.0, HOLD[1]], stamp)
+        k = ns(probe.joint[-1])                                       # >= 3.5 s
+        probe.command(NAMES, HOLD, k)               # a valid answer to the latest state
+        probe.command(NAMES, [HOLD[0] + 700.0, HOLD[1]], k + offset)
         after = probe.fresh_status(lambda s, b=before: s.rejected_stamp > b.rejected_stamp)
         assert after.rejected_stamp == before.rejected_stamp + 1, label
-        assert 'stamp' in after.last_rejection, label
-    assert ok.commands_accepted == probe.status[-1].commands_accepted
+        assert after.commands_accepted == before.commands_accepted + 1, label
+        assert fragment in after.last_rejection, (label, after.last_rejection)
     assert all(list(m.effort) != [HOLD[0] + 700.0, HOLD[1]] for m in probe.motor)
     assert sim.alive() and sim.stop() == 0
 
