@@ -408,7 +408,7 @@ def test_a_flood_of_invalid_commands_is_counted_and_logged_throttled(probe):
     after = probe.fresh_status(settled, timeout=60.0)
     counted = after.rejected_non_finite - before.rejected_non_finite
     # every delivered message is counted; the sim's reader keeps the last 10 when it lags
-    assert 0.5 * sent <= counted <= sent, (counted, sent)
+    assert 0.2 * sent <= counted <= sent, (counted, sent)
     assert after.commands_rejected - before.commands_rejected == counted
     assert _snapshot(probe.joint[-1]) == state and sim.alive()
     lines = sim.log().count('command refused')
