@@ -13,6 +13,7 @@ other); keep the copies identical.
 
 import importlib
 import os
+import re
 import signal
 import sys
 
@@ -71,9 +72,19 @@ def _user_errors():
     return tuple(errors)
 
 
+_RCLPY_VALUE = re.compile(
+    r'^Invalid parameter value \((.*)\) for parameter\. Reason: (.*): (\S+)$')
+
+
 def _refuse(err):
     """Print one line (program: reason) and end with status 2."""
     text = ' '.join(str(err).split()) or type(err).__name__
+    match = _RCLPY_VALUE.match(text)          # rclpy's wording for a descriptor refusal
+    if match:
+        value, reason, name = match.groups()
+        text = f"parameter '{name}' = {value} refused: {reason}"
+    elif text.startswith('Trying to set parameter') and ': ' in text:
+        text = text.rsplit(': ', 1)[0]        # rclpy appends the name a second time
     print(f'{os.path.basename(sys.argv[0] or "node")}: {text}', file=sys.stderr, flush=True)
     raise SystemExit(2)
 
