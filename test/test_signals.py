@@ -80,36 +80,17 @@ def _exit_after(proc, sent):
     return proc.proc.returncode, time.monotonic() - sent
 
 
-def _controller_mark():
-    return pytest.mark.xfail(
-        not _handlers_first('controller_node'), strict=True,
-        reason='controller_node is a setuptools console script: it imports '
-               'dob_controller.controller_node (rclpy, numpy, scipy: seconds) before main() '
-               'can install the handlers; a plain script as flexible_arm_sim/scripts/sim_node '
-               'fixes it (dob_controller setup.py, not owned here)')
-
-
 @pytest.mark.parametrize('moment', [0.05, 0.3, 1.0])
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
-def test_sim_node_ends_on_a_signal_during_start_up(moment, sig):
+@pytest.mark.parametrize('node', ['sim_node', 'controller_node'])
+def test_node_ends_on_a_signal_during_start_up(node, sig, moment):
+    assert _handlers_first(node), f'{node} is a console script: it imports before main() runs'
     spawned = time.monotonic()
-    proc = NodeProcess(_argv('sim_node'), name='sim')
+    proc = NodeProcess(_argv(node), name=node)
     sent = _signal_at(proc, sig, moment, spawned)
     rc, took = _exit_after(proc, sent)
     assert rc == 0, (rc, proc.log())
     assert took < DEADLINE and 'Traceback' not in proc.log(), proc.log()
-
-
-@pytest.mark.parametrize('moment', [0.05, 0.3, 1.0])
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
-def test_controller_ends_on_a_signal_during_start_up(moment, sig, request):
-    request.applymarker(_controller_mark())
-    spawned = time.monotonic()
-    proc = NodeProcess(_argv('controller_node'), name='controller')
-    # no wait for the handler: a user's Ctrl-C does not wait either
-    sent = _signal_at(proc, sig, moment, spawned, wait_handler=False)
-    rc, took = _exit_after(proc, sent)
-    assert rc == 0 and 'Traceback' not in proc.log(), (rc, proc.log())
 
 
 @pytest.mark.parametrize('node', ['sim_node', 'controller_node'])

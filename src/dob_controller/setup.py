@@ -22,9 +22,7 @@ setup(
     description='Per-joint PD + disturbance observer controller node with swappable Q-filters.',
     license='Apache-2.0',
     tests_require=['pytest'],
-    entry_points={
-        'console_scripts': [
-            'controller_node = dob_controller.controller_node:main',
-        ],
-    },
+    # a plain script, not a console_script: it installs the signal handlers before any slow
+    # import (see scripts/controller_node); installed to lib/dob_controller like console scripts
+    scripts=['scripts/controller_node'],
 )

@@ -20,7 +20,6 @@ services is completed (a profile switch pulls in its filters), validated as a wh
 applied atomically - filters swapped bumplessly at the next cycle - or refused with the reasons.
 """
 
-import sys
 import time
 import typing
 
@@ -39,7 +38,6 @@ from dob_controller import params as P
 from dob_controller.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY, prepare
 from dob_controller.param_server import ParameterServer
 from dob_controller.qfilter import filter_structure, QFilter
-from dob_controller.spinning import run_node
 
 __all__ = ['ControllerNode', 'main']
 
@@ -585,11 +583,9 @@ class _Fixed:
 
 
 def main(args=None):
-    """Run the controller node until SIGINT/SIGTERM."""
-    # the parameter services run in a thread of their own; a short GIL switch interval keeps a
-    # validation there from holding a state's callback for the default 5 ms
-    sys.setswitchinterval(2e-4)
-    run_node(ControllerNode, args)
+    """Run the controller node until SIGINT/SIGTERM (the executable is entry_points's)."""
+    from dob_controller.entry_points import controller_node
+    controller_node(args)
 
 
 if __name__ == '__main__':

@@ -1,0 +1,22 @@
+# dob_controller/entry_points.py - executables: signal handlers before the slow imports
+"""Entry points of dob_controller (``ros2 run dob_controller <name>``).
+
+This module imports only :mod:`dob_controller.spinning` (no rclpy, numpy or scipy at import
+time), so SIGINT/SIGTERM are handled from the first line of ``controller_node``: a signal during
+the seconds of importing rclpy and numpy ends the node cleanly with status 0.
+"""
+
+import sys
+
+from dob_controller.spinning import install_signal_handlers, run_node
+
+__all__ = ['controller_node']
+
+
+def controller_node(args=None):
+    """Run the controller node until SIGINT/SIGTERM."""
+    install_signal_handlers()
+    # the parameter services run in a thread of their own; a short GIL switch interval keeps a
+    # validation there from holding a state's callback for the default 5 ms
+    sys.setswitchinterval(2e-4)
+    run_node('dob_controller.controller_node:ControllerNode', args)
