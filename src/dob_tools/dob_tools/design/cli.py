@@ -5,9 +5,11 @@ import argparse
 import json
 import os
 import sys
+import warnings
 
 from dob_controller.qfilter import filter_structure, validate_qfilter
 import numpy as np
+from scipy.signal import BadCoefficients
 
 from dob_tools.design.certificate import format_certificate, velocity_label
 from dob_tools.design.param_yaml import write_params_yaml
@@ -140,11 +142,17 @@ def main(argv=None):
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
     parser.add_argument('--quiet', action='store_true', help='no progress / certificate')
     args = parser.parse_args(argv)
+    # ill-conditioned trial filters of the optimiser are expected; the results are checked
+    warnings.simplefilter('ignore', BadCoefficients)
     try:
         _, paths = run(args.spec, args.out_dir, strict=args.strict, plots=not args.no_plots,
                        quiet=args.quiet, trust_weights=args.trust_weights)
     except ValueError as exc:
         print(f'design_qfilter: error: {exc}', file=sys.stderr)
+        return 1
+    except OSError as exc:
+        print(f'design_qfilter: error: {exc.filename or args.out_dir}: '
+              f'{exc.strerror or exc}', file=sys.stderr)
         return 1
     except DesignRefused as exc:
         print(f'design_qfilter: refused: {exc}', file=sys.stderr)

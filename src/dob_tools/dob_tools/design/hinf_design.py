@@ -21,7 +21,7 @@ from scipy.optimize import minimize
 from dob_tools.design._lti import is_hurwitz, trim
 from dob_tools.design.binomial import binomial_q, max_binomial_cutoff
 
-__all__ = ['DesignResult', 'wc_weight', 'stacked_norm', 'gamma_exact', 'design_optimal']
+__all__ = ['DesignFailed', 'DesignResult', 'wc_weight', 'stacked_norm', 'gamma_exact', 'design_optimal']
 
 
 @dataclass
@@ -49,6 +49,10 @@ class DesignResult:
     gamma_grid: float
     method: str
     info: dict = field(default_factory=dict)
+
+
+class DesignFailed(RuntimeError):
+    """Raised when method 1 finds no filter of the structure with a positive exact gamma."""
 
 
 def wc_weight(q, lam):
@@ -230,6 +234,14 @@ def design_optimal(n, k, q, wq, lam=1e-3, hf_margin=0.0, max_pole=None, starts=N
     -------
     DesignResult
 
+    Raises
+    ------
+    ValueError
+        Unsupported structure or a ``W_Q`` no binomial filter satisfies.
+    DesignFailed
+        No filter of the structure with a positive exact gamma was found (never a
+        ``gamma = 0`` result).
+
     Notes
     -----
     With ``k = 1`` :math:`W_Q Q` is biproper, :math:`|W_Q Q(j\infty)| = b_m/c` for
@@ -287,7 +299,8 @@ def design_optimal(n, k, q, wq, lam=1e-3, hf_margin=0.0, max_pole=None, starts=N
         if g2 > 0.0 and is_hurwitz(prob.polys(x)[1]) and (best is None or g2 > best[1]):
             best = (x, g2, res)
     if best is None:
-        raise RuntimeError(f'method 1 found no admissible filter for ({n}, {k}, {q})')
+        raise DesignFailed(f'method 1 found no admissible filter for structure '
+                           f'(n, k, q) = ({n}, {k}, {q})')
     for _ in range(6):   # cutting planes: add frequencies where the exact norm exceeds 1
         x, g2, res = best
         num, den = prob.polys(x)
@@ -303,6 +316,12 @@ def design_optimal(n, k, q, wq, lam=1e-3, hf_margin=0.0, max_pole=None, starts=N
     num, den = prob.polys(x)
     g_grid = float(np.sqrt(g2))
     g = gamma_exact(num, den, prob.wq, prob.wcw, g_grid)
+    if not (np.isfinite(g) and g > 0.0):
+        # the grid optimum violates (13) or (15) between grid points: no solution of this
+        # structure was found, and a gamma = 0 filter must never be written as a design
+        raise DesignFailed(f'method 1 cannot solve structure (n, k, q) = ({n}, {k}, {q}) for '
+                           f'this W_Q: the exact gamma of (15) is {g:.3g} (grid estimate '
+                           f'{g_grid:.4g}); choose another structure')
     if verbose:
         print(f'{label}[method 1] done: gamma grid {g_grid:.6g}, exact {g:.6g}',
               file=sys.stderr)

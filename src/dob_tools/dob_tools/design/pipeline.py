@@ -11,7 +11,7 @@ from dob_tools.design.certificate import (certify, CERTIFYING_CONDITIONS, condit
                                           deployed_family_worst, JointContext,
                                           low_frequency_sensitivity, MODEL_CONDITIONS)
 from dob_tools.design.equaliser import equaliser_applicable, equaliser_design
-from dob_tools.design.hinf_design import design_optimal
+from dob_tools.design.hinf_design import design_optimal, DesignFailed
 from dob_tools.design.plant import (delta_family, family_members, family_resonances,
                                     flexible_joint_tf, loop_tf)
 from dob_tools.design.weights import check_wq, e_function, fit_wu, scale_wq, suggest_wq
@@ -129,7 +129,11 @@ def design_joint(js, grid, margin=0.02, verbose=False):
     rec['eq12_spec'] = {'peak': r12, 'w': w12, 'holds': bool(r12 < 1.0 - MARGIN_TOL)}
     # (a) the supremum of (15) for the spec's W_Q: reproduces (25)/(26) in the paper case
     label = f'{name} '
-    m1 = design_optimal(n, k, q, wq_spec, lam=lam, verbose=verbose, label=label)
+    try:
+        m1 = design_optimal(n, k, q, wq_spec, lam=lam, verbose=verbose, label=label)
+    except (DesignFailed, ValueError) as exc:
+        rec['error'] = f'no filter for {name}: {exc}'
+        return rec
     ok2, why2 = equaliser_applicable(n, k, q, wq_spec)
     gamma2, m2 = None, None
     if ok2:
@@ -156,8 +160,12 @@ def design_joint(js, grid, margin=0.02, verbose=False):
     optimal = rec['filters']['optimal_raw']
     if not optimal['certificate']['certified'] or wq_cert is not wq_spec:
         wq_design = (np.asarray(wq_cert[0]) / (1.0 - margin), np.asarray(wq_cert[1]))
-        m1c = design_optimal(n, k, q, wq_design, lam=lam, verbose=verbose,
-                             label=label + '(certified) ')
+        try:
+            m1c = design_optimal(n, k, q, wq_design, lam=lam, verbose=verbose,
+                                 label=label + '(certified) ')
+        except (DesignFailed, ValueError) as exc:
+            rec['error'] = f'no certified filter for {name}: {exc}'
+            return rec
         optimal = _filter_entry('optimal (nearest certified)', m1c.num, m1c.den, ctx_cert,
                                 {'gamma': m1c.gamma,
                                  'design_wq': {'num': _lst(wq_design[0]),

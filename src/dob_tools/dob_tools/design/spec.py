@@ -26,6 +26,7 @@ controller (default: ``dob_controller.loop_analysis.CHOSEN_PD_VELOCITY`` /
 certificate uses them.
 """
 
+import math
 import numbers
 
 from dob_controller.loop_analysis import (CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY,
@@ -49,6 +50,8 @@ def _num(err, key, v, positive=True, allow_zero=False):
     if isinstance(v, bool) or not isinstance(v, numbers.Real):
         raise err(key, f'expected a number, got {v!r}')
     v = float(v)
+    if not math.isfinite(v):
+        raise err(key, f'must be finite, got {v!r}')
     if positive and (v < 0 or (v == 0 and not allow_zero)):
         raise err(key, f'must be {">= 0" if allow_zero else "> 0"}, got {v!r}')
     return v
@@ -91,12 +94,32 @@ def _velocity(err, key, ctrl, name, default):
     return v
 
 
+_ROOT_KEYS = ('source', 'design', 'joints')
+_DESIGN_KEYS = ('grid', 'margin')
+_GRID_KEYS = ('lo', 'hi', 'points')
+_JOINT_KEYS = ('nominal', 'plant', 'controller', 'structure', 'weights', 'binomial_cutoff',
+               'reference_filters')
+_SUB_KEYS = {'nominal': ('J_n', 'B_n'), 'plant': _PLANT_KEYS + ('payload',),
+             'controller': ('kp', 'kd', 'pd_velocity', 'dob_velocity'),
+             'structure': ('n', 'k', 'q'), 'weights': ('W_U', 'W_Q', 'W_C')}
+
+
+def _known(err, key, mapping, allowed):
+    """Refuse the first key of ``mapping`` that is not in ``allowed`` (a typo is no default)."""
+    for k in mapping:
+        if k not in allowed:
+            where = f'{key}.{k}' if key else str(k)
+            raise err(where, f"unknown key (expected one of {', '.join(allowed)})")
+
+
 def _section(err, key, parent, name, kind=dict):
     if name not in parent:
         raise err(f'{key}.{name}', 'missing')
     v = parent[name]
     if not isinstance(v, kind):
         raise err(f'{key}.{name}', f'expected a {kind.__name__}')
+    if kind is dict and name in _SUB_KEYS:
+        _known(err, f'{key}.{name}', v, _SUB_KEYS[name])
     return v
 
 
@@ -105,15 +128,21 @@ def validate_spec(raw, path='<spec>'):
     err = _Err(path)
     if not isinstance(raw, dict):
         raise err('<root>', 'expected a mapping')
+    _known(err, '', raw, _ROOT_KEYS)
     design = raw.get('design') or {}
     if not isinstance(design, dict):
         raise err('design', 'expected a mapping')
+    _known(err, 'design', design, _DESIGN_KEYS)
     grid = design.get('grid', {})
     if not isinstance(grid, dict):
         raise err('design.grid', 'expected a mapping')
+    _known(err, 'design.grid', grid, _GRID_KEYS)
+    points = grid.get('points', 3000)
+    if isinstance(points, bool) or not isinstance(points, int):
+        raise err('design.grid.points', f'expected an integer, got {points!r}')
     g = {'lo': _num(err, 'design.grid.lo', grid.get('lo', 1e-2)),
          'hi': _num(err, 'design.grid.hi', grid.get('hi', 1e3)),
-         'points': int(_num(err, 'design.grid.points', grid.get('points', 3000)))}
+         'points': points}
     if g['lo'] >= g['hi'] or g['points'] < 50:
         raise err('design.grid', 'need lo < hi and points >= 50')
     margin = _num(err, 'design.margin', design.get('margin', 0.02))
@@ -129,6 +158,7 @@ def validate_spec(raw, path='<spec>'):
             raise err(key, 'joint name must be an identifier-like string')
         if not isinstance(j, dict):
             raise err(key, 'expected a mapping')
+        _known(err, key, j, _JOINT_KEYS)
         nom = _section(err, key, j, 'nominal')
         plant = _section(err, key, j, 'plant')
         ctrl = _section(err, key, j, 'controller')
@@ -192,6 +222,11 @@ def load_spec(path):
     try:
         with open(path, 'r', encoding='utf-8') as fh:
             raw = yaml.safe_load(fh)
+    except OSError as exc:
+        raise ValueError(f'{path}: cannot read: {exc.strerror or exc}') from exc
+    except UnicodeDecodeError as exc:
+        raise ValueError(f'{path}: not a text file: {exc}') from exc
     except yaml.YAMLError as exc:
-        raise ValueError(f'{path}: not valid YAML: {exc}') from exc
+        why = ' '.join(str(exc).split())
+        raise ValueError(f'{path}: not valid YAML: {why}') from exc
     return validate_spec(raw, path)
