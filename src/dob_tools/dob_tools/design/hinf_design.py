@@ -21,7 +21,8 @@ from scipy.optimize import minimize
 from dob_tools.design._lti import is_hurwitz, trim
 from dob_tools.design.binomial import binomial_q, max_binomial_cutoff
 
-__all__ = ['DesignFailed', 'DesignResult', 'wc_weight', 'stacked_norm', 'gamma_exact', 'design_optimal']
+__all__ = ['DesignFailed', 'DesignResult', 'wc_weight', 'stacked_norm', 'gamma_exact',
+           'design_optimal']
 
 
 @dataclass

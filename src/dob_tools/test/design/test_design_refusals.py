@@ -25,9 +25,9 @@ WQ1 = (np.array([1.0, 3.0]), np.array([8.2]))    # eq. (23)
 def _cli(args):
     """Run ``design_qfilter`` in a child interpreter; return ``(rc, stdout, stderr)``."""
     code = 'import sys; from dob_tools.design.cli import main; sys.exit(main(sys.argv[1:]))'
+    env = {**os.environ, 'PYTHONPATH': os.pathsep.join(sys.path)}
     proc = subprocess.run([sys.executable, '-c', code] + list(args), capture_output=True,
-                          text=True, timeout=600, env={**os.environ, 'PYTHONPATH': os.pathsep.join(
-                              sys.path)})
+                          text=True, timeout=600, env=env)
     return proc.returncode, proc.stdout, proc.stderr
 
 
@@ -110,7 +110,7 @@ def test_bad_spec_named_by_key(tmp_path, label, mutate, key):
     with pytest.raises(ValueError) as exc:
         load_spec(path)
     msg = str(exc.value)
-    assert path in msg and f"key {key!r}" in msg, msg
+    assert path in msg and f'key {key!r}' in msg, msg
     assert main([path, '--out-dir', str(tmp_path / 'out'), '--quiet', '--no-plots']) == 1
     assert not (tmp_path / 'out').exists()
 
