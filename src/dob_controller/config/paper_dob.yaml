@@ -54,3 +54,23 @@
     profile.binomial.joint1.q_den: [1.0, 8.2, 22.413333333333334, 20.421037037037038]
     profile.binomial.joint2.q_num: [6.2, 12.813333333333333, 8.826962962962963]
     profile.binomial.joint2.q_den: [1.0, 6.2, 12.813333333333333, 8.826962962962963]
+
+    # identification excitation added to the motor torque (issue 14; off for the paper runs)
+    joint1.excitation.type: 'none'
+    joint1.excitation.amplitude: 0.0     # peak [N m]
+    joint1.excitation.band_lo: 1.0       # [rad/s]
+    joint1.excitation.band_hi: 100.0     # [rad/s]
+    joint1.excitation.duration: 10.0     # [s]
+    joint1.excitation.start_time: 0.0    # [s] from the controller's first state
+    joint1.excitation.period: 10.0       # multisine period [s]
+    joint1.excitation.phases: schroeder
+    joint1.excitation.seed: 0.0
+    joint2.excitation.type: 'none'
+    joint2.excitation.amplitude: 0.0     # peak [N m]
+    joint2.excitation.band_lo: 1.0       # [rad/s]
+    joint2.excitation.band_hi: 100.0     # [rad/s]
+    joint2.excitation.duration: 10.0     # [s]
+    joint2.excitation.start_time: 0.0    # [s] from the controller's first state
+    joint2.excitation.period: 10.0       # multisine period [s]
+    joint2.excitation.phases: schroeder
+    joint2.excitation.seed: 0.0

@@ -330,6 +330,7 @@ class ControllerNode(Node):
             e.disturbance_estimate = float(diag.d_hat[i])
             e.total_torque = float(diag.tau_total[i])
             e.saturated = bool(sat[i])
+            e.excitation = 0.0 if diag.excitation is None else float(diag.excitation[i])
         d.compute_time = time.perf_counter() - w0
         self.pub_state.publish(d)
 

@@ -251,6 +251,7 @@ class Diagnostics(typing.NamedTuple):
     d_hat: np.ndarray           #: estimate added to the command (0 when the DOB is off) [N m]
     d_estimate: np.ndarray      #: saturated observer output, also while off [N m]
     tau_total: np.ndarray       #: saturated total torque sent to the motor [N m]
+    excitation: np.ndarray = None   #: identification excitation in tau_total (None: off) [N m]
 
 
 class ControlLaw:
@@ -289,7 +290,8 @@ class ControlLaw:
     """
 
     def __init__(self, kp, kd, dob, reference, torque_limit, dob_enabled=True,
-                 pd_velocity=CHOSEN_PD_VELOCITY, dob_velocity=CHOSEN_DOB_VELOCITY):
+                 pd_velocity=CHOSEN_PD_VELOCITY, dob_velocity=CHOSEN_DOB_VELOCITY,
+                 excitation=None):
         n = dob.n_joints
         if reference.n_joints != n:
             raise ValueError(f'reference has {reference.n_joints} joints, DOB has {n}')
@@ -310,6 +312,17 @@ class ControlLaw:
         self._pending_enable = None
         self._pending_swap = None
         self.tau_applied = np.zeros(n)
+        self.set_excitation(excitation)
+
+    def set_excitation(self, excitation):
+        """Set the identification excitation (``dob_controller.excitation``; None: off).
+
+        Its value at the law's time ``t`` is added to the motor torque before the
+        saturation (the observer sees it as applied torque, so it does not fight it).
+        """
+        if excitation is not None and excitation.n_joints != self.n_joints:
+            raise ValueError(f'excitation has {excitation.n_joints} joints, not {self.n_joints}')
+        self.excitation = excitation
 
     def set_gains(self, kp, kd):
         """Replace the PD gains (taken from the next tick)."""
@@ -388,6 +401,11 @@ class ControlLaw:
         d_est = self.dob.step(omega, tau_prev)
         d_hat = d_est if self.dob_enabled else np.zeros(self.n_joints)
         lim = self.torque_limit
-        tau = np.clip(tau_pd + d_hat, -lim, lim)
+        if self.excitation is None:
+            tau = np.clip(tau_pd + d_hat, -lim, lim)
+            exc = None
+        else:
+            exc = self.excitation.evaluate(t)
+            tau = np.clip(tau_pd + d_hat + exc, -lim, lim)
         self.tau_applied = tau
-        return tau, Diagnostics(r, r_dot, error, tau_pd, d_hat, d_est, tau)
+        return tau, Diagnostics(r, r_dot, error, tau_pd, d_hat, d_est, tau, exc)

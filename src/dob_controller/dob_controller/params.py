@@ -18,6 +18,8 @@ import re
 import numpy as np
 
 from dob_controller.dob import ControlLaw, DobBank
+from dob_controller.excitation import excitation_from_params, EXCITATION_TYPES, PHASE_TYPES
+from dob_controller.excitation import validate_excitation_params
 from dob_controller.qfilter import discretise, QFilter, validate_qfilter
 from dob_controller.reference import JointReference, Reference, REFERENCE_TYPES
 from dob_controller.reference import validate_reference
@@ -106,6 +108,25 @@ SCHEMA = (
          '[s]', lo=0.0, hi=1.0e9),
     Spec('{joint}.reference.step_value', DOUBLE, 0.0, 'value after the step [rad]',
          lo=-1.0e3, hi=1.0e3),
+    # identification excitation added to the motor torque (dob_controller.excitation)
+    Spec('{joint}.excitation.type', STRING, 'none', 'identification excitation: '
+         + '|'.join(EXCITATION_TYPES)),
+    Spec('{joint}.excitation.amplitude', DOUBLE, 0.0, 'excitation peak torque [N m]',
+         lo=0.0, hi=1.0e4),
+    Spec('{joint}.excitation.band_lo', DOUBLE, 1.0, 'lowest excited frequency [rad/s]',
+         lo=1.0e-3, hi=1.0e5),
+    Spec('{joint}.excitation.band_hi', DOUBLE, 100.0, 'highest excited frequency [rad/s]',
+         lo=1.0e-3, hi=1.0e5),
+    Spec('{joint}.excitation.duration', DOUBLE, 10.0, 'excitation active time from its '
+         'start (chirp sweep time) [s]', lo=1.0e-3, hi=1.0e6),
+    Spec('{joint}.excitation.start_time', DOUBLE, 0.0, 'excitation start from controller '
+         'start [s]', lo=0.0, hi=1.0e9),
+    Spec('{joint}.excitation.period', DOUBLE, 10.0, 'multisine period [s] (resolution '
+         '2 pi/period)', lo=1.0e-2, hi=1.0e4),
+    Spec('{joint}.excitation.phases', STRING, 'schroeder', 'multisine phases: '
+         + '|'.join(PHASE_TYPES)),
+    Spec('{joint}.excitation.seed', DOUBLE, 0.0, 'seed of random multisine phases '
+         '(integer)', lo=0.0, hi=2.0 ** 31),
 )
 
 PROFILE_SCHEMA = (
@@ -318,6 +339,7 @@ def validate_params(params):
         reasons += validate_joint(params, j, dt)
     for prof in profiles:
         reasons += validate_profile(params, prof, joints, dt)
+    reasons += validate_excitation_params(params, joints)
     active = params.get('active_profile', '')
     if isinstance(active, str) and active:
         if active not in profiles:
@@ -423,7 +445,8 @@ def control_law_from_params(params):
                    _joint_array(params, 'disturbance_limit'))
     return ControlLaw(_joint_array(params, 'kp'), _joint_array(params, 'kd'), bank,
                       reference_from_params(params), _joint_array(params, 'torque_limit'),
-                      dob_enabled=bool(params.get('dob_enabled', True)))
+                      dob_enabled=bool(params.get('dob_enabled', True)),
+                      excitation=excitation_from_params(params))
 
 
 def apply_params(law, params):
@@ -436,6 +459,7 @@ def apply_params(law, params):
     """
     law.set_gains(_joint_array(params, 'kp'), _joint_array(params, 'kd'))
     law.set_reference(reference_from_params(params))
+    law.set_excitation(excitation_from_params(params))
     filters = filters_from_params(params)
     j_n = _joint_array(params, 'nominal_inertia')
     b_n = _joint_array(params, 'nominal_damping')

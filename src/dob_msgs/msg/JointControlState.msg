@@ -13,3 +13,4 @@ float64 pd_torque               # PD output tau_cmd [N m]
 float64 disturbance_estimate    # DOB estimate d_hat, after its saturation [N m]
 float64 total_torque            # commanded torque tau = tau_cmd + d_hat after saturation [N m]
 bool saturated                  # true when the torque limit or the estimate limit was active
+float64 excitation              # identification excitation contained in total_torque [N m] (0 when off)
