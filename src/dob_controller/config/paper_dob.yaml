@@ -65,6 +65,7 @@
     joint1.excitation.period: 10.0       # multisine period [s]
     joint1.excitation.phases: schroeder
     joint1.excitation.seed: 0.0
+    joint1.excitation.harmonics: all
     joint2.excitation.type: 'none'
     joint2.excitation.amplitude: 0.0     # peak [N m]
     joint2.excitation.band_lo: 1.0       # [rad/s]
@@ -74,3 +75,4 @@
     joint2.excitation.period: 10.0       # multisine period [s]
     joint2.excitation.phases: schroeder
     joint2.excitation.seed: 0.0
+    joint2.excitation.harmonics: all

@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-__all__ = ['EXCITATION_TYPES', 'PHASE_TYPES', 'JointExcitation', 'Excitation',
+__all__ = ['EXCITATION_TYPES', 'PHASE_TYPES', 'HARMONIC_TYPES', 'JointExcitation', 'Excitation',
            'validate_excitation', 'excitation_from_params', 'validate_excitation_params',
            'EXCITATION_KEYS']
 
@@ -37,7 +37,9 @@ EXCITATION_TYPES = ('none', 'multisine', 'chirp')
 PHASE_TYPES = ('schroeder', 'random')
 #: Per-joint parameter keys ``<joint>.excitation.<key>`` (see dob_controller.params.SCHEMA).
 EXCITATION_KEYS = ('type', 'amplitude', 'band_lo', 'band_hi', 'duration', 'start_time',
-                   'period', 'phases', 'seed')
+                   'period', 'phases', 'seed', 'harmonics')
+#: Accepted multisine ``harmonics`` values.
+HARMONIC_TYPES = ('all', 'odd')
 _MAX_LINES = 4000
 
 
@@ -63,6 +65,10 @@ class JointExcitation:
         Multisine phases.
     seed : int >= 0
         Seed of the random phases.
+    harmonics : {'all', 'odd'}
+        Multisine lines on every harmonic of ``2 pi / period`` in the band, or on the odd
+        ones only: then every second-order distortion of the plant (gravity, Coriolis terms)
+        falls on the even, unexcited harmonics and does not bias the estimate at the lines.
 
     """
 
@@ -75,6 +81,7 @@ class JointExcitation:
     period: float = 10.0
     phases: str = 'schroeder'
     seed: int = 0
+    harmonics: str = 'all'
 
     def lines(self):
         """Return the multisine lines ``(omega, phase)``; empty unless ``multisine``."""
@@ -84,6 +91,8 @@ class JointExcitation:
         first = math.ceil(self.band_lo / w0 - 1e-9)
         idx = np.arange(first, math.floor(self.band_hi / w0 + 1e-9) + 1)
         idx = idx[idx >= 1]
+        if self.harmonics == 'odd':
+            idx = idx[idx % 2 == 1]
         n = idx.size
         if self.phases == 'random':
             phase = np.random.default_rng(int(self.seed)).uniform(-math.pi, math.pi, n)
@@ -137,6 +146,9 @@ def validate_excitation(e):
             reasons.append(f'excitation {key} must be a finite number, got {v!r}')
         else:
             nums[key] = float(v)
+    if get('harmonics') not in HARMONIC_TYPES:
+        reasons.append(f'excitation harmonics {get("harmonics")!r} is not one of '
+                       f'{", ".join(HARMONIC_TYPES)}')
     if get('phases') not in PHASE_TYPES:
         reasons.append(f'excitation phases {get("phases")!r} is not one of '
                        f'{", ".join(PHASE_TYPES)}')
@@ -153,7 +165,9 @@ def validate_excitation(e):
         reasons.append(f"excitation seed must be a non-negative integer, got {nums['seed']!r}")
     if not reasons and kind == 'multisine':
         w0 = 2.0 * math.pi / nums['period']
-        n_lines = math.floor(nums['band_hi'] / w0) - math.ceil(nums['band_lo'] / w0) + 1
+        first = max(math.ceil(nums['band_lo'] / w0 - 1e-9), 1)
+        last = math.floor(nums['band_hi'] / w0 + 1e-9)
+        n_lines = last - first + 1 if get('harmonics') != 'odd' else (last + 1) // 2 - first // 2
         if n_lines < 1:
             reasons.append(f"excitation band [{nums['band_lo']:g}, {nums['band_hi']:g}] rad/s "
                            f"holds no harmonic of the period {nums['period']:g} s")
@@ -249,7 +263,8 @@ def excitation_from_params(params, joints=None):
     for j in joints:
         e = {k: _joint_value(params, j, k, _DEFAULTS[k]) for k in EXCITATION_KEYS}
         e['seed'] = int(e['seed'])
-        e = {k: (float(v) if k not in ('type', 'phases', 'seed') else v) for k, v in e.items()}
+        e = {k: (float(v) if k not in ('type', 'phases', 'seed', 'harmonics') else v)
+             for k, v in e.items()}
         groups.append(JointExcitation(**e))
     if all(g.type == 'none' or g.amplitude == 0.0 for g in groups):
         return None

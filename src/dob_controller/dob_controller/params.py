@@ -127,6 +127,8 @@ SCHEMA = (
          + '|'.join(PHASE_TYPES)),
     Spec('{joint}.excitation.seed', DOUBLE, 0.0, 'seed of random multisine phases '
          '(integer)', lo=0.0, hi=2.0 ** 31),
+    Spec('{joint}.excitation.harmonics', STRING, 'all', 'multisine lines on all or only the '
+         'odd harmonics of 2 pi/period (odd: no bias from 2nd-order distortion)'),
 )
 
 PROFILE_SCHEMA = (

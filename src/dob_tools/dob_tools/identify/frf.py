@@ -1,0 +1,135 @@
+# dob_tools/identify/frf.py - closed-loop-safe frequency-response estimation (scipy.signal)
+r"""Frequency responses from closed-loop data with the excitation as the reference.
+
+With the loop closed, ``u = r + C(y)`` and ``y = P u + v`` (``v``: sensor noise and
+quantisation, fed back through ``C``). The plain estimate :math:`S_{uy}/S_{uu}` is biased
+towards :math:`-1/C` wherever ``v`` matters, because ``u`` is correlated with ``v``. The
+excitation ``r`` is not, so the indirect (joint input-output) estimate
+
+.. math:: \hat P = \frac{S_{ry}}{S_{ru}}
+
+is consistent (the controller's response cancels in the ratio). Spectra are Welch
+cross-spectral densities of :func:`scipy.signal.csd`; for a periodic multisine the segment is
+one period with a rectangular window (every line on a bin, no leakage) and only the excited
+lines are kept; for other excitations a Hann window with half overlap and the bins where the
+excitation has power. The coherence :math:`|S_{ry}|^2/(S_{rr} S_{yy})` of
+:func:`scipy.signal.coherence` says how much of ``y`` the excitation explains.
+"""
+
+import dataclasses
+
+import numpy as np
+from scipy import signal
+
+__all__ = ['FRF', 'estimate_frf', 'estimate_joint_frfs']
+
+
+@dataclasses.dataclass
+class FRF:
+    """An estimated frequency response on its grid.
+
+    Attributes
+    ----------
+    w : ndarray
+        Frequencies [rad/s].
+    G : ndarray, complex
+        Response.
+    coherence : ndarray
+        Coherence of the excitation with the output, in [0, 1].
+    coherence_u : ndarray
+        Coherence of the excitation with the input torque.
+    label : str
+        What it is (e.g. ``'joint1: torque -> motor velocity'``).
+
+    """
+
+    w: np.ndarray
+    G: np.ndarray
+    coherence: np.ndarray
+    coherence_u: np.ndarray
+    label: str = ''
+
+
+def estimate_frf(r, u, y, dt, period=None, min_rel_power=1e-6, label=''):
+    """Estimate ``y/u`` as ``S_ry / S_ru`` with the excitation ``r`` as the reference.
+
+    Parameters
+    ----------
+    r, u, y : ndarray, shape (N,)
+        Excitation, input torque and output, sampled at ``dt``, transients already cut.
+    dt : float > 0
+        Sample period [s].
+    period : float, optional
+        Multisine period [s]: one-period rectangular segments, excited lines only. Without
+        it: Hann segments of ``N/8`` samples, half overlap.
+    min_rel_power : float
+        Keep bins where ``S_rr`` exceeds this fraction of its maximum.
+    label : str
+        Stored in the result.
+
+    Returns
+    -------
+    FRF
+
+    """
+    r, u, y = (np.asarray(a, dtype=float) for a in (r, u, y))
+    fs = 1.0 / dt
+    if period is not None:
+        nper = int(round(period / dt))
+        if r.size < nper:
+            raise ValueError(f'{label}: {r.size} samples hold no full period of {nper}')
+        n_use = (r.size // nper) * nper
+        r, u, y = r[:n_use], u[:n_use], y[:n_use]
+        kw = {'fs': fs, 'window': 'boxcar', 'nperseg': nper, 'noverlap': 0,
+              'detrend': False}
+    else:
+        nper = max(256, r.size // 8)
+        kw = {'fs': fs, 'window': 'hann', 'nperseg': nper, 'noverlap': nper // 2,
+              'detrend': 'constant'}
+    f, s_rr = signal.welch(r, **kw)
+    _, s_ry = signal.csd(r, y, **kw)
+    _, s_ru = signal.csd(r, u, **kw)
+    _, c_y = signal.coherence(r, y, **kw)
+    _, c_u = signal.coherence(r, u, **kw)
+    keep = (f > 0) & (s_rr > min_rel_power * np.max(s_rr)) & (np.abs(s_ru) > 0)
+    return FRF(w=2 * np.pi * f[keep], G=s_ry[keep] / s_ru[keep], coherence=c_y[keep],
+               coherence_u=c_u[keep], label=label)
+
+
+def estimate_joint_frfs(rec, joint, skip=None, period=None):
+    """Return ``{'motor_velocity': FRF, 'link_angle': FRF}`` of one excited joint of a run.
+
+    Parameters
+    ----------
+    rec : dob_tools.identify.harness.Recording
+        The run (from the harness or read from a bag).
+    joint : int
+        Index of the excited joint.
+    skip : float, optional
+        Seconds cut from the start of the excitation (transient); default one period (or 10 %
+        of the excitation window without a period).
+    period : float, optional
+        Multisine period [s]; default from ``rec.meta['excitation']`` when it is a multisine.
+
+    """
+    exc = (rec.meta.get('excitation') or {}).get(rec.names[joint], {})
+    if period is None and exc.get('type') == 'multisine':
+        period = float(exc['period'])
+    r = rec.excitation[:, joint]
+    on = np.flatnonzero(r != 0.0)
+    if on.size == 0:
+        raise ValueError(f'joint {rec.names[joint]} was not excited in this run')
+    dt = rec.dt
+    start = int(on[0])
+    end = int(on[-1]) + 1
+    if period is not None:
+        start += int(round((period if skip is None else skip) / dt))
+    else:
+        start += int(round((0.1 * (end - start) * dt if skip is None else skip) / dt))
+    sl = slice(start, end)
+    u = rec.total_torque[sl, joint]
+    name = rec.names[joint]
+    return {'motor_velocity': estimate_frf(r[sl], u, rec.motor_velocity[sl, joint], dt, period,
+                                           label=f'{name}: torque -> motor velocity'),
+            'link_angle': estimate_frf(r[sl], u, rec.position[sl, joint], dt, period,
+                                       label=f'{name}: torque -> link angle')}
