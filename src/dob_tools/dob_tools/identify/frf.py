@@ -50,7 +50,7 @@ class FRF:
     label: str = ''
 
 
-def estimate_frf(r, u, y, dt, period=None, min_rel_power=1e-6, label=''):
+def estimate_frf(r, u, y, dt, period=None, min_rel_power=1e-3, label=''):
     """Estimate ``y/u`` as ``S_ry / S_ru`` with the excitation ``r`` as the reference.
 
     Parameters
@@ -76,6 +76,9 @@ def estimate_frf(r, u, y, dt, period=None, min_rel_power=1e-6, label=''):
     fs = 1.0 / dt
     if period is not None:
         nper = int(round(period / dt))
+        if abs(nper * dt - period) > 1e-6 * dt * nper:
+            raise ValueError(f'{label}: the multisine period {period!r} s is not a whole number '
+                             f'of samples of {dt!r} s (its lines would leak)')
         if r.size < nper:
             raise ValueError(f'{label}: {r.size} samples hold no full period of {nper}')
         n_use = (r.size // nper) * nper

@@ -26,8 +26,8 @@ two-mass model with ``J = J_ii(q)``: no gravity stiffness, no coupling. :func:`e
 says how far the truth is from it.
 """
 
-import numpy as np
 from dob_controller.qfilter import discretise
+import numpy as np
 from scipy import optimize, signal
 
 from dob_tools.design.plant import flexible_joint_tf
@@ -128,33 +128,39 @@ def closed_loop_truth(plant, q0, controller, w, dt=1e-3, delay_samples=0):
 
 
 def truth_scalars(plant, q0, controller, dt=1e-3, delay_samples=0, w_range=(0.5, 300.0)):
-    """Return the scalars the identification is checked against, per joint.
+    r"""Return the scalars the identification is checked against, per joint.
 
     ``J_total = J_M + J_ii(q0)`` (the low-frequency inertia seen by the motor with the other
     joints held), ``B_total = B + B_M``, ``k_g = dG_ii/dq_i`` (gravity stiffness), and
-    ``w_res``: the frequency of the peak of the truth's motor-velocity response (the shaft
-    resonance as the identification sees it, other loops closed), found by a bounded scalar
-    search around the peak of a dense grid.
+    ``w_res``: the frequency of the largest peak of the truth's motor-velocity response
+    divided by its rigid-body part, :math:`|P_\omega| |J_{tot} s + B_{tot} + k_g/s|` (the
+    shaft resonance as the identification sees it, other loops closed; the same definition
+    as :func:`dob_tools.identify.fit.resonance`), found by a bounded scalar search around the
+    peak of a dense grid.
     """
     n = plant.n_joints
     jl = plant.link_inertia(q0)
     kg = plant.gravity_stiffness(q0)
-    grid = np.geomspace(w_range[0], w_range[1], 3000)
+    grid = np.geomspace(max(w_range[0], 1.0), w_range[1], 3000)
     tr = closed_loop_truth(plant, q0, controller, grid, dt, delay_samples)
     out = []
     for i in range(n):
         jp = plant.joints[i]
-        mag = np.abs(tr['motor_velocity'][i])
+        J_tot, B_tot = jp.J_M + jl[i], jp.B + jp.B_M
+
+        def flex(wv, i=i, J_tot=J_tot, B_tot=B_tot):
+            wv = np.atleast_1d(wv)
+            g = closed_loop_truth(plant, q0, controller, wv, dt,
+                                  delay_samples)['motor_velocity'][i]
+            s = 1j * wv
+            return np.abs(g) * np.abs(J_tot * s + B_tot + kg[i] / s)
+        mag = flex(grid)
         k = int(np.argmax(mag))
         lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
-
-        def neg(wv, i=i):
-            return -abs(closed_loop_truth(plant, q0, controller, [wv], dt,
-                                          delay_samples)['motor_velocity'][i, 0])
-        res = optimize.minimize_scalar(neg, bounds=(lo, hi), method='bounded',
-                                       options={'xatol': 1e-6 * grid[k]})
-        out.append({'J_total': float(jp.J_M + jl[i]), 'J_link': float(jl[i]),
-                    'J_M': float(jp.J_M), 'B_total': float(jp.B + jp.B_M),
+        res = optimize.minimize_scalar(lambda wv: -flex(wv)[0], bounds=(lo, hi),
+                                       method='bounded', options={'xatol': 1e-6 * grid[k]})
+        out.append({'J_total': float(J_tot), 'J_link': float(jl[i]),
+                    'J_M': float(jp.J_M), 'B_total': float(B_tot),
                     'k_g': float(kg[i]), 'K_f': float(jp.K_f), 'w_res': float(res.x)})
     return out
 

@@ -1,0 +1,314 @@
+# dob_tools/identify/fit.py - nominal model, measured perturbation, W_U, E(w), W_Q, spec
+r"""From measured frequency responses to a design spec (issue 14, point 4).
+
+Per joint and condition, :func:`fit_joint_model` fits the flexible joint of eq. (19) with
+the gravity stiffness :math:`k_g` of the posture and a measurement delay :math:`\tau`,
+
+.. math:: \frac{\omega_M}{u} = \frac{s (J s^2 + B s + K_f + k_g)}{D(s)} e^{-s\tau}, \quad
+          \frac{q}{u} = \frac{K_f}{D(s)} e^{-s\tau}, \\
+          D = (J_M s^2 + B_M s + K_f)(J s^2 + B s + K_f + k_g) - K_f^2,
+
+to both measured responses at once (:func:`scipy.optimize.least_squares` on the complex
+logarithm of model/measurement, i.e. log-magnitude and phase, weighted by the coherence),
+started from values read off the data (low-frequency inertia, anti-resonance, resonance).
+It gives the low-frequency inertia :math:`J_M + J`, the damping :math:`B + B_M`, :math:`k_g`
+and the shaft resonance.
+
+The multiplicative perturbation of the paper, :math:`\Delta = P/P_n - 1` with
+:math:`P_n = 1/(J_n s^2 + B_n s)` of eq. (18) and ``P`` the measured torque -> link angle
+response, is computed twice: *as measured* and with the fitted gravity stiffness taken out
+(:math:`P^{-1} - k_g`), because the DOB treats gravity as the disturbance it rejects - a
+negative :math:`k_g` makes ``P`` unstable and :math:`|\Delta(0)| \ge 1`, which no weight of the
+paper's form can bound while (11) holds. :func:`fit_wu` fits a stable, minimum-phase
+:math:`W_U` of chosen order above the envelope over every condition (measured lines and the
+fitted models in between) with a margin and reports the worst over-bound (the smallest
+:math:`|W_U|/|\Delta|`) and where. :func:`design_spec_from_identification` writes the result
+in the designer's spec format (:mod:`dob_tools.design.spec`).
+"""
+
+import numpy as np
+from scipy import optimize
+
+from dob_tools.design._lti import freqresp
+from dob_tools.design.plant import loop_tf
+from dob_tools.design.weights import check_wq, e_function, suggest_wq
+
+__all__ = ['JointFit', 'initial_guess', 'fit_joint_model', 'model_response', 'delta',
+           'fit_wu', 'wu_tf', 'bound_report', 'choose_nominal', 'spec_from_identification']
+
+_NAMES = ('J_M', 'J', 'B_M', 'B', 'K_f', 'k_g', 'delay')
+
+
+def model_response(p, w):
+    """Return ``(motor velocity, link angle)`` per torque of the fitted model at ``w``."""
+    J_M, J, B_M, B, K, k_g, tau = (p[k] for k in _NAMES)
+    s = 1j * np.asarray(w, dtype=float)
+    link = J * s ** 2 + B * s + K + k_g
+    D = (J_M * s ** 2 + B_M * s + K) * link - K ** 2
+    e = np.exp(-s * tau)
+    return s * link / D * e, K / D * e
+
+
+class JointFit(dict):
+    """Fitted parameters of one joint and condition (a dict with derived properties)."""
+
+    @property
+    def J_total(self):
+        """Return the low-frequency inertia seen by the motor ``J_M + J`` [kg m^2]."""
+        return self['J_M'] + self['J']
+
+    @property
+    def B_total(self):
+        """Return ``B + B_M`` [N m s/rad]."""
+        return self['B_M'] + self['B']
+
+
+def resonance(g_v, w, J_tot, B_tot, k_g):
+    """Return the frequency of the largest peak of ``|G_v| |J s + B + k_g/s|`` (flexible part)."""
+    s = 1j * w
+    ratio = np.abs(g_v) * np.abs(J_tot * s + B_tot + k_g / s)
+    return float(w[int(np.argmax(ratio))])
+
+
+def initial_guess(g_v, w, dt):
+    """Return parameters read off a motor-velocity response (no prior model needed)."""
+    w = np.asarray(w)
+    flat = np.abs(g_v) * w                          # ~ 1/J_tot where rigid
+    hi = w > 2.0 * w[0]
+    k_r = int(np.flatnonzero(hi)[np.argmax(flat[hi])])
+    w_r = w[k_r]
+    below = np.flatnonzero((w < w_r) & hi)
+    w_a = w[below[np.argmin(flat[below])]] if below.size else 0.6 * w_r
+    low = w <= max(w[0] * 4.0, 0.3 * w_a)
+    J_tot = float(np.median(1.0 / flat[low]))
+    J_M = max(J_tot * (w_a / w_r) ** 2, 1e-3 * J_tot)
+    J = max(J_tot - J_M, 1e-3 * J_tot)
+    return {'J_M': J_M, 'J': J, 'B_M': 0.1 * J_tot, 'B': 0.1 * J_tot, 'K_f': w_a ** 2 * J,
+            'k_g': 0.0, 'delay': 1.5 * dt}
+
+
+def fit_joint_model(frf_v, frf_q, dt, w_max_factor=2.5, p0=None):
+    """Fit eq. (19) with gravity stiffness and delay to the measured responses of one joint.
+
+    Parameters
+    ----------
+    frf_v, frf_q : dob_tools.identify.frf.FRF
+        Torque -> motor velocity and torque -> link angle, same lines.
+    dt : float
+        Sample period [s] (scales the initial delay).
+    w_max_factor : float
+        Fit up to this multiple of the resonance read off the data.
+    p0 : dict, optional
+        Start values (default :func:`initial_guess`).
+
+    Returns
+    -------
+    JointFit
+        ``J_M, J, B_M, B, K_f, k_g, delay`` plus ``w_res`` (resonance of the fitted model,
+        the largest peak of its flexible part), ``cost`` and ``band``.
+
+    """
+    w = frf_v.w
+    p0 = dict(p0 or initial_guess(frf_v.G, w, dt))
+    w_r0 = resonance(frf_v.G, w, p0['J_M'] + p0['J'], 0.0, 0.0)
+    sel = w <= w_max_factor * w_r0
+    wf = w[sel]
+    gv, gq = frf_v.G[sel], frf_q.G[sel]
+    wt_v = np.sqrt(np.clip(frf_v.coherence[sel], 1e-6, 1.0))
+    wt_q = np.sqrt(np.clip(frf_q.coherence[sel], 1e-6, 1.0))
+    scale = {k: max(abs(v), 1e-6) for k, v in p0.items()}
+    scale['k_g'] = max(p0['J_M'] + p0['J'], 1.0)
+    scale['delay'] = dt
+
+    def unpack(x):
+        p = {k: scale[k] * np.exp(x[i]) for i, k in enumerate(_NAMES[:5])}
+        p['k_g'] = scale['k_g'] * x[5]
+        p['delay'] = scale['delay'] * x[6]
+        return p
+
+    def resid(x):
+        mv, mq = model_response(unpack(x), wf)
+        rv = np.log(mv / gv) * wt_v
+        rq = np.log(mq / gq) * wt_q
+        rv = np.angle(np.exp(1j * rv.imag)) * 1j + rv.real
+        rq = np.angle(np.exp(1j * rq.imag)) * 1j + rq.real
+        return np.concatenate([rv.real, rv.imag, rq.real, rq.imag])
+
+    x0 = np.r_[np.zeros(5), p0['k_g'] / scale['k_g'], p0['delay'] / scale['delay']]
+    lb = np.r_[np.full(5, -np.inf), -np.inf, 0.0]
+    ub = np.r_[np.full(5, np.inf), np.inf, 20.0]
+    res = optimize.least_squares(resid, x0, bounds=(lb, ub), x_scale='jac', max_nfev=2000)
+    p = JointFit(unpack(res.x))
+    gv_fit = model_response(p, np.geomspace(max(w[0], 1.0), w[-1], 6000))[0]
+    p['w_res'] = resonance(gv_fit, np.geomspace(max(w[0], 1.0), w[-1], 6000), p.J_total,
+                           p.B_total, p['k_g'])
+    p['cost'] = float(res.cost)
+    p['band'] = [float(wf[0]), float(wf[-1])]
+    return p
+
+
+def delta(g_q, w, J_n, B_n, k_g=None):
+    r"""Return :math:`\Delta = P/P_n - 1` of a link-angle response (``k_g``: taken out)."""
+    s = 1j * np.asarray(w, dtype=float)
+    g = np.asarray(g_q)
+    if k_g is not None:
+        g = 1.0 / (1.0 / g - k_g)
+    return g * (J_n * s ** 2 + B_n * s) - 1.0
+
+
+def wu_tf(x, order):
+    """Return ``(num, den)`` of the stable, minimum-phase weight for parameters ``x``.
+
+    ``order`` second-order sections (or a first-order one when odd), each
+    ``(s^2 + 2 z_n w_n s + w_n^2)/(s^2 + 2 z_d w_d s + w_d^2)`` with positive ``w, z``
+    (logarithms in ``x``), times a gain ``exp(x[0])``.
+    """
+    num, den = np.array([np.exp(x[0])]), np.array([1.0])
+    k = 1
+    for _ in range(order // 2):
+        wn, zn, wd, zd = np.exp(x[k:k + 4])
+        num = np.polymul(num, [1.0, 2 * zn * wn, wn ** 2])
+        den = np.polymul(den, [1.0, 2 * zd * wd, wd ** 2])
+        k += 4
+    if order % 2:
+        wn, wd = np.exp(x[k:k + 2])
+        num = np.polymul(num, [1.0, wn])
+        den = np.polymul(den, [1.0, wd])
+    # normalise: each section is w_n^2/w_d^2 at DC; the gain carries it
+    return num, den
+
+
+def fit_wu(w, envelope, order=4, margin=0.1, x0=None):
+    """Fit a stable, minimum-phase ``W_U`` of ``order`` above ``envelope`` with a margin.
+
+    Minimises the mean log excess :math:`\\log|W_U| - \\log(\\mathrm{env} (1 + m))` subject to
+    it being >= 0 at every frequency (SLSQP), then raises the gain so the bound holds on the
+    grid exactly.
+
+    Parameters
+    ----------
+    w, envelope : ndarray
+        Grid [rad/s] and ``max |Delta|`` over the conditions there.
+    order : int >= 1
+        Order of ``W_U`` (equal numerator and denominator degree).
+    margin : float >= 0
+        Relative margin above the envelope.
+
+    Returns
+    -------
+    num, den : ndarray
+
+    """
+    w = np.asarray(w, dtype=float)
+    lt = np.log(np.asarray(envelope, dtype=float) * (1.0 + margin))
+    if x0 is None:
+        k_peak = int(np.argmax(envelope))
+        x = [float(np.log(max(envelope[0], 1e-4) * (1 + margin)))]
+        corners = np.geomspace(max(w[0] * 2, 0.05 * w[k_peak]), w[k_peak], max(order // 2, 1))
+        for c in corners[:order // 2]:
+            x += [np.log(c * 0.5), np.log(0.7), np.log(c), np.log(0.3)]
+        if order % 2:
+            x += [np.log(w[k_peak]), np.log(w[k_peak] * 0.5)]
+        x0 = np.array(x)
+
+    def logmag(x):
+        num, den = wu_tf(x, order)
+        return np.log(np.abs(freqresp(num, den, w)))
+
+    best = None
+    for start in (x0, x0 + 0.3, x0 - 0.3):
+        res = optimize.minimize(lambda x: np.mean(logmag(x) - lt), start, method='SLSQP',
+                                constraints=[{'type': 'ineq', 'fun': lambda x: logmag(x) - lt}],
+                                options={'maxiter': 400})
+        x = res.x.copy()
+        x[0] += max(0.0, float(np.max(lt - logmag(x))))
+        score = float(np.mean(logmag(x) - lt))
+        if best is None or score < best[0]:
+            best = (score, x)
+    return wu_tf(best[1], order)
+
+
+def bound_report(wu, w, deltas):
+    """Return the worst over-bound ``min |W_U|/|Delta|`` (< 1: not bounded) and where.
+
+    ``deltas`` maps a condition label to ``|Delta|`` on ``w``.
+    """
+    mag = np.abs(freqresp(wu[0], wu[1], w))
+    worst = (np.inf, None, None)
+    for label, d in deltas.items():
+        r = mag / np.maximum(np.abs(d), 1e-300)
+        k = int(np.argmin(r))
+        if r[k] < worst[0]:
+            worst = (float(r[k]), float(w[k]), label)
+    return {'ratio': worst[0], 'w': worst[1], 'condition': worst[2],
+            'bounded': bool(worst[0] >= 1.0)}
+
+
+def choose_nominal(j_totals, b_totals):
+    """Return ``(J_n, B_n)``: the J_n minimising ``max |J/J_n - 1|``-type spread, median B.
+
+    ``J_n = 2 J_min J_max / (J_min + J_max)`` balances ``J_n/J_min - 1 = 1 - J_n/J_max``,
+    the high-frequency side of ``Delta`` below the resonance over the measured range.
+    """
+    jmin, jmax = float(np.min(j_totals)), float(np.max(j_totals))
+    return 2.0 * jmin * jmax / (jmin + jmax), float(np.median(b_totals))
+
+
+def _lst(a):
+    return [float(v) for v in np.asarray(a, dtype=float)]
+
+
+def spec_from_identification(joints, grid=None, margin=0.02, source=''):
+    """Return a design-spec mapping in the designer's format (:mod:`dob_tools.design.spec`).
+
+    Parameters
+    ----------
+    joints : list of dict
+        Per joint: ``name``, ``J_n``, ``B_n``, ``kp``, ``kd``, ``fits`` (list of
+        :class:`JointFit` over the conditions), ``W_U`` and ``W_Q`` ``(num, den)``,
+        ``structure`` ``(n, k, q)``, optional ``pd_velocity`` / ``dob_velocity``.
+    grid : dict, optional
+        ``{lo, hi, points}`` of the designer.
+    margin : float
+        The designer's margin.
+    source : str
+        Provenance text.
+
+    """
+    out = {'source': source, 'design': {'grid': grid or {'lo': 1.0e-2, 'hi': 1000.0,
+                                                          'points': 3000},
+                                        'margin': float(margin)}, 'joints': {}}
+    for j in joints:
+        fits = j['fits']
+
+        def rng(key):
+            vals = [float(f[key]) for f in fits]
+            lo, hi = min(vals), max(vals)
+            return lo if hi - lo <= 1e-9 * max(abs(hi), 1.0) else [lo, hi]
+
+        n, k, q = j.get('structure', (3, 1, 2))
+        out['joints'][j['name']] = {
+            'nominal': {'J_n': float(j['J_n']), 'B_n': float(j['B_n'])},
+            'plant': {'J': rng('J'), 'K_f': rng('K_f'), 'B': rng('B'), 'B_M': rng('B_M'),
+                      'J_M': rng('J_M')},
+            'controller': {'kp': float(j['kp']), 'kd': float(j['kd']),
+                           'pd_velocity': j.get('pd_velocity', 'motor'),
+                           'dob_velocity': j.get('dob_velocity', 'motor')},
+            'structure': {'n': int(n), 'k': int(k), 'q': int(q)},
+            'weights': {'W_U': {'num': _lst(j['W_U'][0]), 'den': _lst(j['W_U'][1])},
+                        'W_Q': {'num': _lst(j['W_Q'][0]), 'den': _lst(j['W_Q'][1])},
+                        'W_C': {'lambda': 1.0e-3}},
+            'binomial_cutoff': 'max'}
+    return out
+
+
+def suggest_joint_wq(w, wu, J_n, B_n, kp, kd, margin=0.05):
+    """Return ``(E(w), W_Q)``: the paper's E of (10) for ``W_U`` and a W_Q satisfying (12).
+
+    Raises ``ValueError`` when E <= 0 somewhere ((11) fails: no W_Q exists).
+    """
+    loop = loop_tf(J_n, B_n, kp, kd)
+    e_vals = e_function(w, wu, loop)
+    wq = suggest_wq(w, e_vals, margin=margin)
+    ratio, _ = check_wq(w, wq, e_vals)
+    return e_vals, wq, ratio
