@@ -312,3 +312,127 @@ def suggest_joint_wq(w, wu, J_n, B_n, kp, kd, margin=0.05):
     wq = suggest_wq(w, e_vals, margin=margin)
     ratio, _ = check_wq(w, wq, e_vals)
     return e_vals, wq, ratio
+
+
+def arm_model_response(p, w):
+    """Return ``(motor velocity, link angle)`` matrices ``(n, n, W)`` of the linearised arm.
+
+    ``p``: ``J`` and ``K_g`` (``n x n`` symmetric: link inertia and gravity stiffness
+    ``dG/dq``), per-joint arrays ``J_M, B_M, B, K_f`` and a scalar ``delay``.
+    """
+    J, Kg = np.asarray(p['J']), np.asarray(p['K_g'])
+    n = J.shape[0]
+    K = np.diag(p['K_f'])
+    out_v = np.empty((n, n, len(w)), dtype=complex)
+    out_q = np.empty((n, n, len(w)), dtype=complex)
+    for k, wk in enumerate(np.asarray(w, dtype=float)):
+        s = 1j * wk
+        M = np.block([[J * s ** 2 + np.diag(p['B']) * s + K + Kg, -K],
+                      [-K, np.diag(p['J_M'] * s ** 2 + p['B_M'] * s) + K]])
+        X = np.linalg.solve(M, np.vstack([np.zeros((n, n)), np.eye(n)])) * np.exp(
+            -s * p['delay'])
+        out_q[:, :, k] = X[:n]
+        out_v[:, :, k] = s * X[n:]
+    return out_v, out_q
+
+
+def fit_arm_model(mimo, dt, w_max_factor=2.5):
+    r"""Fit the linearised eq. (19) of all joints to the open-loop matrices of :class:`MimoFRF`.
+
+    Unknowns: the symmetric link inertia ``J(q0)`` and gravity stiffness ``dG/dq``, per joint
+    ``J_M, B_M, B, K_f``, one delay; the structure of the linearisation is exact (Coriolis
+    terms vanish at rest), so the coupling is part of the model rather than an error of it.
+    Starts from the single-joint fits of the diagonal (:func:`fit_joint_model`). Residuals:
+    model minus measurement of every element, relative to :math:`\sqrt{|P_{ii} P_{jj}|}`,
+    weighted by the coherence, on the lines up to ``w_max_factor`` times the highest
+    resonance.
+
+    Returns
+    -------
+    dict
+        ``J``, ``K_g`` (lists of lists), ``J_M, B_M, B, K_f`` (lists), ``delay``, per joint
+        ``J_total = J_M + J_ii``, ``B_total``, ``k_g = K_g[i][i]``, ``w_locked`` (shaft mode,
+        other joints locked) and ``cost``.
+
+    """
+    from dob_tools.identify.frf import FRF
+    n = mimo.motor_velocity.shape[0]
+    w = mimo.w
+    singles = []
+    for i in range(n):
+        ones = np.ones(w.size)
+        singles.append(fit_joint_model(FRF(w, mimo.motor_velocity[i, i], ones, ones),
+                                       FRF(w, mimo.link_angle[i, i], ones, ones), dt,
+                                       w_max_factor))
+    w_hi = w_max_factor * max(f['w_res'] for f in singles)
+    sel = w <= w_hi
+    wf = w[sel]
+    pv, pq = mimo.motor_velocity[:, :, sel], mimo.link_angle[:, :, sel]
+    coh = np.sqrt(np.clip(mimo.coherence[:, sel], 1e-6, 1.0))        # per excited joint
+    nv = np.sqrt(np.abs(np.einsum('iik->ik', pv)[:, None] * np.einsum('iik->ik', pv)[None]))
+    nq = np.sqrt(np.abs(np.einsum('iik->ik', pq)[:, None] * np.einsum('iik->ik', pq)[None]))
+    iu = np.triu_indices(n, 1)
+    jscale = np.mean([f['J'] for f in singles])
+    kscale = np.mean([f['J_M'] + f['J'] for f in singles])
+    base = {k: np.array([f[k] for f in singles]) for k in ('J_M', 'B_M', 'B', 'K_f')}
+
+    def unpack(x):
+        k = 0
+        J = np.diag(np.exp(x[k:k + n]) * np.array([f['J'] for f in singles]))
+        k += n
+        J[iu] = J[iu[::-1]] = x[k:k + len(iu[0])] * jscale
+        k += len(iu[0])
+        Kg = np.zeros((n, n))
+        ti = np.triu_indices(n)
+        Kg[ti] = x[k:k + len(ti[0])] * kscale
+        Kg = Kg + np.triu(Kg, 1).T
+        k += len(ti[0])
+        p = {'J': J, 'K_g': Kg}
+        for key in ('J_M', 'B_M', 'B', 'K_f'):
+            p[key] = base[key] * np.exp(x[k:k + n])
+            k += n
+        p['delay'] = dt * x[k]
+        return p
+
+    def resid(x):
+        mv, mq = arm_model_response(unpack(x), wf)
+        rv = (mv - pv) / nv * coh[None]
+        rq = (mq - pq) / nq * coh[None]
+        return np.concatenate([rv.real.ravel(), rv.imag.ravel(), rq.real.ravel(),
+                               rq.imag.ravel()])
+
+    kg0 = np.zeros(n * (n + 1) // 2)
+    kg0[[sum(range(n, n - i, -1)) for i in range(n)]] = [f['k_g'] / kscale for f in singles]
+    x0 = np.r_[np.zeros(n), np.zeros(len(iu[0])), kg0, np.zeros(4 * n),
+               np.mean([f['delay'] for f in singles]) / dt]
+    lb = np.r_[np.full(x0.size - 1, -8.0), 0.0]
+    ub = np.r_[np.full(x0.size - 1, 8.0), 20.0]
+    lb[n:n + len(iu[0])] = ub[n:n + len(iu[0])] = np.inf
+    lb[n:n + len(iu[0])] *= -1
+    res = None
+    # a second start with the friction split evenly guards against the B/B_M local minimum
+    even = x0.copy()
+    k_b = n + len(iu[0]) + n * (n + 1) // 2 + n
+    b_tot = base['B_M'] + base['B']
+    even[k_b:k_b + n] = np.log(0.5 * b_tot / base['B_M'])
+    even[k_b + n:k_b + 2 * n] = np.log(0.5 * b_tot / base['B'])
+    for start in (x0, even):
+        r = optimize.least_squares(resid, np.clip(start, lb + 1e-9, ub - 1e-9), bounds=(lb, ub),
+                                   x_scale='jac', max_nfev=3000)
+        if res is None or r.cost < res.cost:
+            res = r
+    p = unpack(res.x)
+    from dob_tools.identify.truth import locked_resonance
+    out = {'J': p['J'].tolist(), 'K_g': p['K_g'].tolist(),
+           **{k: p[k].tolist() for k in ('J_M', 'B_M', 'B', 'K_f')},
+           'delay': float(p['delay']), 'cost': float(res.cost),
+           'band': [float(wf[0]), float(wf[-1])], 'joints': []}
+    for i in range(n):
+        out['joints'].append({
+            'J_total': float(p['J_M'][i] + p['J'][i, i]), 'J_link': float(p['J'][i, i]),
+            'J_M': float(p['J_M'][i]), 'B_total': float(p['B_M'][i] + p['B'][i]),
+            'B': float(p['B'][i]), 'B_M': float(p['B_M'][i]),
+            'k_g': float(p['K_g'][i, i]), 'K_f': float(p['K_f'][i]),
+            'w_locked': locked_resonance(p['J'][i, i], p['J_M'][i], p['K_f'][i],
+                                         p['K_g'][i, i])})
+    return out

@@ -136,3 +136,104 @@ def estimate_joint_frfs(rec, joint, skip=None, period=None):
                                            label=f'{name}: torque -> motor velocity'),
             'link_angle': estimate_frf(r[sl], u, rec.position[sl, joint], dt, period,
                                        label=f'{name}: torque -> link angle')}
+
+
+@dataclasses.dataclass
+class MimoFRF:
+    """Open-loop frequency-response matrices estimated from one run per excited joint.
+
+    Attributes
+    ----------
+    w : ndarray
+        Frequencies [rad/s].
+    motor_velocity, link_angle : ndarray, complex, shape (n, n, len(w))
+        ``[i, j]``: output of joint ``i`` per torque of joint ``j`` (all other torques zero).
+    coherence : ndarray, shape (n, len(w))
+        Per experiment ``j``: the smallest coherence of its excitation with any output.
+    names : tuple of str
+        Joint names.
+
+    """
+
+    w: np.ndarray
+    motor_velocity: np.ndarray
+    link_angle: np.ndarray
+    coherence: np.ndarray
+    names: tuple = ()
+
+
+def _ratio_to_reference(r, x, kw):
+    """Return ``S_rx / S_rr`` (the response of ``x`` to the excitation) and the coherence."""
+    f, s_rr = signal.welch(r, **kw)
+    _, s_rx = signal.csd(r, x, **kw)
+    _, coh = signal.coherence(r, x, **kw)
+    return f, s_rx / np.where(s_rr > 0, s_rr, 1.0), coh, s_rr
+
+
+def estimate_mimo_frf(recs, skip=None, period=None):
+    r"""Estimate the open-loop matrices from ``n`` runs, run ``j`` exciting joint ``j``.
+
+    For each run ``j`` and line, the responses of all torques and outputs to its excitation,
+    :math:`T_{ru} = S_{ru}/S_{rr}`, :math:`T_{ry} = S_{ry}/S_{rr}`, form the columns of
+    ``U`` and ``Y``; then :math:`P = Y U^{-1}` - the multi-reference form of the closed-loop-safe
+    estimate (each controller's response cancels), giving the plant with every *other torque
+    zero*, which the per-joint ratio of :func:`estimate_frf` (other joints in their loops)
+    does not separate from the loops.
+
+    Parameters
+    ----------
+    recs : list of Recording
+        One run per joint, in joint order, the same multisine lines in each.
+    skip, period : float, optional
+        As :func:`estimate_joint_frfs`.
+
+    """
+    n = len(recs[0].names)
+    if len(recs) != n:
+        raise ValueError(f'{n} joints need {n} runs (one per excited joint), got {len(recs)}')
+    cols_u, cols_v, cols_q, cohs = [], [], [], []
+    w_ref = None
+    for j, rec in enumerate(recs):
+        exc = (rec.meta.get('excitation') or {}).get(rec.names[j], {})
+        per = period if period is not None else float(exc['period'])
+        dt = rec.dt
+        nper = int(round(per / dt))
+        r = rec.excitation[:, j]
+        on = np.flatnonzero(r != 0.0)
+        if on.size == 0:
+            raise ValueError(f'run {j}: joint {rec.names[j]} was not excited')
+        start = int(on[0]) + int(round((per if skip is None else skip) / dt))
+        end = start + ((int(on[-1]) + 1 - start) // nper) * nper
+        if end <= start:
+            raise ValueError(f'run {j}: no full period after the transient')
+        sl = slice(start, end)
+        kw = {'fs': 1.0 / dt, 'window': 'boxcar', 'nperseg': nper, 'noverlap': 0,
+              'detrend': False}
+        cu, cv, cq, ch = [], [], [], []
+        for i in range(n):
+            f, tu, _, s_rr = _ratio_to_reference(r[sl], rec.total_torque[sl, i], kw)
+            _, tv, c1, _ = _ratio_to_reference(r[sl], rec.motor_velocity[sl, i], kw)
+            _, tq, c2, _ = _ratio_to_reference(r[sl], rec.position[sl, i], kw)
+            cu.append(tu)
+            cv.append(tv)
+            cq.append(tq)
+            ch.append(np.minimum(c1, c2))
+        keep = (f > 0) & (s_rr > 1e-3 * np.max(s_rr))
+        w = 2 * np.pi * f[keep]
+        if w_ref is None:
+            w_ref = w
+        elif w.shape != w_ref.shape or not np.allclose(w, w_ref):
+            raise ValueError(f'run {j}: its excited lines differ from run 0 (same multisine '
+                             'band and period needed)')
+        cols_u.append(np.array(cu)[:, keep])
+        cols_v.append(np.array(cv)[:, keep])
+        cols_q.append(np.array(cq)[:, keep])
+        cohs.append(np.min(np.array(ch)[:, keep], axis=0))
+    U = np.stack(cols_u, axis=1)          # (n joints, n runs, W)
+    V = np.stack(cols_v, axis=1)
+    Q = np.stack(cols_q, axis=1)
+    Uinv = np.linalg.inv(np.moveaxis(U, -1, 0))      # (W, n, n)
+    pv = np.moveaxis(np.moveaxis(V, -1, 0) @ Uinv, 0, -1)
+    pq = np.moveaxis(np.moveaxis(Q, -1, 0) @ Uinv, 0, -1)
+    return MimoFRF(w=w_ref, motor_velocity=pv, link_angle=pq, coherence=np.array(cohs),
+                   names=tuple(recs[0].names))

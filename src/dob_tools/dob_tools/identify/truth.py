@@ -190,3 +190,34 @@ def eq20_difference(plant, q0, truth, joint, w_lo=0.5, w_hi=None):
             'motor_velocity_max_rel': float(abs(rv[iv] - 1)),
             'motor_velocity_w': float(w[sel][iv]),
             'low_frequency_ratio_link': float(rq[0])}
+
+
+def open_loop_truth(plant, q0, w, dt=1e-3, delay_samples=0):
+    """Return the open-loop truth matrices ``(motor velocity, link angle)``, ``(n, n, W)``.
+
+    ZOH-discretised Jacobian of eq. (19) and the sensor delay, every torque an input (what
+    :func:`dob_tools.identify.frf.estimate_mimo_frf` estimates).
+    """
+    w = np.asarray(w, dtype=float)
+    A, B, _, _ = jacobian(plant, q0)
+    n = plant.n_joints
+    nx = A.shape[0]
+    Ad, Bd, _, _, _ = signal.cont2discrete((A, B, np.eye(nx), np.zeros((nx, n))), dt,
+                                           method='zoh')
+    z = np.exp(1j * w * dt)
+    Px = _ss_resp(Ad, Bd, np.eye(nx), np.zeros((nx, n)), z) * (z ** -int(delay_samples))[
+        :, None, None]
+    return (np.moveaxis(Px[:, 3 * n:, :], 0, -1), np.moveaxis(Px[:, :n, :], 0, -1))
+
+
+def locked_resonance(J_link, J_M, K_f, k_g=0.0):
+    """Return the shaft mode of one joint with the other joints locked [rad/s] (undamped).
+
+    Two masses ``J_link`` and ``J_M`` on the shaft ``K_f``, the link also on the gravity
+    spring ``k_g``: the larger root of ``J J_M w^4 - (J_M (K_f + k_g) + J K_f) w^2 + K_f k_g``.
+    """
+    a = J_link * J_M
+    b = -(J_M * (K_f + k_g) + J_link * K_f)
+    c = K_f * k_g
+    roots = np.roots([a, b, c])
+    return float(np.sqrt(np.max(roots.real)))
