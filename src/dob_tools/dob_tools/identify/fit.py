@@ -179,9 +179,9 @@ def wu_tf(x, order):
 
 
 def fit_wu(w, envelope, order=4, margin=0.1, x0=None):
-    """Fit a stable, minimum-phase ``W_U`` of ``order`` above ``envelope`` with a margin.
+    r"""Fit a stable, minimum-phase ``W_U`` of ``order`` above ``envelope`` with a margin.
 
-    Minimises the mean log excess :math:`\\log|W_U| - \\log(\\mathrm{env} (1 + m))` subject to
+    Minimises the mean log excess :math:`\log|W_U| - \log(\mathrm{env} (1 + m))` subject to
     it being >= 0 at every frequency (SLSQP), then raises the gain so the bound holds on the
     grid exactly.
 
@@ -275,9 +275,8 @@ def spec_from_identification(joints, grid=None, margin=0.02, source=''):
         Provenance text.
 
     """
-    out = {'source': source, 'design': {'grid': grid or {'lo': 1.0e-2, 'hi': 1000.0,
-                                                          'points': 3000},
-                                        'margin': float(margin)}, 'joints': {}}
+    grid = grid or {'lo': 1.0e-2, 'hi': 1000.0, 'points': 3000}
+    out = {'source': source, 'design': {'grid': grid, 'margin': float(margin)}, 'joints': {}}
     for j in joints:
         fits = j['fits']
 
@@ -323,17 +322,14 @@ def arm_model_response(p, w):
     J, Kg = np.asarray(p['J']), np.asarray(p['K_g'])
     n = J.shape[0]
     K = np.diag(p['K_f'])
-    out_v = np.empty((n, n, len(w)), dtype=complex)
-    out_q = np.empty((n, n, len(w)), dtype=complex)
-    for k, wk in enumerate(np.asarray(w, dtype=float)):
-        s = 1j * wk
-        M = np.block([[J * s ** 2 + np.diag(p['B']) * s + K + Kg, -K],
-                      [-K, np.diag(p['J_M'] * s ** 2 + p['B_M'] * s) + K]])
-        X = np.linalg.solve(M, np.vstack([np.zeros((n, n)), np.eye(n)])) * np.exp(
-            -s * p['delay'])
-        out_q[:, :, k] = X[:n]
-        out_v[:, :, k] = s * X[n:]
-    return out_v, out_q
+    s = 1j * np.asarray(w, dtype=float)[:, None, None]          # (W, 1, 1), batched solve
+    top = np.concatenate([J * s ** 2 + np.diag(p['B']) * s + K + Kg,
+                          np.broadcast_to(-K, (s.shape[0], n, n))], axis=2)
+    bot = np.concatenate([np.broadcast_to(-K, (s.shape[0], n, n)),
+                          np.diag(p['J_M']) * s ** 2 + np.diag(p['B_M']) * s + K], axis=2)
+    rhs = np.broadcast_to(np.vstack([np.zeros((n, n)), np.eye(n)]), (s.shape[0], 2 * n, n))
+    X = np.linalg.solve(np.concatenate([top, bot], axis=1), rhs) * np.exp(-s * p['delay'])
+    return np.moveaxis(s * X[:, n:], 0, -1), np.moveaxis(X[:, :n], 0, -1)
 
 
 def fit_arm_model(mimo, dt, w_max_factor=2.5):
@@ -375,6 +371,8 @@ def fit_arm_model(mimo, dt, w_max_factor=2.5):
     jscale = np.mean([f['J'] for f in singles])
     kscale = np.mean([f['J_M'] + f['J'] for f in singles])
     base = {k: np.array([f[k] for f in singles]) for k in ('J_M', 'B_M', 'B', 'K_f')}
+    for key in ('B_M', 'B'):     # a friction the single fit lost still needs a scale
+        base[key] = np.maximum(base[key], 1e-3 * np.array([f.J_total for f in singles]))
 
     def unpack(x):
         k = 0
@@ -416,7 +414,10 @@ def fit_arm_model(mimo, dt, w_max_factor=2.5):
     b_tot = base['B_M'] + base['B']
     even[k_b:k_b + n] = np.log(0.5 * b_tot / base['B_M'])
     even[k_b + n:k_b + 2 * n] = np.log(0.5 * b_tot / base['B'])
-    for start in (x0, even):
+    typical = x0.copy()       # friction a quarter of the low-frequency inertia per second
+    typical[k_b:k_b + n] = np.log(0.25 * base['J_M'] / base['B_M'])
+    typical[k_b + n:k_b + 2 * n] = np.log(0.25 * base['J_M'] / base['B'])
+    for start in (x0, even, typical):
         r = optimize.least_squares(resid, np.clip(start, lb + 1e-9, ub - 1e-9), bounds=(lb, ub),
                                    x_scale='jac', max_nfev=3000)
         if res is None or r.cost < res.cost:

@@ -142,8 +142,8 @@ def controller_params(names, posture, kp, kd, j_n, b_n, filters, dob_enabled=Tru
 
     """
     n = len(names)
-    bc = [np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in (kp, kd, j_n, b_n,
-                                                                       posture)]
+    bc = [np.broadcast_to(np.asarray(v, dtype=float), (n,))
+          for v in (kp, kd, j_n, b_n, posture)]
     p = {'joints': list(names), 'rate_hz': float(rate_hz), 'dob_enabled': bool(dob_enabled),
          'active_profile': '', 'profiles': []}
     for i, j in enumerate(names):

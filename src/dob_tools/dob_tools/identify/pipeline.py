@@ -43,11 +43,11 @@ class FittedPlant:
         n = J.shape[0]
         K = np.diag(p['K_f'])
         Ji = np.linalg.inv(J)
-        Z, I = np.zeros((n, n)), np.eye(n)
+        Z, eye = np.zeros((n, n)), np.eye(n)
         jm = np.diag(1.0 / np.asarray(p['J_M']))
-        self.A = np.block([[Z, I, Z, Z],
+        self.A = np.block([[Z, eye, Z, Z],
                            [-Ji @ (K + Kg), -Ji @ np.diag(p['B']), Ji @ K, Z],
-                           [Z, Z, Z, I],
+                           [Z, Z, Z, eye],
                            [jm @ K, Z, -jm @ K, -jm @ np.diag(p['B_M'])]])
         self.B = np.vstack([Z, Z, Z, jm])
         self.n_joints = n

@@ -142,7 +142,6 @@ def truth_scalars(plant, q0, controller, dt=1e-3, delay_samples=0, w_range=(0.5,
     jl = plant.link_inertia(q0)
     kg = plant.gravity_stiffness(q0)
     grid = np.geomspace(max(w_range[0], 1.0), w_range[1], 3000)
-    tr = closed_loop_truth(plant, q0, controller, grid, dt, delay_samples)
     out = []
     for i in range(n):
         jp = plant.joints[i]

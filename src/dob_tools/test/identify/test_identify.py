@@ -82,7 +82,7 @@ def test_physical_parameters_within_tolerance(case, request):
         truth = truth_scalars(plant, cond['posture'], ctrl, DT, SENSING['delay_samples'])
         for i, t in enumerate(truth):
             g = ident['fit']['joints'][i]
-            where = f"{plant.names[i]} at {cond}"
+            where = f'{plant.names[i]} at {cond}'
             assert abs(g['J_total'] / t['J_total'] - 1) < 0.03, (where, g, t)
             assert abs(g['B_total'] / t['B_total'] - 1) < 0.10, (where, g, t)
             w_true = locked_resonance(t['J_link'], t['J_M'], t['K_f'], t['k_g'])
@@ -141,13 +141,11 @@ def test_spec_is_the_designers_format_and_certificate_scope(case, request, tmp_p
     _, _, _, (_, _, design) = request.getfixturevalue(case)
     spec = validate_spec(design['spec'], 'identified.yaml')
     assert [j['name'] for j in spec['joints']] == [r['name'] for r in design['joints']]
-    filters = {r['name']: {'num': [3.0, 3.0, 1.0], 'den': [1.0, 3.0, 3.0, 1.0], 'kp': kp,
-                           'kd': kd} for r, kp, kd in zip(design['joints'],
-                                                          design['spec']['joints'].values() and
-                                                          [j['controller']['kp'] for j in
-                                                           design['spec']['joints'].values()],
-                                                          [j['controller']['kd'] for j in
-                                                           design['spec']['joints'].values()])}
+    gains = design['spec']['joints']
+    filters = {r['name']: {'num': [3.0, 3.0, 1.0], 'den': [1.0, 3.0, 3.0, 1.0],
+                           'kp': gains[r['name']]['controller']['kp'],
+                           'kd': gains[r['name']]['controller']['kd']}
+               for r in design['joints']}     # the (3, 1, 2) binomial, wc = 1 rad/s
     cert = PL.certify_on_data(design, filters)
     assert 'measured' in cert['scope'] and 'only' in cert['scope']
     for rec in design['joints']:
