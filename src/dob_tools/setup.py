@@ -29,6 +29,7 @@ setup(
             'recorder_node = dob_tools.recorder_node:main',
             'set_profile = dob_tools.set_profile:main',
             'analyse_experiments = dob_tools.analysis_cli:main',
+            'identify_joints = dob_tools.identify.cli:main',
         ],
     },
 )

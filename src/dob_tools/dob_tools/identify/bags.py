@@ -1,0 +1,84 @@
+# dob_tools/identify/bags.py - identification runs to and from MCAP bags (~/controller_state)
+"""Read an identification run from a bag, write a simulated run as one (no rclpy for reading).
+
+The controller's ``~/controller_state`` (``dob_msgs/ControllerState``) carries per joint the
+measured link angle, motor angle and rates, the total torque and the identification
+excitation (``JointControlState.excitation``), i.e. all the estimator needs.
+"""
+
+import numpy as np
+
+from dob_tools.analysis import CONTROLLER_STATE_TOPIC, find_mcap
+from dob_tools.identify.harness import Recording
+
+__all__ = ['read_recording', 'write_recording', 'excited_joint']
+
+_FIELDS = ('position', 'velocity', 'motor_position', 'motor_velocity', 'total_torque',
+           'excitation')
+
+
+def read_recording(bag_dir, topic=CONTROLLER_STATE_TOPIC):
+    """Return the :class:`Recording` of one bag (stamps from the message headers).
+
+    Raises
+    ------
+    ValueError
+        No message on ``topic``, messages without the ``excitation`` field (a controller
+        older than the identification support), or joints missing from a message.
+    """
+    from mcap_ros2.reader import read_ros2_messages
+    stamps, rows, names = [], [], None
+    for item in read_ros2_messages(find_mcap(bag_dir), topics=[topic]):
+        msg = item.ros_msg
+        if names is None:
+            names = [j.name for j in msg.joints]
+            if msg.joints and not hasattr(msg.joints[0], 'excitation'):
+                raise ValueError(f'{bag_dir}: {topic} has no excitation field (recorded by a '
+                                 'controller without identification support)')
+        by_name = {j.name: j for j in msg.joints}
+        if any(n not in by_name for n in names):
+            raise ValueError(f'{bag_dir}: a {topic} message lacks joints of {names}')
+        stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        rows.append([[float(getattr(by_name[n], f)) for f in _FIELDS] for n in names])
+    if not stamps:
+        raise ValueError(f'{bag_dir}: no message on {topic}')
+    order = np.argsort(np.asarray(stamps), kind='stable')
+    data = np.asarray(rows, dtype=float)[order]
+    t = np.asarray(stamps)[order]
+    return Recording(tuple(names), t - t[0], *(data[:, :, k].copy() for k in range(6)),
+                     meta={'bag': str(bag_dir)})
+
+
+def excited_joint(rec):
+    """Return the index of the one joint whose excitation is not zero (ValueError otherwise)."""
+    active = [i for i in range(len(rec.names)) if np.any(rec.excitation[:, i] != 0.0)]
+    if len(active) != 1:
+        raise ValueError(f"{rec.meta.get('bag', 'run')}: exactly one joint must be excited, "
+                         f'found {[rec.names[i] for i in active] or "none"}')
+    return active[0]
+
+
+def write_recording(rec, bag_dir, topic=CONTROLLER_STATE_TOPIC, t0_ns=10**9):
+    """Write ``rec`` as a rosbag2 MCAP bag of ``ControllerState`` (needs the built dob_msgs)."""
+    from dob_msgs.msg import ControllerState, JointControlState
+    from rclpy.serialization import serialize_message
+
+    from dob_tools.bag.writer import BagWriter, qos_dict
+    writer = BagWriter(bag_dir)
+    writer.add_topic(topic, 'dob_msgs/msg/ControllerState', [qos_dict(depth=10)])
+    msg = ControllerState()
+    msg.joints = [JointControlState(name=n) for n in rec.names]
+    for k in range(rec.t.size):
+        ns = t0_ns + int(round(rec.t[k] * 1e9))
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 10**9)
+        msg.state_stamp = msg.header.stamp
+        for i, e in enumerate(msg.joints):
+            e.position = float(rec.position[k, i])
+            e.velocity = float(rec.velocity[k, i])
+            e.motor_position = float(rec.motor_position[k, i])
+            e.motor_velocity = float(rec.motor_velocity[k, i])
+            e.total_torque = float(rec.total_torque[k, i])
+            e.excitation = float(rec.excitation[k, i])
+        writer.write(topic, serialize_message(msg), ns)
+    writer.close()
+    return str(bag_dir)
