@@ -65,8 +65,9 @@ def group_conditions(recs):
             groups.append([current[i] for i in range(len(rec.names))])
             current = {}
     if current:
-        raise ValueError(f'the last condition lacks runs for joints '
-                         f'{[recs[0].names[i] for i in range(len(recs[0].names)) if i not in current]}')
+        names = recs[0].names
+        missing = [names[i] for i in range(len(names)) if i not in current]
+        raise ValueError(f'the last condition lacks runs for joints {missing}')
     return groups
 
 

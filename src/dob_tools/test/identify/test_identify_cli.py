@@ -5,9 +5,9 @@ topic the controller publishes and the recorder records), read back by the comma
 identified; bad inputs end with one line and status 1.
 """
 
+import os
 import subprocess
 import sys
-import os
 
 from flexible_arm_sim.model import JointParams
 import numpy as np
