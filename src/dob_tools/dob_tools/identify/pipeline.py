@@ -189,8 +189,12 @@ def build_design(idents, controller, dt, wu_order=4, wu_margin=0.1, structure=(3
                 deltas_keep[c]
             gm = _model_in_loops(d, controller, w_dense, dt, names)['link_angle'][i]
             dense[c] = F.delta(gm, w_dense, J_n, B_n, k_g=kg if gravity == 'remove' else None)
-        env_w = np.r_[w, w_dense]
-        env = np.r_[np.max([np.abs(v) for v in deltas.values()], axis=0),
+        measured = np.max([np.abs(v) for v in deltas.values()], axis=0)
+        # below the lowest line there are no data: hold the envelope there (stated in the
+        # notes) instead of letting the fit extrapolate a weight that explodes at DC
+        w_low = np.geomspace(1e-2, w[0], 25)[:-1]
+        env_w = np.r_[w_low, w, w_dense]
+        env = np.r_[np.full(w_low.size, measured[0]), measured,
                     np.max([np.abs(v) for v in dense.values()], axis=0)]
         order = np.argsort(env_w)
         wu = F.fit_wu(env_w[order], env[order], order=wu_order, margin=wu_margin)
@@ -200,7 +204,8 @@ def build_design(idents, controller, dt, wu_order=4, wu_margin=0.1, structure=(3
         rec = {'name': names[i], 'J_n': J_n, 'B_n': B_n, 'w': w, 'delta': deltas,
                'delta_keep': deltas_keep, 'w_dense': w_dense, 'delta_dense': dense,
                'W_U': wu, 'bound': bound, 'bound_dense': bound_dense, 'fits': fits,
-               'notes': []}
+               'notes': [f'W_U below the lowest measured line ({w[0]:.3g} rad/s) is fitted to '
+                         'the envelope held at its value there (no data below)']}
         grid = np.geomspace(1e-2, 1e3, 3000)
         try:
             e_vals, wq, ratio = F.suggest_joint_wq(grid, wu, J_n, B_n, kp, kd)
