@@ -76,10 +76,16 @@ def probe(rclpy_context):
 def test_publishes_joint_states_at_the_set_rate(probe):
     sim = start_sim('timing_mode:=realtime', 'rate_hz:=500.0')
     assert probe.spin_until(lambda: len(probe.joint) > 50, 20.0), sim.log()
-    n0, t0 = len(probe.joint), time.monotonic()
+    n0, t0, s0 = len(probe.joint), time.monotonic(), stamp_ns(probe.joint[-1])
     probe.spin_until(lambda: False, 2.0)
-    rate = (len(probe.joint) - n0) / (time.monotonic() - t0)
-    assert 0.8 * 500 < rate < 1.2 * 500, rate
+    wall = time.monotonic() - t0
+    rate = (len(probe.joint) - n0) / wall
+    sim_per_wall = (stamp_ns(probe.joint[-1]) - s0) * 1e-9 / wall
+    # a wall timer never runs ahead of real time; how far it falls behind depends on the load
+    # of the machine (a load average of 9 on 2 cores gave 0.7), so the lower bound only says
+    # it runs on its own, not stalled
+    assert sim_per_wall < 1.1 and rate < 1.1 * 500, (sim_per_wall, rate)
+    assert sim_per_wall > 0.2 and rate > 0.2 * 500, (sim_per_wall, rate)
     stamps = [stamp_ns(m) for m in probe.joint[-200:]]
     steps = {b - a for a, b in zip(stamps, stamps[1:])}
     assert steps == {2_000_000}                    # simulated time advances 1/rate per message
@@ -138,40 +144,70 @@ def test_lockstep_responds_to_commands_and_refuses_malformed_ones(probe):
 
 
 def test_goes_safe_when_commands_stop(probe):
-    sim = start_sim('timing_mode:=realtime', 'command_timeout:=0.05')
+    # realtime, observed in simulated time: the probe answers every state (stamped with it,
+    # as a controller does), then falls silent; the motors must get zero torque once
+    # command_timeout of simulated time has passed since the last answered state, whatever
+    # the load did to wall-clock timing
+    timeout = 0.5      # long enough that the answers of a probe lagging on a loaded machine count
+    sim = start_sim('timing_mode:=realtime', f'command_timeout:={timeout}')
     assert probe.spin_until(lambda: len(probe.joint) > 10, 20.0), sim.log()
     names = ['joint1', 'joint2']
-    t_end = time.monotonic() + 1.0
-    while time.monotonic() < t_end:            # command at ~100 Hz for 1 s
-        probe.command(names, HOLD)
-        probe.spin_until(lambda: False, 0.01)
-    applied = [list(m.effort) for m in probe.motor[-100:]]
-    assert any(e == HOLD for e in applied), applied[-3:]
-    probe.spin_until(lambda: False, 0.5)       # commands stopped: > 0.05 s of silence
-    assert list(probe.motor[-1].effort) == [0.0, 0.0]
-    assert probe.spin_until(lambda: probe.status and probe.status[-1].command_timeout_active,
-                            2.0)
+    answered = []
+    answering = [True]
+
+    def answer(msg):
+        if answering[0]:
+            answered.append(stamp_ns(msg))
+            probe.command(names, HOLD, msg)
+    probe.on_state = answer
+    held = lambda: sum(1 for m in probe.motor if list(m.effort) == HOLD)  # noqa: E731
+    assert probe.spin_until(lambda: held() > 200, 60.0), sim.log()
+    answering[0] = False
+    last = answered[-1]
+    # wait (generously) until simulated time is well past the timeout and status says so
+    assert probe.spin_until(
+        lambda: stamp_ns(probe.motor[-1]) > last + int(5 * timeout * 1e9) and probe.status and
+        probe.status[-1].command_timeout_active, 60.0), sim.log()
+    after = [(stamp_ns(m), list(m.effort)) for m in probe.motor if stamp_ns(m) > last]
+    first_zero = next(s for s, e in after if e == [0.0, 0.0])
+    assert all(e == [0.0, 0.0] for s, e in after if s >= first_zero)   # and stays safe
+    # the timeout counts from the arrival of the last command (a few periods after its
+    # state, up to the probe's lag under load), so the zero torque starts between timeout
+    # and timeout + 1 s of simulated time after the last answered state
+    assert timeout * 1e9 < first_zero - last <= (timeout + 1.0) * 1e9, (first_zero, last)
     assert 'zero torque' in sim.log()
-    probe.command(names, HOLD)                 # resumes cleanly
-    assert probe.spin_until(lambda: list(probe.motor[-1].effort) == HOLD, 2.0)
+    answering[0] = True                        # resumes cleanly
+    n = len(probe.motor)
+    assert probe.spin_until(lambda: any(list(m.effort) == HOLD for m in probe.motor[n:]),
+                            30.0), sim.log()
     assert sim.stop() == 0
 
 
-def _lockstep_run(probe, steps):
+def _lockstep_run(probe, steps, *extra):
+    """Run ``steps`` lockstep periods under a fixed open-loop command sequence.
+
+    The probe itself answers every state with the law of ``command_echo`` (offset + amplitude
+    sin(frequency t) of the state's stamp): the simulator publishes state k + 1 only after the
+    answer to state k, so the probe cannot miss a state however loaded the machine is (an
+    observer beside a separate commander lost samples of the fast stream at a load of 9).
+    """
     probe.joint.clear()
     sim = start_sim('timing_mode:=lockstep', f'max_duration:={steps / 1000.0}',
-                    'lockstep_timeout:=30.0')
-    # time stands still until someone answers: wait until this probe hears the first state,
-    # then start the commander, so the probe cannot miss the beginning of the stream
-    assert probe.spin_until(lambda: len(probe.joint) > 0, 30.0), sim.log()
-    echo = NodeProcess([installed_executable('flexible_arm_sim', 'command_echo'),
-                        '--ros-args', '-p', f'offset:=[{HOLD[0]}, {HOLD[1]}]',
-                        '-p', 'amplitude:=[300.0, 150.0]', '-p', 'frequency:=6.0'], name='echo')
+                    'lockstep_timeout:=30.0', *extra)
+    offset, amplitude, frequency = HOLD, [300.0, 150.0], 6.0
+    names = ['joint1', 'joint2']
+
+    def answer(msg):
+        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        s = math.sin(frequency * t)
+        probe.command(names, [o + a * s for o, a in zip(offset, amplitude)], msg)
+    probe.on_state = answer
     ok = probe.spin_until(lambda: probe.joint and stamp_ns(probe.joint[-1]) >= steps * 10**6,
                           120.0)
-    assert ok, sim.log() + echo.log()
+    probe.on_state = None
+    assert ok, sim.log()
     probe.spin_until(lambda: False, 0.2)
-    assert sim.stop() == 0 and echo.stop() == 0
+    assert sim.stop() == 0
     stream = {}
     for m in probe.joint:       # the first state may be offered more than once
         stream[stamp_ns(m)] = (tuple(m.position), tuple(m.velocity), tuple(m.effort))
@@ -184,6 +220,35 @@ def test_lockstep_runs_are_bit_identical(probe):
     assert len(a) == 1501
     assert a == b                             # exact float equality, every field
     assert max(abs(v[0][1]) for v in a.values()) > 1e-3   # the arm really moved
+
+
+def test_sensing_publishes_measured_values_repeatably_per_seed(probe):
+    res, sigma = 1e-4, 0.01
+    sensing = (f'sensing.link_resolution:={res}', f'sensing.motor_resolution:={res}',
+               f'sensing.velocity_noise_std:={sigma}', 'sensing.delay_samples:=1',
+               'sensing.seed:=42')
+    exact = _lockstep_run(probe, 400)
+    a = _lockstep_run(probe, 400, *sensing)
+    b = _lockstep_run(probe, 400, *sensing)
+    assert a == b                                   # same seed: bit-identical measurements
+    c = _lockstep_run(probe, 400, *sensing[:-1], 'sensing.seed:=43')
+    assert c != a
+    stamps = sorted(a)
+    assert len(stamps) == 401
+    for t in stamps:
+        pos, vel, eff = a[t]
+        assert all(abs(p / res - round(p / res)) < 1e-6 for p in pos)      # encoder counts
+    # one sample of delay: the state published at k is the measurement of k - 1; the first
+    # two are the same sample. The true rates (sensing off) are smooth; the measured ones
+    # carry the noise (std sigma) around the true rate of the previous step
+    assert a[stamps[0]] == a[stamps[1]]
+    ex = sorted(exact)
+    dv = [a[stamps[k]][1][j] - exact[ex[k - 1]][1][j] for k in range(2, 401) for j in (0, 1)]
+    mean = sum(dv) / len(dv)
+    std = (sum((d - mean) ** 2 for d in dv) / len(dv)) ** 0.5
+    assert 0.8 * sigma < std < 1.2 * sigma and abs(mean) < 0.2 * sigma, (mean, std)
+    dq = [a[stamps[k]][0][j] - exact[ex[k - 1]][0][j] for k in range(2, 401) for j in (0, 1)]
+    assert max(abs(d) for d in dq) <= res / 2 + 1e-12          # quantised true angle of k-1
 
 
 def test_disturbance_topic_adds_an_external_torque(probe):
