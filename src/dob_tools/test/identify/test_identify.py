@@ -174,3 +174,17 @@ def test_designer_takes_the_identified_spec(arm_case, tmp_path):
     eq11 = all(r['eq11_ok'] for r in design['joints'])
     assert rc == (0 if eq11 else 2)
     assert os.path.exists(tmp_path / 'out' / 'dob_params.yaml') == eq11
+
+
+def test_harness_sensor_model_matches_the_simulators():
+    """The harness's fallback sensor model gives the simulator's measurements bit for bit."""
+    sensing = pytest.importorskip('flexible_arm_sim.sensing')
+    from dob_tools.identify.harness import _LocalSensorModel, SENSOR_MODEL_SOURCE
+    assert SENSOR_MODEL_SOURCE == 'flexible_arm_sim.sensing'
+    kw = dict(SENSING, link_resolution=1e-4, motor_resolution=1e-5)
+    a, b = sensing.SensorModel(**kw), _LocalSensorModel(**kw)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        x = [rng.normal(size=2) for _ in range(4)]
+        for u, v in zip(a.measure(*x), b.measure(*x)):
+            np.testing.assert_array_equal(u, v)
