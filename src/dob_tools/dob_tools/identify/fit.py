@@ -193,6 +193,8 @@ def fit_wu(w, envelope, order=4, margin=0.1, x0=None):
         Order of ``W_U`` (equal numerator and denominator degree).
     margin : float >= 0
         Relative margin above the envelope.
+    x0 : ndarray, optional
+        Start parameters of :func:`wu_tf` (default: corners spread up to the peak).
 
     Returns
     -------

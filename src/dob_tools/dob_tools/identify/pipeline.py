@@ -194,8 +194,13 @@ def build_design(idents, controller, dt, wu_order=4, wu_margin=0.1, structure=(3
         # notes) instead of letting the fit extrapolate a weight that explodes at DC
         w_low = np.geomspace(1e-2, w[0], 25)[:-1]
         env_w = np.r_[w_low, w, w_dense]
+        # between lines: the fitted models (peaks) and the larger of the two neighbouring
+        # measured lines (where Delta varies slowly and the models' small errors matter)
+        right = np.clip(np.searchsorted(w, w_dense), 0, w.size - 1)
+        left = np.clip(right - 1, 0, w.size - 1)
+        between = np.maximum(measured[left], measured[right])
         env = np.r_[np.full(w_low.size, measured[0]), measured,
-                    np.max([np.abs(v) for v in dense.values()], axis=0)]
+                    np.maximum(np.max([np.abs(v) for v in dense.values()], axis=0), between)]
         order = np.argsort(env_w)
         wu = F.fit_wu(env_w[order], env[order], order=wu_order, margin=wu_margin)
         bound = F.bound_report(wu, w, deltas)
