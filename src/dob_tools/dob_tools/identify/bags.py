@@ -17,8 +17,54 @@ _FIELDS = ('position', 'velocity', 'motor_position', 'motor_velocity', 'total_to
            'excitation')
 
 
+def _types_of(msgdef, msgtype):
+    """Return rosbags type definitions of a ``ros2msg`` schema with its dependencies.
+
+    The schema is the main definition followed by ``====...`` / ``MSG: pkg/Type`` sections
+    (the MCAP ``ros2msg`` encoding), each parsed by :func:`rosbags.typesys.get_types_from_msg`.
+    """
+    from rosbags.typesys import get_types_from_msg
+    types, name, lines = {}, msgtype, []
+    for line in msgdef.splitlines() + ['=' * 80]:
+        if line.startswith('=' * 10):
+            if lines:
+                types.update(get_types_from_msg('\n'.join(lines), name))
+            lines, name = [], None
+        elif name is None and line.startswith('MSG: '):
+            name = line[5:].strip()
+            if '/msg/' not in name:
+                name = name.replace('/', '/msg/', 1)
+        else:
+            lines.append(line)
+    return types
+
+
+def _messages(bag_dir, topic):
+    """Yield the decoded messages of ``topic`` (rosbags; mcap_ros2 when rosbags cannot)."""
+    try:
+        from rosbags.rosbag2 import Reader
+        from rosbags.typesys import get_typestore, Stores
+    except ImportError:      # pragma: no cover - rosbags is pinned
+        Reader = None
+    if Reader is not None:
+        with Reader(bag_dir) as reader:
+            conns = [c for c in reader.connections if c.topic == topic]
+            if conns:
+                store = get_typestore(Stores.ROS2_JAZZY)
+                store.register(_types_of(conns[0].msgdef.data, conns[0].msgtype))
+                for conn, _, raw in reader.messages(connections=conns):
+                    yield store.deserialize_cdr(raw, conn.msgtype)
+            return
+    from mcap_ros2.reader import read_ros2_messages
+    for item in read_ros2_messages(find_mcap(bag_dir), topics=[topic]):
+        yield item.ros_msg
+
+
 def read_recording(bag_dir, topic=CONTROLLER_STATE_TOPIC):
     """Return the :class:`Recording` of one bag (stamps from the message headers).
+
+    Read with :mod:`rosbags` (its generated CDR decoder, about 6x faster than
+    ``mcap_ros2`` here), the message types taken from the bag's own schema.
 
     Raises
     ------
@@ -26,10 +72,9 @@ def read_recording(bag_dir, topic=CONTROLLER_STATE_TOPIC):
         No message on ``topic``, messages without the ``excitation`` field (a controller
         older than the identification support), or joints missing from a message.
     """
-    from mcap_ros2.reader import read_ros2_messages
+    find_mcap(bag_dir)       # FileNotFoundError (one line) for a folder without a bag
     stamps, rows, names = [], [], None
-    for item in read_ros2_messages(find_mcap(bag_dir), topics=[topic]):
-        msg = item.ros_msg
+    for msg in _messages(bag_dir, topic):
         if names is None:
             names = [j.name for j in msg.joints]
             if msg.joints and not hasattr(msg.joints[0], 'excitation'):

@@ -55,8 +55,10 @@ def jacobian(plant, q0, eps=1e-6):
 
 def _ss_resp(A, B, C, D, z):
     """Return the response ``C (zI - A)^-1 B + D`` at each ``z``, shape ``(len(z), p, m)``."""
-    eye = np.eye(A.shape[0])
-    return np.array([C @ np.linalg.solve(zk * eye - A, B) + D for zk in z])
+    z = np.asarray(z, dtype=complex).reshape(-1)
+    M = z[:, None, None] * np.eye(A.shape[0]) - A
+    X = np.linalg.solve(M, np.broadcast_to(B, (z.size,) + B.shape))
+    return C @ X + D
 
 
 def joint_controller_response(kp, kd, q_filter, j_n, b_n, dt, z, dob_enabled=True):
@@ -119,11 +121,10 @@ def closed_loop_truth(plant, q0, controller, w, dt=1e-3, delay_samples=0):
         F[:, i, :] = 0.0
         e = np.zeros(n)
         e[i] = 1.0
-        for k in range(w.size):
-            u = np.linalg.solve(np.eye(n) - F[k] @ Ym[k], e)
-            y = Ym[k] @ u
-            out_q[i, k] = y[2 * i] / u[i]
-            out_v[i, k] = y[2 * i + 1] / u[i]
+        u = np.linalg.solve(np.eye(n) - F @ Ym, np.broadcast_to(e, (w.size, n))[..., None])
+        y = (Ym @ u)[..., 0]
+        out_q[i] = y[:, 2 * i] / u[:, i, 0]
+        out_v[i] = y[:, 2 * i + 1] / u[:, i, 0]
     return {'w': w, 'motor_velocity': out_v, 'link_angle': out_q}
 
 
