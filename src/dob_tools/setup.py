@@ -30,6 +30,7 @@ setup(
             'set_profile = dob_tools.set_profile:main',
             'analyse_experiments = dob_tools.analysis_cli:main',
             'dob_bag = dob_tools.bag.cli:main',
+            'identify_joints = dob_tools.identify.cli:main',
         ],
     },
 )

@@ -85,6 +85,7 @@ class _Update(typing.NamedTuple):
     dob_enabled: bool
     active: str
     staged: list
+    excitation: object        # dob_controller.excitation generator, or None (off)
 
 
 class ControllerNode(Node):
@@ -351,12 +352,14 @@ class ControllerNode(Node):
             self.get_logger().warning(f'filters staged (incomplete, not live): {staged}')
         self._pending = _Update(P._joint_array(values, 'kp'), P._joint_array(values, 'kd'),
                                 P.reference_from_params(values), tuple(filters), j_n, b_n,
-                                bool(values['dob_enabled']), active, staged)
+                                bool(values['dob_enabled']), active, staged,
+                                P.excitation_from_params(values))
 
     def _apply_update(self, upd):
         """Take a new :class:`_Update` at a cycle boundary (control thread)."""
         law = self.law
         law.kp, law.kd, law.reference = upd.kp, upd.kd, upd.reference
+        law.set_excitation(upd.excitation)
         bank = law.dob
         if (upd.filters != bank.filters or np.any(upd.j_n != bank.j_n)
                 or np.any(upd.b_n != bank.b_n)):
@@ -548,6 +551,7 @@ class ControllerNode(Node):
             e.disturbance_estimate = float(diag.d_hat[i])
             e.total_torque = float(diag.tau_total[i])
             e.saturated = bool(sat[i])
+            e.excitation = 0.0 if diag.excitation is None else float(diag.excitation[i])
         d.compute_time = time.perf_counter() - w0
         self.pub_state.publish(d)
 

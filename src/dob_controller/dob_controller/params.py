@@ -19,6 +19,8 @@ import re
 import numpy as np
 
 from dob_controller.dob import ControlLaw, DobBank
+from dob_controller.excitation import excitation_from_params, EXCITATION_TYPES, PHASE_TYPES
+from dob_controller.excitation import validate_excitation_params
 from dob_controller.qfilter import discretise, QFilter, validate_qfilter
 from dob_controller.reference import JointReference, Reference, REFERENCE_TYPES
 from dob_controller.reference import validate_reference
@@ -118,6 +120,27 @@ SCHEMA = (
          'start each observer at the measured joint torque (JointState effort), as if that '
          'torque had been holding the arm still; false or no effort: start at zero',
          read_only=True),
+    # identification excitation added to the motor torque (dob_controller.excitation)
+    Spec('{joint}.excitation.type', STRING, 'none', 'identification excitation: '
+         + '|'.join(EXCITATION_TYPES)),
+    Spec('{joint}.excitation.amplitude', DOUBLE, 0.0, 'excitation peak torque [N m]',
+         lo=0.0, hi=1.0e4),
+    Spec('{joint}.excitation.band_lo', DOUBLE, 1.0, 'lowest excited frequency [rad/s]',
+         lo=1.0e-3, hi=1.0e5),
+    Spec('{joint}.excitation.band_hi', DOUBLE, 100.0, 'highest excited frequency [rad/s]',
+         lo=1.0e-3, hi=1.0e5),
+    Spec('{joint}.excitation.duration', DOUBLE, 10.0, 'excitation active time from its '
+         'start (chirp sweep time) [s]', lo=1.0e-3, hi=1.0e6),
+    Spec('{joint}.excitation.start_time', DOUBLE, 0.0, 'excitation start from controller '
+         'start [s]', lo=0.0, hi=1.0e9),
+    Spec('{joint}.excitation.period', DOUBLE, 10.0, 'multisine period [s] (resolution '
+         '2 pi/period)', lo=1.0e-2, hi=1.0e4),
+    Spec('{joint}.excitation.phases', STRING, 'schroeder', 'multisine phases: '
+         + '|'.join(PHASE_TYPES)),
+    Spec('{joint}.excitation.seed', DOUBLE, 0.0, 'seed of random multisine phases '
+         '(integer)', lo=0.0, hi=2.0 ** 31),
+    Spec('{joint}.excitation.harmonics', STRING, 'all', 'multisine lines on all or only the '
+         'odd harmonics of 2 pi/period (odd: no bias from 2nd-order distortion)'),
 )
 
 #: Largest order of a Q-filter polynomial accepted (numerator or denominator degree).
@@ -490,6 +513,7 @@ def validate_params(params, request=None, staged=None):
     if dt is not None and _is_number(timeout) and timeout < 2.0 * dt:
         reasons.append(f'state_timeout = {timeout!r} s is shorter than two control periods '
                        f'({2.0 * dt:g} s)')
+    reasons += validate_excitation_params(params, joints)
     active = params.get('active_profile', '')
     if isinstance(active, str) and active:
         if active not in profiles:
@@ -610,7 +634,8 @@ def control_law_from_params(params):
                    _joint_array(params, 'disturbance_limit'))
     return ControlLaw(_joint_array(params, 'kp'), _joint_array(params, 'kd'), bank,
                       reference_from_params(params), _joint_array(params, 'torque_limit'),
-                      dob_enabled=bool(params.get('dob_enabled', True)))
+                      dob_enabled=bool(params.get('dob_enabled', True)),
+                      excitation=excitation_from_params(params))
 
 
 def apply_params(law, params):
@@ -623,6 +648,7 @@ def apply_params(law, params):
     """
     law.set_gains(_joint_array(params, 'kp'), _joint_array(params, 'kd'))
     law.set_reference(reference_from_params(params))
+    law.set_excitation(excitation_from_params(params))
     filters = filters_from_params(params)
     j_n = _joint_array(params, 'nominal_inertia')
     b_n = _joint_array(params, 'nominal_damping')
