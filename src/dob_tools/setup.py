@@ -15,6 +15,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/config/design', glob('config/design/*.yaml')),
+        ('share/' + package_name + '/config/experiments', glob('config/experiments/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -29,6 +30,7 @@ setup(
             'recorder_node = dob_tools.recorder_node:main',
             'set_profile = dob_tools.set_profile:main',
             'analyse_experiments = dob_tools.analysis_cli:main',
+            'run_experiments = dob_tools.experiments.runner:main',
         ],
     },
 )

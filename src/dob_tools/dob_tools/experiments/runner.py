@@ -1,0 +1,625 @@
+# dob_tools/experiments/runner.py - console script `run_experiments`: execute experiment files.
+"""Run the experiments of one or more experiment files as ROS processes, recorded as MCAP bags.
+
+Usage::
+
+    run_experiments FILE [FILE ...] --out DIR [--set NAME=VALUE] [--jobs N] [--only NAME]
+                    [--rate HZ] [--timing lockstep|realtime] [--domain-base ID] [--list]
+
+Every run is executed by a worker process of its own, in a ROS domain of its own
+(``--domain-base`` + index), with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``; ``--jobs N``
+runs N of them side by side (default: the number of cores). A worker starts the recorder, the
+controller and the simulator, each as a process group of its own, and waits for readiness on the
+ROS graph (never on log wording):
+
+1. the recorder's node is in the graph;
+2. the controller's parameter services answer; its live parameters are dumped (GetParameters)
+   into the sidecar, so that the report shows what was actually loaded;
+3. the recorder is subscribed to every topic the controller publishes;
+4. the simulator starts; the worker waits until the recorder is subscribed to every topic the
+   simulator publishes. (In lockstep the simulator re-offers its first state and time stands
+   still until the controller answers; see the package README for what is still needed so that
+   the loop can only start after the recorder has matched the simulator's publishers.)
+5. a ``swap`` runs ``set_profile --at-time``; its exit status is checked (a refused swap fails
+   the run with the controller's reason).
+
+Every exit status is checked: a dead or failing node, a refused swap or a missed readiness
+deadline fails the run with its reason. Each run writes ``DIR/<name>/`` (the bag),
+``DIR/<name>.json`` (the sidecar, JSON: the run's entry, the processes and their arguments and
+exit statuses, the live parameters at start and end, the first stamp and count of every
+recorded topic) and ``DIR/logs/<name>/*.log``; ``DIR/experiments.json`` lists all runs.
+"""
+
+import argparse
+import concurrent.futures
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+from dob_tools.experiments.plan import (controller_args, controller_joints, PlanError,
+                                        recorder_args, simulator_args, simulator_joints)
+from dob_tools.experiments.schema import ExperimentFileError, load_experiment_files
+
+__all__ = ['main', 'run_one']
+
+SIDECAR_FORMAT = 'dob_experiment_sidecar/1'
+CONTROLLER = '/dob_controller'
+SIMULATOR = '/flexible_arm_sim'
+RECORDER = 'recorder'
+#: Topics whose first recorded message must carry the run's first stamp (0 s).
+LOOP_TYPES = ('sensor_msgs/msg/JointState', 'rosgraph_msgs/msg/Clock',
+              'dob_msgs/msg/ControllerState')
+
+
+class RunFailed(Exception):
+    """A run failed; the message is the one-line reason."""
+
+
+# ---------------------------------------------------------------------------------------------
+# Processes
+
+def _executable(package, name):
+    from ament_index_python.packages import get_package_prefix, PackageNotFoundError
+    try:
+        path = os.path.join(get_package_prefix(package), 'lib', package, name)
+    except PackageNotFoundError:
+        raise RunFailed(f'package {package} not found: build the workspace') from None
+    if not os.access(path, os.X_OK):
+        raise RunFailed(f'{path} is not an installed executable: build the workspace')
+    return path
+
+
+class _Proc:
+    """A node as a child process: own process group, own log file, stopped by its PID."""
+
+    def __init__(self, label, argv, log_path):
+        self.label = label
+        self.argv = list(argv)
+        self.log_path = log_path
+        self._log = open(log_path, 'w', encoding='utf-8')
+        env = dict(os.environ, PYTHONUNBUFFERED='1')
+        self.popen = subprocess.Popen(self.argv, stdout=self._log, stderr=subprocess.STDOUT,
+                                      stdin=subprocess.DEVNULL, env=env,
+                                      start_new_session=True)
+        self.started = time.monotonic()
+
+    @property
+    def returncode(self):
+        return self.popen.poll()
+
+    def alive(self):
+        return self.popen.poll() is None
+
+    def last_line(self):
+        """Last line of the log that says something (for a failure reason)."""
+        self._log.flush()
+        try:
+            with open(self.log_path, encoding='utf-8', errors='replace') as f:
+                lines = [ln.strip() for ln in f if ln.strip()]
+        except OSError:
+            return ''
+        return lines[-1] if lines else ''
+
+    def stop(self, sig=signal.SIGINT, timeout=10.0):
+        """Signal by PID, wait, escalate to SIGTERM and SIGKILL; return the exit status."""
+        for s, wait in ((sig, timeout), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
+            if self.popen.poll() is not None:
+                break
+            try:
+                os.kill(self.popen.pid, s)
+            except ProcessLookupError:
+                break
+            try:
+                self.popen.wait(wait)
+            except subprocess.TimeoutExpired:
+                continue
+        code = self.popen.wait()
+        self._log.close()
+        return code
+
+    def record(self):
+        return {'argv': self.argv, 'pid': self.popen.pid, 'exit': self.popen.poll(),
+                'log': self.log_path}
+
+
+# ---------------------------------------------------------------------------------------------
+# Graph readiness
+
+def _wait(predicate, timeout, what, procs, period=0.05):
+    """Poll ``predicate()`` until true; fail on the deadline or when a process died."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        for p in procs:
+            if not p.alive():
+                raise RunFailed(f'{p.label} exited with status {p.returncode} while waiting '
+                                f'for {what}: {p.last_line()}')
+        if time.monotonic() > deadline:
+            raise RunFailed(f'timed out after {timeout:g} s waiting for {what}')
+        time.sleep(period)
+
+
+def _split(fqn):
+    ns, _, name = fqn.rpartition('/')
+    return name, ns or '/'
+
+
+def _published_topics(node, fqn):
+    """Non-hidden topics the node ``fqn`` publishes (None while it is not in the graph)."""
+    name, ns = _split(fqn)
+    if (name, ns) not in node.get_node_names_and_namespaces():
+        return None
+    try:
+        pubs = node.get_publisher_names_and_types_by_node(name, ns)
+    except Exception:  # noqa: B902 - the node left the graph between the two calls
+        return None
+    return sorted(t for t, _ in pubs if not any(p.startswith('_') for p in t.split('/')))
+
+
+def _recorder_missing(node, topics):
+    """Topics of ``topics`` the recorder has no subscription on yet."""
+    return [t for t in topics
+            if not any(s.node_name == RECORDER for s in node.get_subscriptions_info_by_topic(t))]
+
+
+def _wait_recorded(node, fqn, procs, timeout):
+    """Wait until the recorder is subscribed to every topic ``fqn`` publishes; return them."""
+    state = {}
+
+    def ready():
+        topics = _published_topics(node, fqn)
+        if not topics:
+            return False
+        state['topics'] = topics
+        state['missing'] = _recorder_missing(node, topics)
+        return not state['missing']
+
+    try:
+        _wait(ready, timeout, f'the recorder to subscribe to the topics of {fqn}', procs)
+    except RunFailed as err:
+        if state.get('missing'):
+            raise RunFailed(f'{err} (missing {state["missing"]})') from None
+        raise
+    return state['topics']
+
+
+def _dump_parameters(node, fqn, timeout=20.0):
+    """Every parameter of ``fqn`` through its ListParameters / GetParameters services."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import parameter_value_to_python
+    from rclpy.parameter_client import AsyncParameterClient
+
+    client = AsyncParameterClient(node, fqn)
+    if not client.wait_for_services(timeout_sec=timeout):
+        raise RunFailed(f'no parameter services of {fqn} within {timeout:g} s')
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    fut = client.list_parameters()
+    executor.spin_until_future_complete(fut, timeout_sec=timeout)
+    if not fut.done() or fut.result() is None:
+        raise RunFailed(f'{fqn}: no answer to ListParameters')
+    names = sorted(fut.result().result.names)
+    fut = client.get_parameters(names)
+    executor.spin_until_future_complete(fut, timeout_sec=timeout)
+    executor.remove_node(node)
+    executor.shutdown()
+    if not fut.done() or fut.result() is None:
+        raise RunFailed(f'{fqn}: no answer to GetParameters')
+    out = {}
+    for name, value in zip(names, fut.result().values):
+        v = parameter_value_to_python(value)
+        out[name] = list(v) if hasattr(v, '__len__') and not isinstance(v, str) else v
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# The bag as recorded
+
+def bag_summary(bag_dir):
+    """First header stamp (by reception order) and count of every recorded topic.
+
+    Returns
+    -------
+    dict
+        ``topic -> {'type', 'count', 'first_stamp'}`` (``first_stamp`` [s] or None for types
+        without a stamp).
+    """
+    import glob
+
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    files = sorted(glob.glob(os.path.join(bag_dir, '*.mcap')))
+    if not files:
+        raise RunFailed(f'the recorder wrote no .mcap file into {bag_dir}')
+    out = {}
+    with open(files[0], 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        counts = summary.statistics.channel_message_counts if summary and summary.statistics \
+            else {}
+        channels = summary.channels if summary else {}
+        for cid, ch in channels.items():
+            schema = summary.schemas.get(ch.schema_id)
+            out[ch.topic] = {'type': schema.name if schema else '', 'count': counts.get(cid, 0),
+                             'first_stamp': None}
+        pending = {t for t, v in out.items() if v['count']}
+        for _schema, channel, _message, msg in reader.iter_decoded_messages(
+                log_time_order=True):
+            if channel.topic not in pending:
+                continue
+            pending.discard(channel.topic)
+            stamp = getattr(getattr(msg, 'header', None), 'stamp', None) or getattr(
+                msg, 'clock', None)
+            if stamp is not None:
+                out[channel.topic]['first_stamp'] = stamp.sec + 1e-9 * stamp.nanosec
+            if not pending:
+                break
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# One run (worker process)
+
+def run_one(run, out_dir, domain):
+    """Execute one run in this process's ROS domain; write its sidecar; return it.
+
+    Parameters
+    ----------
+    run : dict
+        A run of :func:`dob_tools.experiments.schema.load_experiment_files`.
+    out_dir : str
+        Output directory: ``<name>/`` bag, ``<name>.json`` sidecar, ``logs/<name>/``.
+    domain : int
+        ROS domain id of this run (also set in the environment by the caller).
+
+    Returns
+    -------
+    dict
+        The sidecar; ``status`` is ``ok`` or ``failed`` with ``reason``.
+    """
+    import shutil
+
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    name = run['name']
+    bag = os.path.join(out_dir, name)
+    logs = os.path.join(out_dir, 'logs', name)
+    car_path = os.path.join(out_dir, f'{name}.json')
+    shutil.rmtree(bag, ignore_errors=True)
+    os.makedirs(logs, exist_ok=True)
+    if os.path.exists(car_path):
+        os.remove(car_path)
+    car = {'format': SIDECAR_FORMAT, 'name': name, 'figure': run['figure'],
+           'profile': run['profile'], 'side': run['side'], 'run': run,
+           'source': run.get('source'), 'domain': domain,
+           'discovery_range': os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE'),
+           'controller_params': run['controller_params'], 'bag': bag, 'status': 'failed',
+           'reason': None, 'processes': {}, 'live_parameters': {}, 'swap_result': None,
+           'topics': {}}
+    t0 = time.monotonic()
+    procs = {}
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node(f'run_experiments_{domain}', context=ctx,
+                             start_parameter_services=False)
+    try:
+        sim_joints = simulator_joints(run)
+        ctl_joints = controller_joints(run)
+        car['joints'] = {'controller': ctl_joints, 'simulator': sim_joints}
+        ctl_argv = [_executable('dob_controller', 'controller_node')] + controller_args(
+            run, ctl_joints)
+        sim_argv = [_executable('flexible_arm_sim', 'sim_node')] + simulator_args(
+            run, sim_joints)
+        rec_argv = [_executable('dob_tools', 'recorder_node')] + recorder_args(bag)
+
+        def start(label, argv):
+            procs[label] = _Proc(label, argv, os.path.join(logs, f'{label}.log'))
+            return procs[label]
+
+        start('recorder', rec_argv)
+        _wait(lambda: (RECORDER, '/') in node.get_node_names_and_namespaces(), 60.0,
+              'the recorder node', list(procs.values()))
+        start('controller', ctl_argv)
+        car['live_parameters']['start'] = _wait_params(node, procs)
+        car['recorded_before_start'] = {'controller': _wait_recorded(
+            node, CONTROLLER, list(procs.values()), 60.0)}
+        start('simulator', sim_argv)
+        car['recorded_before_start']['simulator'] = _wait_recorded(
+            node, SIMULATOR, list(procs.values()), 60.0)
+        if run['swap'] is not None:
+            sw = run['swap']
+            start('set_profile', [_executable('dob_tools', 'set_profile'), '--node',
+                                  CONTROLLER, '--profile', sw['to'], '--at-time',
+                                  repr(float(sw['at'])), '--timeout', '120'])
+        _supervise(run, procs)
+        if 'set_profile' in procs:
+            sp = procs['set_profile']
+            try:
+                sp.popen.wait(30.0)
+            except subprocess.TimeoutExpired:
+                raise RunFailed(f'swap to {run["swap"]["to"]!r} at {run["swap"]["at"]:g} s '
+                                'did not complete before the end of the run') from None
+            car['swap_result'] = {'exit': sp.returncode, 'message': sp.last_line()}
+            if sp.returncode != 0:
+                raise RunFailed(f'swap to {run["swap"]["to"]!r} failed (set_profile exit '
+                                f'{sp.returncode}): {sp.last_line()}')
+        car['live_parameters']['end'] = _dump_parameters(node, CONTROLLER)
+        code = procs['controller'].stop()
+        if code != 0:
+            raise RunFailed(f'controller ended with status {code} on SIGINT: '
+                            f'{procs["controller"].last_line()}')
+        code = procs['recorder'].stop(timeout=30.0)
+        if code != 0:
+            raise RunFailed(f'recorder ended with status {code} on SIGINT: '
+                            f'{procs["recorder"].last_line()}')
+        car['topics'] = bag_summary(bag)
+        car['loop_start'] = _loop_start(car['topics'])
+        car['status'] = 'ok'
+    except RunFailed as err:
+        car['reason'] = str(err)
+    except PlanError as err:
+        car['reason'] = str(err)
+    except KeyboardInterrupt:
+        car['reason'] = 'interrupted'
+    except Exception as err:  # noqa: B902 - an internal error still writes the sidecar
+        car['reason'] = f'runner error: {type(err).__name__}: {err}'
+    finally:
+        for p in procs.values():
+            if p.alive():
+                p.stop()
+        car['processes'] = {k: p.record() for k, p in procs.items()}
+        car['wall_s'] = time.monotonic() - t0
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        with open(car_path, 'w', encoding='utf-8') as f:
+            json.dump(car, f, indent=1, default=str)
+    return car
+
+
+def _wait_params(node, procs):
+    """The controller's live parameters once its services answer (it may still refuse)."""
+    procs_list = list(procs.values())
+    _wait(lambda: _published_topics(node, CONTROLLER) is not None, 60.0,
+          'the controller node', procs_list)
+    return _dump_parameters(node, CONTROLLER, timeout=60.0)
+
+
+def _supervise(run, procs):
+    """Wait for the simulator to end the run; fail if any node dies or the run stalls."""
+    limit = 120.0 + 20.0 * float(run['duration'])
+    deadline = time.monotonic() + limit
+    sim = procs['simulator']
+    while sim.alive():
+        for label in ('controller', 'recorder'):
+            p = procs[label]
+            if not p.alive():
+                raise RunFailed(f'{label} died (status {p.returncode}) during the run: '
+                                f'{p.last_line()}')
+        sp = procs.get('set_profile')
+        if sp is not None and not sp.alive() and sp.returncode != 0:
+            raise RunFailed(f'swap to {run["swap"]["to"]!r} failed (set_profile exit '
+                            f'{sp.returncode}): {sp.last_line()}')
+        if time.monotonic() > deadline:
+            raise RunFailed(f'the simulator did not end the run within {limit:g} s wall')
+        time.sleep(0.2)
+    if sim.returncode != 0:
+        raise RunFailed(f'simulator ended with status {sim.returncode}: {sim.last_line()}')
+
+
+def _loop_start(topics):
+    """Whether every loop topic's first recorded message has the run's first stamp (0 s)."""
+    loop = {t: v['first_stamp'] for t, v in topics.items()
+            if v['type'] in LOOP_TYPES and v['count']}
+    late = {t: s for t, s in loop.items() if s is None or s > 0.0}
+    return {'complete': bool(loop) and not late, 'first_stamps': loop, 'late': late}
+
+
+# ---------------------------------------------------------------------------------------------
+# Scheduling
+
+def _worker_main(plan_path):
+    with open(plan_path, encoding='utf-8') as f:
+        plan = json.load(f)
+    car = run_one(plan['run'], plan['out'], plan['domain'])
+    if car['status'] != 'ok':
+        print(f'{car["name"]}: {car["reason"]}', file=sys.stderr)
+        return 1
+    return 0
+
+
+def _domain(base, index):
+    return (base - 1 + index) % 232 + 1
+
+
+class _Scheduler:
+    """Run workers side by side; forward SIGINT/SIGTERM to them by PID."""
+
+    def __init__(self, runs, out, jobs, domain_base):
+        self.runs, self.out, self.jobs, self.base = runs, out, jobs, domain_base
+        self.lock = threading.Lock()
+        self.live = {}
+        self.stopping = False
+        self.done = 0
+
+    def _one(self, index, run):
+        domain = _domain(self.base, index)
+        plan = os.path.join(self.out, 'logs', run['name'], 'plan.json')
+        os.makedirs(os.path.dirname(plan), exist_ok=True)
+        with open(plan, 'w', encoding='utf-8') as f:
+            json.dump({'run': run, 'out': self.out, 'domain': domain}, f, indent=1)
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+                   PYTHONUNBUFFERED='1')
+        env.pop('ROS_LOCALHOST_ONLY', None)
+        env.pop('ROS_STATIC_PEERS', None)
+        t0 = time.monotonic()
+        with self.lock:
+            if self.stopping:
+                return {'name': run['name'], 'status': 'failed', 'reason': 'interrupted'}
+            print(f'   start {run["name"]} (domain {domain})', flush=True)
+            proc = subprocess.Popen(
+                [sys.executable, '-m', 'dob_tools.experiments.runner', '--worker', plan],
+                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                start_new_session=True)
+            self.live[proc.pid] = proc
+        output = proc.communicate()[0]
+        with self.lock:
+            del self.live[proc.pid]
+            self.done += 1
+            done = self.done
+        car_path = os.path.join(self.out, f'{run["name"]}.json')
+        try:
+            with open(car_path, encoding='utf-8') as f:
+                car = json.load(f)
+        except (OSError, ValueError):
+            car = {'status': 'failed', 'reason': f'worker exit {proc.returncode}, no sidecar: '
+                                                 + (output.strip().splitlines() or [''])[-1]}
+        wall = time.monotonic() - t0
+        status = 'ok' if car.get('status') == 'ok' and proc.returncode == 0 else 'failed'
+        note = ''
+        if status == 'ok' and not car.get('loop_start', {}).get('complete', False):
+            note = f' (first stamps late: {car.get("loop_start", {}).get("late")})'
+        print(f'   [{done}/{len(self.runs)}] {run["name"]}: '
+              f'{status if status == "ok" else "FAILED: " + str(car.get("reason"))} '
+              f'({wall:.0f} s wall){note}', flush=True)
+        return {'name': run['name'], 'status': status, 'reason': car.get('reason'),
+                'domain': domain, 'wall_s': wall, 'sidecar': car_path}
+
+    def interrupt(self, signum, _frame):
+        with self.lock:
+            self.stopping = True
+            for pid in list(self.live):
+                try:
+                    os.kill(pid, signal.SIGINT)
+                except ProcessLookupError:
+                    pass
+
+    def run(self):
+        with concurrent.futures.ThreadPoolExecutor(max_workers=self.jobs) as pool:
+            futures = [pool.submit(self._one, i, r) for i, r in enumerate(self.runs)]
+            return [f.result() for f in futures]
+
+
+def main(argv=None):
+    """Entry point of ``run_experiments``; returns the exit status.
+
+    0: every run ok; 1: a run failed (its reason is printed); 2: bad arguments or a malformed
+    experiment file (one line per problem); 130: interrupted.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ['--worker'] and len(argv) == 2:
+        return _worker_main(argv[1])
+    parser = argparse.ArgumentParser(prog='run_experiments',
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument('files', nargs='+', help='experiment files (dob_experiments/1)')
+    parser.add_argument('--out', help='output directory (bags, sidecars, logs)')
+    parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                        help='value of ${NAME} in the files (e.g. design_dir=results/design)')
+    parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1,
+                        help='runs side by side, each in its own ROS domain (default: cores)')
+    parser.add_argument('--only', action='append', default=[], metavar='NAME',
+                        help='run only these runs (repeatable)')
+    parser.add_argument('--rate', type=float, default=None, help='rate_hz of every run')
+    parser.add_argument('--timing', choices=('lockstep', 'realtime'), default=None,
+                        help='timing of every run')
+    parser.add_argument('--domain-base', type=int, default=None,
+                        help='ROS domain of the first run; run i gets base + i (default: '
+                             '$ROS_DOMAIN_ID, else 100)')
+    parser.add_argument('--list', action='store_true', help='print the runs and exit')
+    args = parser.parse_args(argv)
+    variables = {}
+    for item in args.set:
+        key, sep, value = item.partition('=')
+        if not sep or not key:
+            print(f'run_experiments: error: --set {item!r}: expected NAME=VALUE',
+                  file=sys.stderr)
+            return 2
+        variables[key] = value
+    if args.jobs < 1:
+        print(f'run_experiments: error: --jobs must be >= 1, got {args.jobs}', file=sys.stderr)
+        return 2
+    if args.rate is not None and not 1.0 <= args.rate <= 20000.0:
+        print(f'run_experiments: error: --rate must be in [1, 20000] Hz, got {args.rate:g}',
+              file=sys.stderr)
+        return 2
+    try:
+        doc = load_experiment_files(args.files, variables)
+    except ExperimentFileError as err:
+        for line in err.problems:
+            print(f'run_experiments: error: {line}', file=sys.stderr)
+        return 2
+    runs = doc['runs']
+    if args.only:
+        names = {r['name'] for r in runs}
+        unknown = [n for n in args.only if n not in names]
+        if unknown:
+            print(f'run_experiments: error: --only {", ".join(unknown)}: no such run '
+                  f'(runs: {", ".join(sorted(names))})', file=sys.stderr)
+            return 2
+        runs = [r for r in runs if r['name'] in args.only]
+    for r in runs:
+        if args.rate is not None:
+            r['rate_hz'] = args.rate
+        if args.timing is not None:
+            r['timing'] = args.timing
+    if args.list:
+        for r in runs:
+            print(f'{r["name"]}: figure {r["figure"]}, profile {r["profile"]}, '
+                  f'{r["duration"]:g} s, {r["timing"]} at {r["rate_hz"]:g} Hz, '
+                  f'params {", ".join(r["controller_params"])}')
+        return 0
+    if not args.out:
+        print('run_experiments: error: --out DIR is required', file=sys.stderr)
+        return 2
+    missing = sorted({p for r in runs for p in r['controller_params'] if not os.path.isfile(p)})
+    if missing:
+        print(f'run_experiments: error: parameter file(s) not found: {", ".join(missing)}',
+              file=sys.stderr)
+        return 2
+    base = args.domain_base
+    if base is None:
+        try:
+            base = int(os.environ.get('ROS_DOMAIN_ID', '100'))
+        except ValueError:
+            base = 100
+    if not 0 <= base <= 232:
+        print(f'run_experiments: error: --domain-base must be in 0..232, got {base}',
+              file=sys.stderr)
+        return 2
+    out = os.path.abspath(args.out)
+    os.makedirs(out, exist_ok=True)
+    jobs = min(args.jobs, len(runs))
+    print(f'run_experiments: {len(runs)} run(s) from {", ".join(doc["sources"])}, {jobs} side by '
+          f'side, ROS domains {_domain(base, 0)}..{_domain(base, len(runs) - 1)}, '
+          f'output {out}', flush=True)
+    sched = _Scheduler(runs, out, jobs, base)
+    old = {s: signal.signal(s, sched.interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
+    t0 = time.monotonic()
+    try:
+        results = sched.run()
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    wall = time.monotonic() - t0
+    with open(os.path.join(out, 'experiments.json'), 'w', encoding='utf-8') as f:
+        json.dump({'format': 'dob_experiment_index/1', 'sources': doc['sources'], 'jobs': jobs,
+                   'wall_s': wall, 'runs': results}, f, indent=1)
+    failed = [r for r in results if r['status'] != 'ok']
+    print(f'run_experiments: {len(results) - len(failed)}/{len(results)} ok in {wall:.0f} s '
+          f'wall ({jobs} side by side)', flush=True)
+    if sched.stopping:
+        return 130
+    for r in failed:
+        print(f'run_experiments: {r["name"]} failed: {r["reason"]}', file=sys.stderr)
+    return 1 if failed else 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
