@@ -3,13 +3,16 @@
 
 Each experiment is a rosbag2-style MCAP bag directory ``<out>/<name>/`` with the topic
 ``/dob_controller/controller_state`` (``dob_msgs/msg/ControllerState``) and a JSON sidecar
-``<out>/<name>.json`` written by the runner. The bags are decoded with the schema they embed
-(:func:`mcap_ros2.reader.read_ros2_messages`), so no ROS installation is needed.
+``<out>/<name>.json`` written by ``run_experiments`` (format ``dob_experiment_sidecar/1``: the
+run's entry of the experiment file, the live controller parameters, process exit statuses). The
+bags are decoded with the schema they embed (:func:`mcap_ros2.reader.read_ros2_messages`), so no
+ROS installation is needed.
 
-Metrics are plain functions over numpy arrays: :func:`steady_state_amplitude` (Figs. 9 and 10),
-:func:`step_max_deviation` (Fig. 11) and :func:`swap_analysis` (the profile swap run).
-:func:`analyse` applies them to every sidecar found, forms the binomial / optimal ratios and
-compares them with the paper; :func:`linear_step_bound` gives an independent bound from the
+Metrics are plain functions over numpy arrays: :func:`steady_state_amplitude`,
+:func:`step_max_deviation` and :func:`swap_analysis`. :func:`analyse` applies to every run the
+metrics its own entry names (``metrics:``; never a figure-name rule), keys the results by run
+name, refuses metrics over a gap in the recorded controller state, pairs the binomial and
+optimal run of each ``compare`` group and compares them with the paper; :func:`linear_step_bound` gives an independent bound from the
 linear nominal loop; :func:`write_report` writes ``report.md``, ``results.json`` and the figures.
 """
 
@@ -21,16 +24,12 @@ import os
 import numpy as np
 
 __all__ = [
-    'CONTROLLER_STATE_TOPIC', 'PAPER', 'TABLE_B1', 'analyse', 'find_mcap', 'format_table',
-    'linear_step_bound', 'load_controller_state', 'load_sidecars', 'step_max_deviation',
+    'AnalysisError', 'CONTROLLER_STATE_TOPIC', 'PAPER', 'TABLE_B1', 'analyse', 'find_mcap',
+    'format_table', 'linear_step_bound', 'run_prediction', 'load_controller_state', 'load_sidecars', 'step_max_deviation',
     'steady_state_amplitude', 'swap_analysis', 'write_report',
 ]
 
 CONTROLLER_STATE_TOPIC = '/dob_controller/controller_state'
-
-#: Frequencies of the paper's excitations [rad/s]: Fig. 9 reference, Fig. 10 disturbance.
-REFERENCE_FREQ = 0.4
-DISTURBANCE_FREQ = 0.5
 
 #: Relative difference from the paper above which a measured value is flagged.
 TOLERANCE = 0.2
@@ -138,8 +137,53 @@ def load_controller_state(bag_dir, topic=CONTROLLER_STATE_TOPIC):
     return out
 
 
+class AnalysisError(ValueError):
+    """Bad input of the analysis (missing directory, no experiment, malformed sidecar)."""
+
+
+SIDECAR_FORMAT = 'dob_experiment_sidecar/1'
+_METRIC_FIELDS = {'amplitude': ('frequency', 'periods'), 'max_deviation': ('t_step',),
+                  'swap': ('frequency', 'window')}
+
+
+def _check_sidecar(path, car):
+    """Raise :class:`AnalysisError` naming ``path`` and the key if ``car`` is malformed."""
+    def bad(key, why):
+        raise AnalysisError(f'{path}: {key}: {why}')
+
+    if car.get('format') != SIDECAR_FORMAT:
+        bad('format', f'must be {SIDECAR_FORMAT!r}, got {car.get("format")!r} (re-run the '
+                      'experiment with run_experiments)')
+    for key in ('name', 'status'):
+        if not isinstance(car.get(key), str) or not car[key]:
+            bad(key, f'must be a non-empty string, got {car.get(key)!r}')
+    run = car.get('run')
+    if not isinstance(run, dict):
+        bad('run', 'must be the run entry (a mapping)')
+    metrics = run.get('metrics')
+    if not isinstance(metrics, list):
+        bad('run.metrics', f'must be a list, got {metrics!r}')
+    for i, m in enumerate(metrics):
+        kind = m.get('type') if isinstance(m, dict) else None
+        if kind not in _METRIC_FIELDS:
+            bad(f'run.metrics[{i}].type', f'must be one of {", ".join(_METRIC_FIELDS)}, got '
+                                          f'{kind!r}')
+        for key in _METRIC_FIELDS[kind]:
+            v = m.get(key)
+            if key == 'periods':
+                if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                    bad(f'run.metrics[{i}].periods', f'must be an integer >= 1, got {v!r}')
+            elif isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                    or v < 0 or (key != 't_step' and v == 0):
+                bad(f'run.metrics[{i}].{key}', f'must be a finite number > 0, got {v!r}')
+        if kind == 'swap' and not isinstance(run.get('swap'), dict):
+            bad('run.swap', 'a swap metric needs the swap of the run')
+    if car['name'] != os.path.splitext(os.path.basename(path))[0]:
+        bad('name', f'{car["name"]!r} does not match the file name')
+
+
 def load_sidecars(out_dir):
-    """Return the runner's sidecars of ``out_dir`` (JSON files with ``name`` and ``figure``).
+    """Return the sidecars of ``run_experiments`` in ``out_dir``, sorted by run name.
 
     Parameters
     ----------
@@ -149,17 +193,42 @@ def load_sidecars(out_dir):
     Returns
     -------
     list of dict
-        Sidecars sorted by file name; other JSON files (``results.json``) are skipped.
+        One sidecar per run; JSON files that are not sidecars (``results.json``,
+        ``experiments.json``) are skipped.
+
+    Raises
+    ------
+    AnalysisError
+        If ``out_dir`` does not exist or holds no sidecar, or a sidecar is malformed (names the
+        file and the key).
     """
+    if not os.path.isdir(out_dir):
+        raise AnalysisError(f'{out_dir}: no such directory')
     cars = []
     for path in sorted(glob.glob(os.path.join(out_dir, '*.json'))):
+        stem = os.path.splitext(path)[0]
         try:
-            with open(path) as f:
+            with open(path, encoding='utf-8') as f:
                 car = json.load(f)
-        except (OSError, ValueError):
+        except OSError as err:
+            raise AnalysisError(f'{path}: cannot read: {err.strerror}') from None
+        except ValueError as err:
+            if os.path.isdir(stem):
+                raise AnalysisError(f'{path}: not JSON: {err}') from None
             continue
-        if isinstance(car, dict) and 'name' in car and 'figure' in car:
-            cars.append(car)
+        if not isinstance(car, dict):
+            if os.path.isdir(stem):
+                raise AnalysisError(f'{path}: must be a JSON object (a sidecar)')
+            continue
+        if not str(car.get('format', '')).startswith('dob_experiment_sidecar') and not (
+                os.path.isdir(stem) and 'name' in car):
+            continue
+        _check_sidecar(path, car)
+        car['_path'] = path
+        cars.append(car)
+    if not cars:
+        raise AnalysisError(f'{out_dir}: no experiment (no sidecar <name>.json of '
+                            'run_experiments)')
     return cars
 
 
@@ -356,51 +425,6 @@ def linear_step_bound(J_n, B_n, kp, kd, q_num, q_den, step=1.0, t_end=30.0, n=30
     return {'peak': float(abs(y[k])), 't_peak': float(t[k]), 'pd_static': step / kp}
 
 
-def _controller_params(path):
-    """Per-joint gains, nominal model and binomial cutoffs from a controller parameter YAML.
-
-    Parameters
-    ----------
-    path : str or None
-        ``ros__parameters`` file of the controller (the sidecar's ``controller_params``).
-
-    Returns
-    -------
-    dict
-        ``kp``, ``kd``, ``J_n``, ``B_n``, ``binomial_cutoffs``: joint name -> value; empty
-        when the file is absent or unreadable.
-    """
-    import yaml
-
-    if not path or not os.path.isfile(path):
-        return {}
-    try:
-        with open(path) as f:
-            doc = yaml.safe_load(f) or {}
-    except (OSError, yaml.YAMLError):
-        return {}
-    params = {}
-    for node in doc.values():
-        if isinstance(node, dict) and isinstance(node.get('ros__parameters'), dict):
-            params.update(node['ros__parameters'])
-    out = {}
-    names = {'kp': 'kp', 'kd': 'kd', 'nominal_inertia': 'J_n', 'nominal_damping': 'B_n'}
-    for joint in params.get('joints', []):
-        for src, dst in names.items():
-            if f'{joint}.{src}' in params:
-                out.setdefault(dst, {})[joint] = float(params[f'{joint}.{src}'])
-        for prof in params.get('profiles', []):
-            num = params.get(f'profile.{prof}.{joint}.q_num')
-            den_p = params.get(f'profile.{prof}.{joint}.q_den')
-            if num and den_p:
-                out.setdefault('filters', {}).setdefault(prof, {})[joint] = (
-                    [float(v) for v in num], [float(v) for v in den_p])
-        den = params.get(f'profile.binomial.{joint}.q_den')
-        if den and len(den) == 4:
-            out.setdefault('binomial_cutoffs', {})[joint] = float(den[1]) / float(den[0]) / 3
-    return out
-
-
 def _bounds(joints, sidecar):
     """Linear-model bounds per joint for the binomial and optimal filters of the paper."""
     out = {}
@@ -424,94 +448,133 @@ def _bounds(joints, sidecar):
     return out
 
 
-def deployed_predictions(joints, filters, posture_q2=0.0):
-    """Linear predictions of Figs. 10-11 for the loop the controller runs.
+def run_prediction(sidecar, posture_q2=0.0):
+    """Linear prediction of a run's first metric for the filters it actually loaded.
 
-    Two-mass joint of eq. (19) at the link inertia of the posture (the experiments hold
-    ``q = 0``), PD with D on the motor velocity, observer on the motor velocity
-    (:func:`dob_controller.loop_analysis.disturbance_response`): the amplitude of the error for
-    a 1 N m sinusoid at 0.5 rad/s and the peak error after a 1 N m step, at the link side and
-    at the motor side, per profile.
-
-    Parameters
-    ----------
-    joints : list of str
-        Joint names, in the order of the paper's joints (Tables B-I, C-I).
-    filters : dict
-        ``{profile: {joint: (num, den)}}``.
-    posture_q2 : float
-        Elbow angle of the posture [rad].
+    Two-mass joint of eq. (19) at the link inertia of the posture (the runs hold ``q = 0``),
+    PD with D on the motor velocity, observer on the motor velocity
+    (:func:`dob_controller.loop_analysis.disturbance_response`), with the live filter of the
+    run's active profile at start (``live_parameters.start``). Only for runs whose first metric
+    is ``amplitude`` (one sinusoidal term per joint: ``A |G(j w)|``) or ``max_deviation`` (one
+    step term per joint: ``A max |g_step(t)|``), without a swap.
 
     Returns
     -------
     dict
-        ``{joint: {side: {profile: {'fig10': amplitude, 'fig11': peak}}}}`` [rad].
-
+        ``{joint: {'predicted': value [rad], 'J': link inertia}}``; empty if not applicable.
     """
     import control
     from dob_controller.loop_analysis import disturbance_response, PAPER_JOINTS
     from dob_controller.qfilter import QFilter
 
+    run = sidecar['run']
+    dist = run.get('disturbance')
+    metrics = run.get('metrics') or []
+    if not dist or not metrics or run.get('swap') or metrics[0]['type'] not in (
+            'amplitude', 'max_deviation'):
+        return {}
+    kind = 'sinusoid' if metrics[0]['type'] == 'amplitude' else 'step'
+    sim_joints = (sidecar.get('joints') or {}).get('simulator') or []
+    live = (sidecar.get('live_parameters') or {}).get('start') or {}
+    ctl_joints = list(live.get('joints') or [])
     out = {}
     t = np.linspace(0.0, 10.0, 10001)
-    for i, name in enumerate(joints[:len(PAPER_JOINTS)]):
+    for i, name in enumerate(ctl_joints[:len(PAPER_JOINTS)]):
+        terms = [term for term in dist['terms']
+                 if term['joint'] == '*' or term['joint'] == name
+                 or (isinstance(term['joint'], int) and term['joint'] < len(sim_joints)
+                     and sim_joints[term['joint']] == name)]
+        num, den = live.get(f'{name}.q_num'), live.get(f'{name}.q_den')
+        if len(terms) != 1 or terms[0]['type'] != kind or not num or not den:
+            continue
         jm = PAPER_JOINTS[i]
         J = float(jm.link_inertia(posture_q2, 0.0))
-        for side in ('link', 'motor'):
-            for prof, per_joint in filters.items():
-                if name not in per_joint:
-                    continue
-                q = QFilter(*per_joint[name])
-                G = disturbance_response(jm, J, q, side)
-                amp = float(abs(control.evalfr(G, 0.5j)))
-                peak = float(np.max(np.abs(control.step_response(G, t).outputs)))
-                out.setdefault(name, {}).setdefault(side, {})[prof] = {
-                    'fig10': amp, 'fig11': peak, 'J': J}
+        G = disturbance_response(jm, J, QFilter(num, den), dist['side'])
+        amp = abs(float(terms[0]['amplitude']))
+        if kind == 'sinusoid':
+            value = amp * float(abs(control.evalfr(G, 1j * float(terms[0]['frequency']))))
+        else:
+            value = amp * float(np.max(np.abs(control.step_response(G, t).outputs)))
+        out[name] = {'predicted': value, 'J': J}
     return out
 
 
 # ---------------------------------------------------------------------------------------------
 # Analysis
 
-def _period(sidecar, figure):
-    """Excitation period [s] of an experiment."""
-    if figure == 'fig10' or sidecar.get('disturbance') == 'sine':
-        return 2 * math.pi / float(sidecar.get('disturbance_freq', DISTURBANCE_FREQ))
-    return 2 * math.pi / float(sidecar.get('reference_freq', REFERENCE_FREQ))
+def _gaps(t, rate_hz):
+    """Missing samples in a stream that should have one sample per ``1/rate_hz``."""
+    if t.size < 2 or not rate_hz:
+        return {'gaps': 0, 'missing': 0}
+    steps = np.round(np.diff(t) * float(rate_hz)).astype(int)
+    big = steps[steps > 1]
+    return {'gaps': int(big.size), 'missing': int(np.sum(big - 1))}
 
 
-def _analyse_one(sidecar, data):
-    """Metrics per joint of one experiment."""
-    figure = sidecar.get('figure')
-    exp = {k: sidecar.get(k) for k in ('name', 'figure', 'profile', 'side', 'disturbance',
-                                       'step_time', 'duration', 'rate_hz', 'swap_at',
-                                       'swap_to')}
-    exp['binomial_cutoffs'] = sidecar.get('binomial_cutoffs')
-    exp['joints'] = {}
+def _deployed(live):
+    """Active profile and live filter per joint from a parameter dump."""
+    if not live:
+        return None
+    joints = list(live.get('joints') or [])
+    return {'active_profile': live.get('active_profile'),
+            'filters': {j: {'num': live.get(f'{j}.q_num'), 'den': live.get(f'{j}.q_den')}
+                        for j in joints}}
+
+
+def _metric(m, data, run):
+    """Per-joint values of one metric entry of the run."""
+    out = {}
+    for n in data['joints']:
+        if m['type'] == 'amplitude':
+            out[n] = steady_state_amplitude(data['t'], data['error'][n],
+                                            2 * math.pi / float(m['frequency']),
+                                            int(m.get('periods', 1)))
+        elif m['type'] == 'max_deviation':
+            out[n] = step_max_deviation(data['t'], data['error'][n], float(m['t_step']))
+        elif m['type'] == 'swap':
+            out[n] = swap_analysis(data['t'], data['error'][n], data['tau'][n],
+                                   data['d_hat'][n], float(run['swap']['at']),
+                                   2 * math.pi / float(m['frequency']),
+                                   profiles=data['active_profile'],
+                                   window=float(m.get('window', 1.0)))
+    return out
+
+
+def _base(car):
+    """The fields of a sidecar every result carries."""
+    run = car['run']
+    cmp_ = run.get('compare') or {}
+    return {'name': car['name'], 'figure': run.get('figure'), 'profile': run.get('profile'),
+            'side': run.get('side'), 'description': run.get('description'),
+            'group': cmp_.get('group'), 'filter': cmp_.get('filter'),
+            'duration': run.get('duration'), 'rate_hz': run.get('rate_hz'),
+            'timing': run.get('timing'), 'swap': run.get('swap'),
+            'metric': (run.get('metrics') or [{}])[0].get('type'),
+            'controller_params': car.get('controller_params'),
+            'deployed': {k: _deployed(v)
+                         for k, v in (car.get('live_parameters') or {}).items()},
+            'step_times': [float(m['t_step']) for m in run.get('metrics') or []
+                           if m.get('type') == 'max_deviation'],
+            'loop_start': car.get('loop_start'), 'sidecar': car.get('_path'), 'joints': {},
+            'metrics': {}}
+
+
+def _analyse_one(car, data):
+    """Metrics of one run, as its entry asks."""
+    run = car['run']
+    exp = _base(car)
     exp['samples'] = int(data['t'].size)
-    profiles = sorted(set(data['active_profile']))
-    exp['active_profiles'] = profiles
-    if figure in ('fig9', 'fig10'):
-        exp['metric'] = 'amplitude'
-        exp['period'] = _period(sidecar, figure)
-        for n in data['joints']:
-            exp['joints'][n] = steady_state_amplitude(data['t'], data['error'][n], exp['period'])
-    elif figure == 'fig11':
-        exp['metric'] = 'max_deviation'
-        t_step = float(sidecar.get('step_time', 20.0))
-        for n in data['joints']:
-            exp['joints'][n] = step_max_deviation(data['t'], data['error'][n], t_step)
-    elif figure == 'swap':
-        exp['metric'] = 'swap'
-        exp['period'] = _period(sidecar, figure)
-        swap_at = sidecar.get('swap_at')
-        swap_at = float(swap_at) if swap_at is not None else 0.5 * float(data['t'][-1])
-        for n in data['joints']:
-            exp['joints'][n] = swap_analysis(data['t'], data['error'][n], data['tau'][n],
-                                             data['d_hat'][n], swap_at, exp['period'],
-                                             profiles=data['active_profile'])
-    else:
-        exp['metric'] = None
+    exp['active_profiles'] = sorted(set(data['active_profile']))
+    exp['gaps'] = _gaps(data['t'], run.get('rate_hz'))
+    if exp['gaps']['missing']:
+        raise ValueError(f'{exp["gaps"]["missing"]} controller_state samples missing in '
+                         f'{exp["gaps"]["gaps"]} gap(s) of the bag: metrics refused')
+    for k, m in enumerate(run.get('metrics') or []):
+        values = _metric(m, data, run)
+        exp['metrics'][m['type'] if m['type'] not in exp['metrics'] else f'{m["type"]}_{k}'] = \
+            values
+        if k == 0:
+            exp['joints'] = values
     return exp
 
 
@@ -521,25 +584,27 @@ def _rel(measured, paper):
 
 
 def _compare(experiments):
-    """Binomial / optimal rows per figure, joint and side, with paper values and flags."""
+    """Binomial / optimal rows per comparison group and joint, with paper values and flags."""
     rows = []
     groups = {}
-    for exp in experiments:
-        if exp.get('figure') in PAPER and exp.get('profile') in PROFILES and 'error' not in exp:
-            key = (exp['figure'], exp.get('side'))
-            groups.setdefault(key, {})[exp['profile']] = exp
-    for (figure, side), pair in sorted(groups.items(), key=lambda kv: (kv[0][0],
-                                                                       str(kv[0][1]))):
-        paper = PAPER[figure]
-        metric = paper['metric']
+    for exp in experiments.values():
+        if exp.get('group') and exp.get('filter') in PROFILES:
+            groups.setdefault(exp['group'], {})[exp['filter']] = exp
+    for group, pair in sorted(groups.items()):
+        first = next(iter(pair.values()))
+        figure, side, metric = first.get('figure'), first.get('side'), first.get('metric')
+        paper = PAPER.get(figure, {})
         names = []
         for exp in pair.values():
             names += [n for n in exp['joints'] if n not in names]
         for i, n in enumerate(names):
-            row = {'figure': figure, 'side': side, 'joint': n, 'metric': metric}
+            row = {'group': group, 'figure': figure, 'side': side, 'joint': n,
+                   'metric': metric}
             for prof in PROFILES:
                 exp = pair.get(prof)
-                val = exp['joints'].get(n, {}).get(metric) if exp else None
+                row[f'{prof}_run'] = exp['name'] if exp else None
+                val = (exp['joints'].get(n, {}).get(metric)
+                       if exp and 'error' not in exp and exp.get('metric') == metric else None)
                 row[prof] = val
                 row[f'paper_{prof}'] = (paper[prof][i] if prof in paper and i < len(paper[prof])
                                         else None)
@@ -565,62 +630,93 @@ def _compare(experiments):
     return rows
 
 
+def _params_summary(live):
+    """Gains, nominal model, binomial cutoffs and profile filters from a parameter dump."""
+    out = {}
+    names = {'kp': 'kp', 'kd': 'kd', 'nominal_inertia': 'J_n', 'nominal_damping': 'B_n'}
+    for joint in live.get('joints') or []:
+        for src, dst in names.items():
+            if live.get(f'{joint}.{src}') is not None:
+                out.setdefault(dst, {})[joint] = float(live[f'{joint}.{src}'])
+        for prof in live.get('profiles') or []:
+            num = live.get(f'profile.{prof}.{joint}.q_num')
+            den = live.get(f'profile.{prof}.{joint}.q_den')
+            if num and den:
+                out.setdefault('filters', {}).setdefault(prof, {})[joint] = (
+                    [float(v) for v in num], [float(v) for v in den])
+        den = live.get(f'profile.binomial.{joint}.q_den')
+        if den and len(den) == 4:
+            out.setdefault('binomial_cutoffs', {})[joint] = float(den[1]) / float(den[0]) / 3
+    return out
+
+
 def analyse(out_dir):
-    """Analyse every experiment of ``out_dir`` and compare it with the paper.
+    """Analyse every run of ``out_dir`` (its sidecars and bags) and compare with the paper.
 
     Parameters
     ----------
     out_dir : str
-        Directory of the runner's sidecars ``<name>.json`` and bags ``<name>/``.
+        Directory of the sidecars ``<name>.json`` and bags ``<name>/`` of ``run_experiments``.
 
     Returns
     -------
     dict
-        ``experiments``: per sidecar its fields and ``joints`` -> metric dict (or ``error``);
-        ``comparison``: rows per figure / side / joint with ``binomial``, ``optimal``,
+        ``experiments``: run name -> its fields, ``deployed`` (file list and live filters at
+        start / end, from the controller's parameter services), ``metrics`` (every metric of
+        its entry, per joint), ``joints`` (its first metric) or ``error``;
+        ``comparison``: rows per comparison group and joint with ``binomial``, ``optimal``,
         ``ratio``, paper values and ``flags``; ``linear_bound``: per joint the PD static
-        deflection and the linear nominal peaks for a 1 N m step; ``binomial_cutoffs`` used;
-        ``_series``: the loaded arrays per experiment name (for the plots; not written to JSON).
+        deflection and the linear nominal peaks for a 1 N m step; ``prediction``: run name ->
+        joint -> linear prediction of its first metric; ``binomial_cutoffs`` used;
+        ``_series``: the loaded arrays per run (for the plots; not written to JSON).
+
+    Raises
+    ------
+    AnalysisError
+        If ``out_dir`` does not exist, holds no experiment or a sidecar is malformed.
     """
-    experiments, series = [], {}
-    joints, cutoffs, bound_car = [], {}, None
+    experiments, series, predictions = {}, {}, {}
+    joints, bound_live, first_live = [], None, None
     for car in load_sidecars(out_dir):
-        bag = os.path.join(out_dir, car['name'])
+        name = car['name']
+        if car['status'] != 'ok':
+            exp = _base(car)
+            exp['error'] = f'run failed: {car.get("reason")}'
+            experiments[name] = exp
+            continue
         try:
-            data = load_controller_state(bag)
+            data = load_controller_state(os.path.join(out_dir, name))
         except Exception as exc:  # noqa: B902 - a torn or unfinished bag is reported, not fatal
-            experiments.append({'name': car['name'], 'figure': car.get('figure'),
-                                'profile': car.get('profile'), 'side': car.get('side'),
-                                'error': f'{type(exc).__name__}: {exc}', 'joints': {}})
+            exp = _base(car)
+            exp['error'] = f'{type(exc).__name__}: {exc}'
+            experiments[name] = exp
             continue
         try:
             exp = _analyse_one(car, data)
         except ValueError as exc:
-            exp = {'name': car['name'], 'figure': car.get('figure'),
-                   'profile': car.get('profile'), 'side': car.get('side'), 'error': str(exc),
-                   'joints': {}}
-        experiments.append(exp)
-        series[car['name']] = data
+            exp = _base(car)
+            exp['error'] = str(exc)
+        experiments[name] = exp
+        series[name] = data
         joints += [n for n in data['joints'] if n not in joints]
-        if isinstance(car.get('binomial_cutoffs'), dict):
-            cutoffs.update(car['binomial_cutoffs'])
-        if bound_car is None or car.get('figure') == 'fig11':
-            bound_car = car
-    bound_car = dict(bound_car or {})
-    params = _controller_params(bound_car.get('controller_params'))
-    source = ('sidecar / ' + bound_car['controller_params'] if params
-              else 'sidecar / Table B-I defaults')
-    cutoffs = cutoffs or params.get('binomial_cutoffs') or {}
-    params.update({k: v for k, v in bound_car.items() if k in ('kp', 'Kp', 'kd', 'Kd', 'J_n',
-                                                               'B_n', 'inertia', 'damping')})
-    params['binomial_cutoffs'] = cutoffs or None
+        live = (car.get('live_parameters') or {}).get('start') or {}
+        first_live = first_live or live
+        if bound_live is None and exp.get('metric') == 'max_deviation':
+            bound_live = live
+        if 'error' not in exp:
+            try:
+                predictions[name] = run_prediction(car)
+            except (ValueError, ImportError) as exc:
+                predictions[name] = {'error': str(exc)}
+    params = _params_summary(bound_live or first_live or {})
+    cutoffs = params.get('binomial_cutoffs') or {}
+    source = ('live parameters of the controller (run sidecar)' if params
+              else 'Table B-I defaults')
     return {'out_dir': os.path.abspath(out_dir), 'experiments': experiments,
             'comparison': _compare(experiments), 'joints': joints,
             'binomial_cutoffs': cutoffs or None,
             'linear_bound': _bounds(joints or ['joint1', 'joint2'], params),
-            'deployed_prediction': deployed_predictions(joints or ['joint1', 'joint2'],
-                                                        params.get('filters') or {}),
-            'linear_bound_source': source,
+            'prediction': predictions, 'linear_bound_source': source,
             'tolerance': TOLERANCE, 'paper': PAPER, '_series': series}
 
 
@@ -635,7 +731,7 @@ def _fmt(x, spec='.4g'):
 
 
 def format_table(results):
-    """Markdown table of the paper comparison.
+    """Markdown table of the binomial / optimal comparison groups against the paper.
 
     Parameters
     ----------
@@ -645,16 +741,16 @@ def format_table(results):
     Returns
     -------
     str
-        One row per figure / disturbance side / joint.
+        One row per comparison group and joint.
     """
-    lines = ['| figure | side | joint | metric | binomial [rad] | paper | optimal [rad] | paper '
-             '| ratio b/o | paper ratio | flags |',
-             '|---|---|---|---|---|---|---|---|---|---|---|']
+    lines = ['| group | figure | side | joint | metric | binomial [rad] | paper | optimal [rad] '
+             '| paper | ratio b/o | paper ratio | flags |',
+             '|---|---|---|---|---|---|---|---|---|---|---|---|']
     for r in results['comparison']:
         lines.append(
-            f'| {r["figure"]} | {r["side"] or "-"} | {r["joint"]} | {r["metric"]} '
-            f'| {_fmt(r["binomial"])} | {_fmt(r["paper_binomial"])} | {_fmt(r["optimal"])} '
-            f'| {_fmt(r["paper_optimal"])} | {_fmt(r["ratio"], ".3g")} '
+            f'| {r["group"]} | {r["figure"] or "-"} | {r["side"] or "-"} | {r["joint"]} '
+            f'| {r["metric"]} | {_fmt(r["binomial"])} | {_fmt(r["paper_binomial"])} '
+            f'| {_fmt(r["optimal"])} | {_fmt(r["paper_optimal"])} | {_fmt(r["ratio"], ".3g")} '
             f'| {_fmt(r["paper_ratio"], ".3g")} | {"; ".join(r["flags"]) or "ok"} |')
     return '\n'.join(lines)
 
@@ -674,76 +770,63 @@ def _jsonable(obj):
     return obj
 
 
-def _by(results, figure):
-    """Experiments of a figure that loaded, with their series."""
-    series = results.get('_series', {})
-    return [(e, series[e['name']]) for e in results['experiments']
-            if e.get('figure') == figure and e['name'] in series]
-
-
 def _style(profile):
     """Line style of the paper: binomial dotted, optimal solid."""
     return {'binomial': ':', 'optimal': '-'}.get(profile, '--')
 
 
-def _plot_grid(results, figure, path, title):
-    """Error plots of one figure: rows = joints, columns = disturbance sides."""
+def _plot_grid(results, figure, exps, path):
+    """Error plots of the runs of one figure label: rows = joints, columns = sides."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    exps = _by(results, figure)
-    if not exps:
-        return None
+    series = results['_series']
     joints = results['joints']
-    sides = [s for s in SIDES if any(e.get('side') == s for e, _ in exps)]
-    sides += sorted({str(e.get('side')) for e, _ in exps if e.get('side') not in SIDES})
-    if figure == 'fig9':
-        sides = [None]
+    sides = sorted({str(e.get('side')) for e in exps},
+                   key=lambda s: (s not in SIDES, SIDES.index(s) if s in SIDES else 0, s))
     fig, axes = plt.subplots(len(joints), len(sides), squeeze=False, sharex=True,
                              figsize=(5.5 * len(sides), 3.0 * len(joints)))
     for c, side in enumerate(sides):
         for r, name in enumerate(joints):
             ax = axes[r][c]
-            for exp, data in exps:
-                if side is not None and str(exp.get('side')) != str(side):
+            for exp in exps:
+                data = series[exp['name']]
+                if str(exp.get('side')) != side or name not in data['error']:
                     continue
-                if name in data['error']:
-                    ax.plot(data['t'], data['error'][name], _style(exp.get('profile')),
-                            label=f'{exp.get("profile")} ({exp["name"]})', lw=1.2)
-            if figure == 'fig11' and exps[0][0].get('step_time') is not None:
-                ax.axvline(exps[0][0]['step_time'], color='grey', lw=0.8)
-            where = '' if side is None else f', {side} side'
-            ax.set_title(f'{name}{where}')
+                ax.plot(data['t'], data['error'][name], _style(exp.get('filter')),
+                        label=exp['name'], lw=1.2)
+            steps = {ts for e in exps for ts in e.get('step_times', [])}
+            for ts in steps:
+                ax.axvline(ts, color='grey', lw=0.8)
+            ax.set_title(f'{name}' + ('' if side == 'None' else f', {side} side'))
             ax.set_ylabel('error [rad]')
             ax.grid(True)
             ax.legend(fontsize='small')
         axes[-1][c].set_xlabel('time [s]')
-    fig.suptitle(title)
+    fig.suptitle(f'{figure or "runs without a figure"}: errors')
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
 
 
-def _plot_swap(results, path):
+def _plot_swap(results, exp, path):
     """Error and d_hat around the swap, one column per joint, a vertical line at the switch."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    exps = _by(results, 'swap')
-    if not exps:
-        return None
-    exp, data = exps[0]
+    data = results['_series'][exp['name']]
     joints = data['joints']
     fig, axes = plt.subplots(2, len(joints), squeeze=False, sharex=True,
                              figsize=(5.5 * len(joints), 6.0))
     t = data['t']
+    to = (exp.get('swap') or {}).get('to')
     for c, name in enumerate(joints):
-        m = exp['joints'].get(name, {})
-        ts = m.get('t_switch', exp.get('swap_at') or 0.0)
-        half = exp.get('period') or 10.0
+        m = exp['metrics'].get('swap', {}).get(name, {})
+        ts = m.get('t_switch', (exp.get('swap') or {}).get('at') or 0.0)
+        half = 10.0
         sel = (t >= ts - half) & (t <= ts + half)
         for r, (key, label) in enumerate((('error', 'error [rad]'),
                                           ('d_hat', 'd_hat [N m]'))):
@@ -751,8 +834,7 @@ def _plot_swap(results, path):
             ax.plot(t[sel], data[key][name][sel], lw=1.2, label=key)
             if key == 'd_hat':
                 ax.plot(t[sel], data['tau'][name][sel], lw=0.8, alpha=0.6, label='tau')
-            ax.axvline(ts, color='red', lw=0.9,
-                       label=f'swap to {exp.get("swap_to")} at {ts:.3f} s')
+            ax.axvline(ts, color='red', lw=0.9, label=f'swap to {to} at {ts:.3f} s')
             ax.set_ylabel(label)
             ax.set_title(f'{name}: {key}')
             ax.grid(True)
@@ -765,30 +847,54 @@ def _plot_swap(results, path):
     return path
 
 
+def _filter_text(f):
+    den = f.get('den') if f else None
+    return '-' if not den else '[' + ', '.join(f'{float(v):.6g}' for v in den) + ']'
+
+
 def _report_md(results, figures):
     """Text of report.md."""
     cut = results.get('binomial_cutoffs')
     lb = results['linear_bound']
+    exps = results['experiments']
     lines = ['# DOB experiments vs. Yun & Su (2014), Sec. IV.C', '',
              f'Bags: `{results["out_dir"]}`. Flags: measured value differs from the paper by '
              f'more than {results["tolerance"]:.0%}, or the pattern differs (ratio < 1).', '',
-             'Binomial cutoffs used [rad/s]: '
+             'Binomial cutoffs (live, profile binomial) [rad/s]: '
              + (', '.join(f'{k} = {v:.4g}' for k, v in cut.items()) if cut else
-                'not in the sidecars; Table defaults '
+                'not in the live parameters; Table defaults '
                 + ', '.join(f'{v["binomial_cutoff"]:.4g}' for v in lb.values())), '',
              '## Paper vs measured', '',
-             'Fig. 9 / 10: steady-state amplitude (half peak-to-peak over the last period, '
-             'periods 2*pi/0.4 s and 2*pi/0.5 s). Fig. 11: max |e(t) - e(t_step^-)| after the '
-             'step.', '', format_table(results), '']
+             'Each run names its metric in its entry of the experiment file: amplitude = '
+             'half peak-to-peak over the last period(s) of the excitation; max_deviation = '
+             'max |e(t) - e(t_step^-)| after the step. Rows pair the binomial and optimal run of '
+             'one comparison group.', '', format_table(results), '']
     for fig_key, paper in PAPER.items():
         lines.append(f'- {fig_key}: {paper["note"]}')
-    lines += ['', '## Experiments', '',
-              '| name | figure | profile | side | disturbance | joint | metric | value [rad] '
-              '| max abs / t_max |', '|---|---|---|---|---|---|---|---|---|']
-    for e in results['experiments']:
+    lines += ['', '## Deployed filters (as loaded: the controller\'s parameter services after '
+              'start-up and at the end of the run)', '',
+              '| run | parameter files | active profile start -> end | joint '
+              '| live Q denominator at start | at end |', '|---|---|---|---|---|---|']
+    for name, e in exps.items():
+        dep = e.get('deployed') or {}
+        start, end = dep.get('start') or {}, dep.get('end') or {}
+        files = ', '.join(f'`{p}`' for p in e.get('controller_params') or []) or '-'
+        prof = f'{start.get("active_profile", "-")} -> {end.get("active_profile", "-")}'
+        for j in (start.get('filters') or {'-': None}):
+            lines.append(f'| {name} | {files} | {prof} | {j} '
+                         f'| {_filter_text((start.get("filters") or {}).get(j))} '
+                         f'| {_filter_text((end.get("filters") or {}).get(j))} |')
+            files, prof = '"', '"'
+    lines += ['', '## Runs', '',
+              '| name | figure | profile | side | joint | metric | value [rad] '
+              '| max abs / t_max | first stamps |', '|---|---|---|---|---|---|---|---|---|']
+    for name, e in exps.items():
+        ls = e.get('loop_start') or {}
+        start_txt = ('0 s on every loop topic' if ls.get('complete')
+                     else f'late: {ls.get("late")}' if ls else '-')
         if 'error' in e:
-            lines.append(f'| {e["name"]} | {e.get("figure")} | {e.get("profile")} '
-                         f'| {e.get("side") or "-"} | - | - | - | error: {e["error"]} | - |')
+            lines.append(f'| {name} | {e.get("figure") or "-"} | {e.get("profile")} '
+                         f'| {e.get("side") or "-"} | - | - | error: {e["error"]} | - | - |')
             continue
         for n, m in e['joints'].items():
             if e['metric'] == 'amplitude':
@@ -797,10 +903,10 @@ def _report_md(results, figures):
                 val, extra = m['max_deviation'], f't = {m["t_max"]:.3f} s'
             else:
                 continue
-            lines.append(f'| {e["name"]} | {e["figure"]} | {e["profile"]} '
-                         f'| {e.get("side") or "-"} | {e.get("disturbance")} | {n} '
-                         f'| {e["metric"]} | {val:.4g} | {extra} |')
-    swaps = [e for e in results['experiments'] if e.get('metric') == 'swap']
+            lines.append(f'| {name} | {e.get("figure") or "-"} | {e["profile"]} '
+                         f'| {e.get("side") or "-"} | {n} | {e["metric"]} | {val:.4g} '
+                         f'| {extra} | {start_txt} |')
+    swaps = [e for e in exps.values() if 'swap' in e.get('metrics', {})]
     if swaps:
         lines += ['', '## Profile swap', '',
                   '| name | joint | t_switch [s] | max delta tau at switch [N m] '
@@ -808,7 +914,7 @@ def _report_md(results, figures):
                   '| typical / max before | amplitude before [rad] '
                   '| after [rad] |', '|---|---|---|---|---|---|---|---|---|']
         for e in swaps:
-            for n, m in e['joints'].items():
+            for n, m in e['metrics']['swap'].items():
                 lines.append(
                     f'| {e["name"]} | {n} | {m["t_switch"]:.4f} | {m["tau_jump"]:.4g} '
                     f'| {m["tau_typical"]:.3g} / {m["tau_typical_max"]:.3g} '
@@ -830,7 +936,7 @@ def _report_md(results, figures):
         if r['figure'] == 'fig11':
             fig11.setdefault(r['joint'], []).append(r)
     for i, (n, b) in enumerate(lb.items()):
-        sim = '; '.join(f'{r["side"] or "-"}: {_fmt(r["binomial"])} / {_fmt(r["optimal"])}'
+        sim = '; '.join(f'{r["group"]}: {_fmt(r["binomial"])} / {_fmt(r["optimal"])}'
                         for r in fig11.get(n, [])) or '-'
         pap = PAPER['fig11']
         pap_s, above = '-', '-'
@@ -845,34 +951,28 @@ def _report_md(results, figures):
             f'| {b["binomial_cutoff"]:.4g} | {_fmt(b.get("pd_static"))} '
             f'| {_fmt(b.get("binomial", {}).get("peak"))} '
             f'| {_fmt(b.get("optimal", {}).get("peak"))} | {sim} | {pap_s} | {above} |')
-    pred = results.get('deployed_prediction') or {}
+    pred = {k: v for k, v in (results.get('prediction') or {}).items() if v and 'error' not in v}
     if pred:
-        measured = {}
-        for e in results['experiments']:
-            if e.get('figure') in ('fig10', 'fig11') and 'error' not in e:
-                for n, m in e['joints'].items():
-                    key = 'amplitude' if e['figure'] == 'fig10' else 'max_deviation'
-                    measured[(e['figure'], e.get('side'), e.get('profile'), n)] = m.get(key)
         lines += ['', '## Linear prediction of the loop as deployed', '',
-                  'Independent check of the simulated values: the two-mass joint of eq. (19) '
+                  'Independent check of each run\'s first metric: the two-mass joint of eq. (19) '
                   'at the link inertia of the held posture (q = 0), P on the link angle, D and '
-                  'observer on the motor velocity, the same filters '
-                  '(`dob_controller.loop_analysis.disturbance_response`). Fig. 10: error '
-                  'amplitude for 1 N m at 0.5 rad/s; Fig. 11: peak error after a 1 N m step. '
-                  'At the link side the observer sees the disturbance only through the shaft, '
-                  'so the error is set by the shaft compliance and the PD loop, and the Q-filter '
-                  'shape hardly matters; at the motor side the observer sees it directly and the '
-                  'low-frequency 1 - Q decides.', '',
-                  '| figure | side | joint | profile | linear prediction [rad] '
-                  '| simulated [rad] | simulated / predicted |', '|---|---|---|---|---|---|---|']
-        for fig in ('fig10', 'fig11'):
-            for side in ('link', 'motor'):
-                for n, by_side in pred.items():
-                    for prof, v in by_side.get(side, {}).items():
-                        sim = measured.get((fig, side, prof, n))
-                        ratio = (sim / v[fig]) if sim is not None and v[fig] > 0 else None
-                        lines.append(f'| {fig} | {side} | {n} | {prof} | {_fmt(v[fig])} '
-                                     f'| {_fmt(sim)} | {_fmt(ratio, ".3f")} |')
+                  'observer on the motor velocity, the live filter of the run '
+                  '(`dob_controller.loop_analysis.disturbance_response`). At the link side the '
+                  'observer sees the disturbance only through the shaft, so the error is set by '
+                  'the shaft compliance and the PD loop, and the Q-filter shape hardly matters; '
+                  'at the motor side the observer sees it directly and the low-frequency 1 - Q '
+                  'decides.', '',
+                  '| run | side | joint | profile | metric | linear prediction [rad] '
+                  '| simulated [rad] | simulated / predicted |',
+                  '|---|---|---|---|---|---|---|---|']
+        for name, per_joint in pred.items():
+            e = exps[name]
+            for n, v in per_joint.items():
+                sim = (e.get('joints', {}).get(n) or {}).get(e['metric'])
+                ratio = sim / v['predicted'] if sim is not None and v['predicted'] > 0 else None
+                lines.append(f'| {name} | {e.get("side")} | {n} | {e.get("profile")} '
+                             f'| {e["metric"]} | {_fmt(v["predicted"])} | {_fmt(sim)} '
+                             f'| {_fmt(ratio, ".3f")} |')
     if figures:
         lines += ['', '## Figures', '']
         lines += [f'![{os.path.basename(p)}]({os.path.basename(p)})' for p in figures]
@@ -892,18 +992,24 @@ def write_report(results, out_dir):
     Returns
     -------
     list of str
-        Paths written: report.md, results.json, then fig9_errors.png, fig10_errors.png,
-        fig11_errors.png, swap.png for those figures that have data.
+        Paths written: report.md, results.json, then ``<figure>_errors.png`` per figure label
+        (``runs_errors.png`` for runs without one) and ``<run>_swap.png`` per swap run.
     """
     os.makedirs(out_dir, exist_ok=True)
-    figures = [p for p in (
-        _plot_grid(results, 'fig9', os.path.join(out_dir, 'fig9_errors.png'),
-                   'Fig. 9: error responses to sinusoidal references'),
-        _plot_grid(results, 'fig10', os.path.join(out_dir, 'fig10_errors.png'),
-                   'Fig. 10: error responses to sinusoidal disturbance'),
-        _plot_grid(results, 'fig11', os.path.join(out_dir, 'fig11_errors.png'),
-                   'Fig. 11: error responses to step disturbances'),
-        _plot_swap(results, os.path.join(out_dir, 'swap.png'))) if p]
+    series = results.get('_series', {})
+    by_figure = {}
+    for e in results['experiments'].values():
+        if e['name'] in series and 'error' not in e and e.get('metric') in ('amplitude',
+                                                                            'max_deviation'):
+            by_figure.setdefault(e.get('figure'), []).append(e)
+    figures = []
+    for figure, exps in sorted(by_figure.items(), key=lambda kv: str(kv[0])):
+        figures.append(_plot_grid(results, figure, exps, os.path.join(
+            out_dir, f'{figure or "runs"}_errors.png')))
+    for e in results['experiments'].values():
+        if e['name'] in series and 'error' not in e and 'swap' in e.get('metrics', {}):
+            figures.append(_plot_swap(results, e, os.path.join(out_dir,
+                                                               f'{e["name"]}_swap.png')))
     md = os.path.join(out_dir, 'report.md')
     with open(md, 'w') as f:
         f.write(_report_md(results, figures))

@@ -2,12 +2,16 @@
 """Analyse recorded DOB experiments and write the paper comparison report.
 
 Usage: ``analyse_experiments <bags_dir> [--out REPORT_DIR]``
+
+Exit status: 0 when every run was analysed; 1 when a run failed or its metrics were refused
+(the report is still written and names it); 2 on bad input (no such directory, no experiment,
+a malformed sidecar: one line naming the file and the key).
 """
 
 import argparse
 import sys
 
-from dob_tools.analysis import analyse, format_table, write_report
+from dob_tools.analysis import AnalysisError, analyse, format_table, write_report
 
 __all__ = ['main']
 
@@ -23,26 +27,37 @@ def main(argv=None):
     Returns
     -------
     int
-        0 on success.
+        0 on success, 1 if a run has an error, 2 on bad input.
     """
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog='analyse_experiments',
+                                     description=__doc__.splitlines()[0])
     parser.add_argument('bags_dir', help='directory of the sidecars <name>.json and bags <name>/')
     parser.add_argument('--out', default=None,
                         help='report directory (default: <bags_dir>/report)')
     args = parser.parse_args(argv)
     out = args.out or f'{args.bags_dir.rstrip("/")}/report'
-    results = analyse(args.bags_dir)
+    try:
+        results = analyse(args.bags_dir)
+    except AnalysisError as exc:
+        print(f'analyse_experiments: error: {exc}', file=sys.stderr)
+        return 2
     print(format_table(results))
-    for exp in results['experiments']:
-        if 'error' in exp:
-            print(f'{exp["name"]}: {exp["error"]}', file=sys.stderr)
+    errors = [e for e in results['experiments'].values() if 'error' in e]
     for name, b in results['linear_bound'].items():
         print(f'{name}: 1/Kp = {b.get("pd_static", float("nan")):.3g} rad, linear peak '
               f'binomial {b.get("binomial", {}).get("peak", float("nan")):.3g} rad, optimal '
               f'{b.get("optimal", {}).get("peak", float("nan")):.3g} rad')
-    for path in write_report(results, out):
+    try:
+        paths = write_report(results, out)
+    except OSError as exc:
+        print(f'analyse_experiments: error: cannot write the report to {out}: {exc.strerror}',
+              file=sys.stderr)
+        return 2
+    for path in paths:
         print(f'wrote {path}')
-    return 0
+    for exp in errors:
+        print(f'analyse_experiments: {exp["name"]}: {exp["error"]}', file=sys.stderr)
+    return 1 if errors else 0
 
 
 if __name__ == '__main__':
