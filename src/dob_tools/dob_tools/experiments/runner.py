@@ -49,7 +49,7 @@ __all__ = ['main', 'run_one']
 SIDECAR_FORMAT = 'dob_experiment_sidecar/1'
 CONTROLLER = '/dob_controller'
 SIMULATOR = '/flexible_arm_sim'
-RECORDER = 'recorder'
+RECORDER = '/dob_recorder'
 #: Topics whose first recorded message must carry the run's first stamp (0 s).
 LOOP_TYPES = ('sensor_msgs/msg/JointState', 'rosgraph_msgs/msg/Clock',
               'dob_msgs/msg/ControllerState')
@@ -162,31 +162,72 @@ def _published_topics(node, fqn):
     return sorted(t for t, _ in pubs if not any(p.startswith('_') for p in t.split('/')))
 
 
-def _recorder_missing(node, topics):
-    """Topics of ``topics`` the recorder has no subscription on yet."""
-    return [t for t in topics
-            if not any(s.node_name == RECORDER for s in node.get_subscriptions_info_by_topic(t))]
-
-
 def _wait_recorded(node, fqn, procs, timeout):
-    """Wait until the recorder is subscribed to every topic ``fqn`` publishes; return them."""
-    state = {}
+    """Wait until the recorder has matched every publisher of every topic ``fqn`` publishes.
 
-    def ready():
-        topics = _published_topics(node, fqn)
-        if not topics:
-            return False
-        state['topics'] = topics
-        state['missing'] = _recorder_missing(node, topics)
-        return not state['missing']
+    The topics come from the ROS graph (what ``fqn`` publishes), the matched counts from the
+    recorder's ``~/status`` (:func:`dob_tools.bag.readiness.wait_recorder_ready`). Returns the
+    topics.
+    """
+    topics = _wait(lambda: _published_topics(node, fqn), timeout,
+                   f'the publishers of {fqn} in the ROS graph', procs)
+    return _wait_recorded_topics(node, topics, procs, timeout,
+                                 lambda: _published_topics(node, fqn) or topics)
 
-    try:
-        _wait(ready, timeout, f'the recorder to subscribe to the topics of {fqn}', procs)
-    except RunFailed as err:
-        if state.get('missing'):
-            raise RunFailed(f'{err} (missing {state["missing"]})') from None
-        raise
-    return state['topics']
+
+def _wait_recorded_topics(node, topics, procs, timeout, refresh=None):
+    """Wait until the recorder has matched every publisher the graph lists for ``topics``."""
+    from dob_tools.bag.readiness import wait_recorder_ready
+
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            wait_recorder_ready(node, topics, min(2.0, timeout), recorder=RECORDER)
+            return topics
+        except TimeoutError as err:
+            for p in procs:
+                if not p.alive():
+                    raise RunFailed(f'{p.label} exited with status {p.returncode} while '
+                                    f'waiting for the recorder: {p.last_line()}') from None
+            if time.monotonic() > deadline:
+                raise RunFailed(str(err)) from None
+            if refresh is not None:
+                topics = refresh()
+
+
+def _announce(node, topics):
+    """Publishers that never publish, so that the recorder subscribes before a node starts.
+
+    The recorder subscribes to a topic only once the graph lists a publisher of it (the type and
+    QoS to match come from the publishers), at its next discovery round. A node that publishes
+    as soon as it starts (the controller answers the first state it gets) would lose its first
+    messages; announcing its topics with the node's own type and QoS lets the recorder's
+    subscription exist before, so that the new node's writers only need a DDS match.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The runner's node.
+    topics : dict
+        ``topic -> (message class, QoSProfile)``.
+
+    Returns
+    -------
+    list
+        The publishers (destroy them once the real node is matched).
+    """
+    return [node.create_publisher(cls, topic, qos) for topic, (cls, qos) in topics.items()]
+
+
+def _controller_topics():
+    """The controller's published topics, types and QoS (dob_controller.controller_node)."""
+    from dob_msgs.msg import ControllerState
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    return {'/effort_command': (JointState, qos),
+            CONTROLLER + '/controller_state': (ControllerState, qos)}
 
 
 def _dump_parameters(node, fqn, timeout=20.0):
@@ -267,8 +308,16 @@ def bag_summary(bag_dir):
 # ---------------------------------------------------------------------------------------------
 # One run (worker process)
 
-def run_one(run, out_dir, domain):
+#: Attempts of a run whose bag misses the start or samples of the loop (lockstep: identical).
+ATTEMPTS = 3
+
+
+def run_one(run, out_dir, domain, attempts=ATTEMPTS):
     """Execute one run in this process's ROS domain; write its sidecar; return it.
+
+    A run whose bag lacks the loop's first stamp or some controller states (a recorder that
+    matched late or fell behind) is run again, up to ``attempts`` times in all, and fails if it
+    never records completely; the sidecar lists every attempt and why it was repeated.
 
     Parameters
     ----------
@@ -278,38 +327,76 @@ def run_one(run, out_dir, domain):
         Output directory: ``<name>/`` bag, ``<name>.json`` sidecar, ``logs/<name>/``.
     domain : int
         ROS domain id of this run (also set in the environment by the caller).
+    attempts : int
+        Attempts at most.
 
     Returns
     -------
     dict
         The sidecar; ``status`` is ``ok`` or ``failed`` with ``reason``.
     """
-    import shutil
-
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
     name = run['name']
-    bag = os.path.join(out_dir, name)
-    logs = os.path.join(out_dir, 'logs', name)
     car_path = os.path.join(out_dir, f'{name}.json')
-    shutil.rmtree(bag, ignore_errors=True)
-    os.makedirs(logs, exist_ok=True)
     if os.path.exists(car_path):
         os.remove(car_path)
+    t0 = time.monotonic()
+    history = []
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node(f'run_experiments_{domain}', context=ctx,
+                             start_parameter_services=False)
+    try:
+        for k in range(1, attempts + 1):
+            car = _attempt(node, run, out_dir, domain)
+            incomplete = _incomplete(run, car) if car['status'] == 'ok' else None
+            history.append({'attempt': k, 'status': car['status'],
+                            'reason': car['reason'] or incomplete, 'wall_s': car['wall_s']})
+            if car['status'] != 'ok' or not incomplete:
+                break
+            car['status'], car['reason'] = 'failed', f'bag incomplete: {incomplete}'
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    car['attempts'] = history
+    car['wall_s'] = time.monotonic() - t0
+    with open(car_path, 'w', encoding='utf-8') as f:
+        json.dump(car, f, indent=1, default=str)
+    return car
+
+
+def _incomplete(run, car):
+    """Why the bag of a finished attempt is not complete (None when it is)."""
+    why = []
+    if not car['loop_start']['complete']:
+        why.append(f'first recorded stamps {car["loop_start"]["late"]} s instead of 0')
+    expected = int(round(float(run['duration']) * float(run['rate_hz']))) + 1
+    got = car['topics'].get(CONTROLLER + '/controller_state', {}).get('count', 0)
+    if got < expected:
+        why.append(f'{got} of {expected} controller states recorded')
+    return '; '.join(why) or None
+
+
+def _attempt(node, run, out_dir, domain):
+    """One attempt of a run: start, wait for readiness, supervise, stop, check; the sidecar."""
+    import shutil
+
+    name = run['name']
+    bag = os.path.join(out_dir, name)
+    logs = os.path.join(out_dir, 'logs', name)
+    shutil.rmtree(bag, ignore_errors=True)
+    os.makedirs(logs, exist_ok=True)
     car = {'format': SIDECAR_FORMAT, 'name': name, 'figure': run['figure'],
            'profile': run['profile'], 'side': run['side'], 'run': run,
            'source': run.get('source'), 'domain': domain,
            'discovery_range': os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE'),
            'controller_params': run['controller_params'], 'bag': bag, 'status': 'failed',
            'reason': None, 'processes': {}, 'live_parameters': {}, 'swap_result': None,
-           'topics': {}}
+           'topics': {}, 'start_order': None}
     t0 = time.monotonic()
     procs = {}
-    ctx = rclpy.context.Context()
-    rclpy.init(context=ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node(f'run_experiments_{domain}', context=ctx,
-                             start_parameter_services=False)
     try:
         sim_joints = simulator_joints(run)
         ctl_joints = controller_joints(run)
@@ -325,15 +412,30 @@ def run_one(run, out_dir, domain):
             return procs[label]
 
         start('recorder', rec_argv)
-        _wait(lambda: (RECORDER, '/') in node.get_node_names_and_namespaces(), 60.0,
+        _wait(lambda: _split(RECORDER) in node.get_node_names_and_namespaces(), 60.0,
               'the recorder node', list(procs.values()))
-        start('controller', ctl_argv)
-        car['live_parameters']['start'] = _wait_params(node, procs)
-        car['recorded_before_start'] = {'controller': _wait_recorded(
-            node, CONTROLLER, list(procs.values()), 60.0)}
-        start('simulator', sim_argv)
-        car['recorded_before_start']['simulator'] = _wait_recorded(
-            node, SIMULATOR, list(procs.values()), 60.0)
+        car['recorded_before_start'] = {}
+        # lockstep: the simulator first - it re-offers its first state and time stands still
+        # until the controller answers, so its topics are matched before the loop can start;
+        # realtime: the controller first (a simulator without commands would let the arm fall)
+        order = ('simulator', 'controller') if run['timing'] == 'lockstep' else (
+            'controller', 'simulator')
+        car['start_order'] = list(order)
+        for label in order:
+            if label == 'simulator':
+                start('simulator', sim_argv)
+                car['recorded_before_start']['simulator'] = _wait_recorded(
+                    node, SIMULATOR, list(procs.values()), 60.0)
+            else:
+                topics = _controller_topics()
+                pubs = _announce(node, topics)
+                _wait_recorded_topics(node, list(topics), list(procs.values()), 60.0)
+                start('controller', ctl_argv)
+                car['live_parameters']['start'] = _wait_params(node, procs)
+                car['recorded_before_start']['controller'] = _wait_recorded(
+                    node, CONTROLLER, list(procs.values()), 60.0)
+                for pub in pubs:
+                    node.destroy_publisher(pub)
         if run['swap'] is not None:
             sw = run['swap']
             start('set_profile', [_executable('dob_tools', 'set_profile'), '--node',
@@ -363,12 +465,11 @@ def run_one(run, out_dir, domain):
         car['topics'] = bag_summary(bag)
         car['loop_start'] = _loop_start(car['topics'])
         car['status'] = 'ok'
-    except RunFailed as err:
-        car['reason'] = str(err)
-    except PlanError as err:
+    except (RunFailed, PlanError) as err:
         car['reason'] = str(err)
     except KeyboardInterrupt:
         car['reason'] = 'interrupted'
+        raise
     except Exception as err:  # noqa: B902 - an internal error still writes the sidecar
         car['reason'] = f'runner error: {type(err).__name__}: {err}'
     finally:
@@ -377,10 +478,6 @@ def run_one(run, out_dir, domain):
                 p.stop()
         car['processes'] = {k: p.record() for k, p in procs.items()}
         car['wall_s'] = time.monotonic() - t0
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
-        with open(car_path, 'w', encoding='utf-8') as f:
-            json.dump(car, f, indent=1, default=str)
     return car
 
 
@@ -428,7 +525,11 @@ def _loop_start(topics):
 def _worker_main(plan_path):
     with open(plan_path, encoding='utf-8') as f:
         plan = json.load(f)
-    car = run_one(plan['run'], plan['out'], plan['domain'])
+    try:
+        car = run_one(plan['run'], plan['out'], plan['domain'])
+    except KeyboardInterrupt:
+        print(f'{plan["run"]["name"]}: interrupted', file=sys.stderr)
+        return 130
     if car['status'] != 'ok':
         print(f'{car["name"]}: {car["reason"]}', file=sys.stderr)
         return 1
