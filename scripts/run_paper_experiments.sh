@@ -1,66 +1,67 @@
 #!/usr/bin/env bash
-# The main job: set up, design the Q-filters, run the paper's experiments (Figs. 9-11, both
-# filters, disturbance at the link side and at the motor side, plus one run that swaps
-# binomial -> optimal on the running controller), record each as an MCAP bag, analyse.
+# The main job: set up, design the Q-filters, deploy the designer's output, run the paper's
+# experiments (src/dob_tools/config/experiments/paper.yaml: Figs. 9-11 with the designed paper
+# pair, the certified pair beside them, a swap binomial -> optimal on the running controller),
+# record each as an MCAP bag, analyse.
 #
-# Usage: scripts/run_paper_experiments.sh [OUT_DIR]     (default results/)
-# Environment: RATE (control/simulation rate [Hz], default 1000.0),
-#              REALTIME=1 (wall-clock timing instead of lockstep).
+# Usage: scripts/run_paper_experiments.sh [OUT_DIR [EXTRA_EXPERIMENT_FILE ...]]   (default results/)
+# Environment: RATE (control/simulation rate [Hz] of every run, default: the file's, 1000),
+#              REALTIME=1 (wall-clock timing instead of lockstep),
+#              JOBS (runs side by side, each in its own ROS domain; default: the core count),
+#              DOB_DOMAIN_BASE (ROS domain of the first run, default $ROS_DOMAIN_ID, else 100).
+# A failing step (design, a run, the analysis) fails the job with its reason.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/.." && pwd)"
-out="${1:-$root/results}"
-rate="${RATE:-1000.0}"
-timing=(); [ "${REALTIME:-0}" = 1 ] && timing=(--realtime)
+out="$(mkdir -p "${1:-$root/results}" && cd "${1:-$root/results}" && pwd)"
+shift $(( $# > 0 ? 1 : 0 ))
+extra=("$@")
+opts=()
+[ -n "${RATE:-}" ] && opts+=(--rate "$RATE")
+[ "${REALTIME:-0}" = 1 ] && opts+=(--timing realtime)
+[ -n "${JOBS:-}" ] && opts+=(--jobs "$JOBS")
+opts+=(--domain-base "${DOB_DOMAIN_BASE:-${ROS_DOMAIN_ID:-100}}")
 t_start=$(date +%s)
 
-echo "== 1/4 set-up"
+echo "== 1/5 set-up"
 "$here/setup_env.sh"
-# shellcheck source=env.sh
-. "$here/env.sh"
-echo "   ROS_DOMAIN_ID=$ROS_DOMAIN_ID, discovery $ROS_AUTOMATIC_DISCOVERY_RANGE"
-mkdir -p "$out"
-bags="$out/bags"; rm -rf "$bags"; mkdir -p "$bags"
+# shellcheck source=lib/ros_env.sh
+. "$here/lib/ros_env.sh"
+dob_activate
+share=$(python -c 'from ament_index_python.packages import get_package_share_directory as g
+print(g("dob_tools"))')
+spec="$share/config/design/paper_design.yaml"
+experiments="$share/config/experiments/paper.yaml"
+design="$out/design"
+bags="$out/bags"
+rm -rf "$bags" "$design"
+mkdir -p "$bags" "$design"
 
-echo "== 2/4 Q-filter design (paper weights (21)-(24), structure n=3, k=1, q=2)"
-spec="$(python -c 'from ament_index_python.packages import get_package_share_directory as g
-print(g("dob_tools"))')/config/design/paper_design.yaml"
-"$here/ros_run.sh" dob_tools design_qfilter "$spec" --out-dir "$out/design" --quiet \
-  > "$out/design.log" 2>&1 || true
-grep -E '^(joint|  \(|  gamma|  cond|  Q)' "$out/design.log" | head -n 40 || true
-echo "   certificate: $out/design/certificate.txt, params: $out/design/dob_params.yaml"
+echo "== 2/5 Q-filter design: $spec"
+if ! "$here/ros_run.sh" dob_tools design_qfilter "$spec" --out-dir "$design" --quiet \
+    > "$out/design.log" 2>&1; then
+  echo "error: the Q-filter design failed (see $out/design.log):" >&2
+  tail -n 3 "$out/design.log" >&2
+  exit 1
+fi
+sed -n -E '/^joint|^  gamma|^  \[/p' "$design/certificate.txt" | cut -c1-110
+echo "   certificate: $design/certificate.txt"
 
-echo "== 3/4 experiments (lockstep unless REALTIME=1, ${rate} Hz), bags in $bags"
-# a ROS domain of its own per experiment: with LOCALHOST discovery Fast DDS finds same-host
-# participants only among participant ids 0..3, so no run may inherit the previous one's
-base_domain=$ROS_DOMAIN_ID
-run() {
-  ROS_DOMAIN_ID=$(( (base_domain + n) % 200 + 1 )) \
-    "$here/run_experiment.sh" --out "$bags" --rate "$rate" "${timing[@]}" "$@"
-}
-n=0; total=11
-step() { n=$((n + 1)); echo "   [$n/$total] $1"; }
-for prof in binomial optimal; do
-  step "Fig. 9  sinusoidal reference, $prof"
-  run --name "fig9_$prof" --figure fig9 --profile "$prof" --reference sine --duration 20.0
-done
-for side in link motor; do
-  for prof in binomial optimal; do
-    step "Fig. 10 sinusoidal disturbance at the $side side, $prof"
-    run --name "fig10_${side}_$prof" --figure fig10 --profile "$prof" --reference hold \
-      --disturbance sine --side "$side" --duration 30.0
-    step "Fig. 11 step disturbance at the $side side, $prof"
-    run --name "fig11_${side}_$prof" --figure fig11 --profile "$prof" --reference hold \
-      --disturbance step --side "$side" --step-time 3.0 --duration 8.0
-  done
-done
-step "swap binomial -> optimal at t = 20 s on the running controller (Fig. 10, motor side)"
-run --name swap_binomial_to_optimal --figure swap --profile binomial --reference hold \
-  --disturbance sine --side motor --duration 40.0 --swap-at 20.0 --swap-to optimal
+echo "== 3/5 deploy the designer's output"
+echo "   certified pair (as written by design_qfilter): $design/dob_params.yaml"
+echo "   paper pair (the record's filters for the paper's weights): $design/deployed_paper_pair.yaml"
+python -m dob_tools.experiments.deploy "$design/design_record.json" \
+  "$design/deployed_paper_pair.yaml"
 
-echo "== 4/4 analysis"
+echo "== 4/5 experiments: $experiments ${extra[*]}"
+"$here/ros_run.sh" dob_tools run_experiments "$experiments" "${extra[@]}" --out "$bags" \
+  --set "design_dir=$design" "${opts[@]}"
+
+echo "== 5/5 analysis"
 "$here/ros_run.sh" dob_tools analyse_experiments "$bags" --out "$out/report"
 echo
-echo "report: $out/report/report.md (figures beside it), numbers: $out/report/results.json"
-echo "bags:   $bags (ros2 bag info / Foxglove / rosbags open them)"
+echo "deployed: $design/deployed_paper_pair.yaml (paper pair), $design/dob_params.yaml (certified pair);"
+echo "          what each run actually loaded: 'Deployed filters' in the report, live_parameters in $bags/<run>.json"
+echo "report:   $out/report/report.md (figures beside it), numbers: $out/report/results.json"
+echo "bags:     $bags (ros2 bag info / Foxglove / rosbags open them)"
 echo "done in $(( $(date +%s) - t_start )) s"

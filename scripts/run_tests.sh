@@ -9,6 +9,9 @@ cd "$root"
 "$here/setup_env.sh"
 # shellcheck source=env.sh
 . "$here/env.sh"
+# isolation is the tests' business: LOCALHOST and a domain of this run (the harness moves to a
+# fresh domain per test from DOB_TEST_DOMAIN_ID, else from its own pid)
+dob_ros_isolation
 echo "[test] ROS_DOMAIN_ID=$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE"
 
 rm -rf build/_workspace_tests

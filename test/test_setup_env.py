@@ -78,3 +78,42 @@ def test_this_build_runs_on_the_venv_wheels():
     rclpy_file, msgs_file = res.stdout.split()
     assert rclpy_file.startswith(os.path.join(WORKSPACE, '.venv'))
     assert msgs_file.startswith(os.path.join(WORKSPACE, 'install'))
+
+
+ENV_SH = os.path.join(WORKSPACE, 'scripts', 'env.sh')
+
+
+def _source_env(overrides, drop=()):
+    """Source scripts/env.sh in a fresh bash; return its ROS_DOMAIN_ID and discovery range."""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE') + tuple(drop)}
+    env.update(overrides)
+    script = (f'. {ENV_SH} >/dev/null; echo "domain=${{ROS_DOMAIN_ID-unset}} '
+              f'range=${{ROS_AUTOMATIC_DISCOVERY_RANGE-unset}}"')
+    res = subprocess.run(['bash', '-c', script], env=env, capture_output=True, text=True,
+                         timeout=60)
+    assert res.returncode == 0, res.stderr
+    return res.stdout.split()
+
+
+def test_env_sh_gives_every_shell_the_same_domain():
+    """Two shells that source env.sh see each other's nodes: no per-shell ROS_DOMAIN_ID."""
+    first, second = _source_env({}), _source_env({})
+    assert first == second == ['domain=unset', 'range=unset']
+
+
+def test_env_sh_keeps_the_users_domain_and_discovery_range():
+    for rng in ('SUBNET', 'LOCALHOST', 'OFF'):
+        assert _source_env({'ROS_DOMAIN_ID': '42', 'ROS_AUTOMATIC_DISCOVERY_RANGE': rng}) == [
+            'domain=42', f'range={rng}']
+
+
+def test_isolation_is_explicit_for_tests():
+    """dob_ros_isolation (run_tests.sh) sets LOCALHOST and keeps a domain given to it."""
+    env = {k: v for k, v in os.environ.items() if k != 'ROS_DISTRO'}
+    env.update({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET', 'ROS_DOMAIN_ID': '7'})
+    script = (f'. {LIB}; dob_ros_isolation; '
+              'echo "$ROS_DOMAIN_ID $ROS_AUTOMATIC_DISCOVERY_RANGE"')
+    res = subprocess.run(['bash', '-c', script], env=env, capture_output=True, text=True,
+                         timeout=30)
+    assert res.stdout.split() == ['7', 'LOCALHOST']

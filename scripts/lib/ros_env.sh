@@ -5,7 +5,10 @@
 #                      "sourced <why>" | "system <setup.bash> <why>" | "wheels <why>"
 #   dob_activate       put the chosen ROS, the project venv and the built workspace on the
 #                      environment of the calling shell (after scripts/setup_env.sh has run)
-#   dob_ros_isolation  LOCALHOST discovery and a ROS_DOMAIN_ID for this run
+#   dob_ros_isolation  LOCALHOST discovery and a ROS_DOMAIN_ID of this process unless one is
+#                      set: for tests and benchmarks only (run_tests.sh); the experiment runner
+#                      sets its own per run. dob_activate leaves both variables as they are, so
+#                      a user's shells share ROS's defaults (domain 0, SUBNET) or what they chose.
 #
 # Inputs (environment): ROS_DISTRO (a sourced ROS), DOB_ROS_SETUP (default
 # /opt/ros/jazzy/setup.bash), DOB_VENV (default <workspace>/.venv), DOB_FORCE_WHEELS=1 (ignore
@@ -38,8 +41,9 @@ dob_choose_ros() {
 
 dob_ros_isolation() {
   export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+  unset ROS_LOCALHOST_ONLY
   if [ -z "${ROS_DOMAIN_ID:-}" ]; then
-    # a domain per run (1..100) so concurrent runs on one machine do not see each other
+    # a domain per test run (1..100) so concurrent test runs on one machine do not see each other
     export ROS_DOMAIN_ID=$(( ($$ % 100) + 1 ))
   fi
 }
@@ -73,5 +77,4 @@ dob_activate() {
   if [ -f "$DOB_ROOT/install/setup.bash" ]; then
     _dob_source "$DOB_ROOT/install/setup.bash"
   fi
-  dob_ros_isolation
 }
