@@ -308,6 +308,9 @@ def bag_summary(bag_dir):
 # ---------------------------------------------------------------------------------------------
 # One run (worker process)
 
+#: Niceness of the loop's nodes relative to the recorder (0: same priority).
+LOOP_NICE = 5
+
 #: Attempts of a run whose bag misses the start or samples of the loop (lockstep: identical).
 ATTEMPTS = 3
 
@@ -408,6 +411,11 @@ def _attempt(node, run, out_dir, domain):
         rec_argv = [_executable('dob_tools', 'recorder_node')] + recorder_args(bag)
 
         def start(label, argv):
+            # the loop's nodes run at a lower priority than the recorder: on a loaded machine
+            # the lockstep loop slows down instead of the recorder falling behind it (results
+            # do not depend on it; the recorder keeps every message)
+            if label != 'recorder' and LOOP_NICE and shutil.which('nice'):
+                argv = ['nice', '-n', str(LOOP_NICE)] + argv
             procs[label] = _Proc(label, argv, os.path.join(logs, f'{label}.log'))
             return procs[label]
 
@@ -415,6 +423,12 @@ def _attempt(node, run, out_dir, domain):
         _wait(lambda: _split(RECORDER) in node.get_node_names_and_namespaces(), 60.0,
               'the recorder node', list(procs.values()))
         car['recorded_before_start'] = {}
+        if run['swap'] is not None:
+            # started early: it waits for the controller's services, then for /clock
+            sw = run['swap']
+            start('set_profile', [_executable('dob_tools', 'set_profile'), '--node',
+                                  CONTROLLER, '--profile', sw['to'], '--at-time',
+                                  repr(float(sw['at'])), '--timeout', '120'])
         # lockstep: the simulator first - it re-offers its first state and time stands still
         # until the controller answers, so its topics are matched before the loop can start;
         # realtime: the controller first (a simulator without commands would let the arm fall)
@@ -436,11 +450,6 @@ def _attempt(node, run, out_dir, domain):
                     node, CONTROLLER, list(procs.values()), 60.0)
                 for pub in pubs:
                     node.destroy_publisher(pub)
-        if run['swap'] is not None:
-            sw = run['swap']
-            start('set_profile', [_executable('dob_tools', 'set_profile'), '--node',
-                                  CONTROLLER, '--profile', sw['to'], '--at-time',
-                                  repr(float(sw['at'])), '--timeout', '120'])
         _supervise(run, procs)
         if 'set_profile' in procs:
             sp = procs['set_profile']
@@ -448,7 +457,8 @@ def _attempt(node, run, out_dir, domain):
                 sp.popen.wait(30.0)
             except subprocess.TimeoutExpired:
                 raise RunFailed(f'swap to {run["swap"]["to"]!r} at {run["swap"]["at"]:g} s '
-                                'did not complete before the end of the run') from None
+                                'did not happen before the end of the run (set_profile: '
+                                f'{sp.last_line()})') from None
             car['swap_result'] = {'exit': sp.returncode, 'message': sp.last_line()}
             if sp.returncode != 0:
                 raise RunFailed(f'swap to {run["swap"]["to"]!r} failed (set_profile exit '
@@ -526,7 +536,7 @@ def _worker_main(plan_path):
     with open(plan_path, encoding='utf-8') as f:
         plan = json.load(f)
     try:
-        car = run_one(plan['run'], plan['out'], plan['domain'])
+        car = run_one(plan['run'], plan['out'], plan['domain'], plan.get('attempts', ATTEMPTS))
     except KeyboardInterrupt:
         print(f'{plan["run"]["name"]}: interrupted', file=sys.stderr)
         return 130
@@ -543,8 +553,9 @@ def _domain(base, index):
 class _Scheduler:
     """Run workers side by side; forward SIGINT/SIGTERM to them by PID."""
 
-    def __init__(self, runs, out, jobs, domain_base):
+    def __init__(self, runs, out, jobs, domain_base, attempts=ATTEMPTS):
         self.runs, self.out, self.jobs, self.base = runs, out, jobs, domain_base
+        self.attempts = attempts
         self.lock = threading.Lock()
         self.live = {}
         self.stopping = False
@@ -555,7 +566,8 @@ class _Scheduler:
         plan = os.path.join(self.out, 'logs', run['name'], 'plan.json')
         os.makedirs(os.path.dirname(plan), exist_ok=True)
         with open(plan, 'w', encoding='utf-8') as f:
-            json.dump({'run': run, 'out': self.out, 'domain': domain}, f, indent=1)
+            json.dump({'run': run, 'out': self.out, 'domain': domain,
+                       'attempts': self.attempts}, f, indent=1)
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                    PYTHONUNBUFFERED='1')
         env.pop('ROS_LOCALHOST_ONLY', None)
@@ -633,6 +645,9 @@ def main(argv=None):
     parser.add_argument('--domain-base', type=int, default=None,
                         help='ROS domain of the first run; run i gets base + i (default: '
                              '$ROS_DOMAIN_ID, else 100)')
+    parser.add_argument('--attempts', type=int, default=ATTEMPTS,
+                        help='attempts of a run whose bag misses the start or samples of the '
+                             f'loop (default {ATTEMPTS})')
     parser.add_argument('--list', action='store_true', help='print the runs and exit')
     args = parser.parse_args(argv)
     variables = {}
@@ -643,6 +658,10 @@ def main(argv=None):
                   file=sys.stderr)
             return 2
         variables[key] = value
+    if args.attempts < 1:
+        print(f'run_experiments: error: --attempts must be >= 1, got {args.attempts}',
+              file=sys.stderr)
+        return 2
     if args.jobs < 1:
         print(f'run_experiments: error: --jobs must be >= 1, got {args.jobs}', file=sys.stderr)
         return 2
@@ -700,7 +719,7 @@ def main(argv=None):
     print(f'run_experiments: {len(runs)} run(s) from {", ".join(doc["sources"])}, {jobs} side by '
           f'side, ROS domains {_domain(base, 0)}..{_domain(base, len(runs) - 1)}, '
           f'output {out}', flush=True)
-    sched = _Scheduler(runs, out, jobs, base)
+    sched = _Scheduler(runs, out, jobs, base, args.attempts)
     old = {s: signal.signal(s, sched.interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
     t0 = time.monotonic()
     try:
