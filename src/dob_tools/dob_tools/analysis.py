@@ -169,7 +169,7 @@ def _check_sidecar(path, car):
             bad(f'run.metrics[{i}].type', f'must be one of {", ".join(_METRIC_FIELDS)}, got '
                                           f'{kind!r}')
         for key in _METRIC_FIELDS[kind]:
-            v = m.get(key)
+            v = m.get(key, {'periods': 1, 'window': 1.0}.get(key))
             if key == 'periods':
                 if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                     bad(f'run.metrics[{i}].periods', f'must be an integer >= 1, got {v!r}')

@@ -60,20 +60,47 @@ def write_bag(out, name, n, errors, sidecar, profiles=None, tau=None, d_hat=None
                     'saturated': False})
             writer.write_message(TOPIC, schema, {
                 'header': {'stamp': stamp, 'frame_id': ''}, 'state_stamp': stamp,
-                'active_profile': profiles[k] if profiles else sidecar['profile'],
+                'active_profile': profiles[k] if profiles else sidecar.get('profile', 'optimal'),
                 'dob_enabled': True, 'compute_time': 1e-5, 'joints': joints},
                 log_time=int(ns[k]), publish_time=int(ns[k]))
         writer.finish()
     with open(os.path.join(bag, 'metadata.yaml'), 'w') as f:
         f.write('rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap\n')
-    car = {'name': name, 'step_time': 20.0, 'rate_hz': RATE, 'swap_at': None, 'swap_to': None,
-           'binomial_cutoffs': {'shoulder': 8.2 / 3, 'elbow': 6.2 / 3}, 'disturbance': 'none',
-           'side': None}
-    car.update(sidecar)
-    car['duration'] = float(t[-1])
+    write_sidecar(out, name, sidecar, float(t[-1]))
+    return t
+
+
+def write_sidecar(out, name, entry, duration, status='ok', live=None):
+    """Write the run_experiments sidecar ``out/name.json`` of a run entry."""
+    run = {'name': name, 'figure': None, 'profile': 'optimal', 'side': None, 'swap': None,
+           'rate_hz': RATE, 'duration': duration, 'metrics': [], 'compare': None,
+           'disturbance': None}
+    run.update(entry)
+    if live is None:
+        live = {'joints': JOINTS, 'profiles': ['binomial', 'optimal'],
+                'active_profile': run['profile']}
+        for j, jn in enumerate(JOINTS):
+            wc = (8.2 / 3, 6.2 / 3)[j]
+            den_b = [1.0, 3 * wc, 3 * wc**2, wc**3]
+            den_o = [[1.0, 8.2, 28.8476, 48.2734], [1.0, 6.2, 16.6408, 21.2412]][j]
+            live[f'profile.binomial.{jn}.q_den'] = den_b
+            live[f'profile.binomial.{jn}.q_num'] = den_b[1:]
+            live[f'profile.optimal.{jn}.q_den'] = den_o
+            live[f'profile.optimal.{jn}.q_num'] = den_o[1:]
+            live[f'{jn}.q_den'] = live[f'profile.{run["profile"]}.{jn}.q_den']
+            live[f'{jn}.q_num'] = live[f'profile.{run["profile"]}.{jn}.q_num']
+            live[f'{jn}.kp'] = (1200.0, 1800.0)[j]
+            live[f'{jn}.kd'] = (1000.0, 900.0)[j]
+            live[f'{jn}.nominal_inertia'] = (200.0, 130.0)[j]
+            live[f'{jn}.nominal_damping'] = 80.0
+    car = {'format': 'dob_experiment_sidecar/1', 'name': name, 'status': status,
+           'reason': None if status == 'ok' else 'controller died', 'run': run,
+           'figure': run['figure'], 'profile': run['profile'], 'side': run['side'],
+           'controller_params': ['/x/paper_dob.yaml'],
+           'live_parameters': {'start': live, 'end': live},
+           'joints': {'controller': JOINTS, 'simulator': JOINTS}}
     with open(os.path.join(out, f'{name}.json'), 'w') as f:
         json.dump(car, f)
-    return t
 
 
 def sines(amps, w, n):
@@ -104,15 +131,20 @@ def bags(tmp_path_factory):
     n9 = int(20 * RATE)
     for prof, amps in FIG9.items():
         write_bag(out, f'fig9_{prof}', n9, sines(amps, W9, n9),
-                  {'figure': 'fig9', 'profile': prof})
+                  {'figure': 'fig9', 'profile': prof, 'compare': {'group': 'fig9', 'filter': prof},
+                   'metrics': [{'type': 'amplitude', 'frequency': W9, 'periods': 1}]})
     n10 = int(15 * RATE)
     for (side, prof), amps in FIG10.items():
         write_bag(out, f'fig10_{side}_{prof}', n10, sines(amps, W10, n10),
-                  {'figure': 'fig10', 'profile': prof, 'side': side, 'disturbance': 'sine'})
+                  {'figure': 'fig10', 'profile': prof, 'side': side,
+                   'compare': {'group': f'fig10_{side}', 'filter': prof},
+                   'metrics': [{'type': 'amplitude', 'frequency': W10, 'periods': 1}]})
     n11 = int(25 * RATE)
     for (side, prof), devs in FIG11.items():
         write_bag(out, f'fig11_{side}_{prof}', n11, steps(devs, n11),
-                  {'figure': 'fig11', 'profile': prof, 'side': side, 'disturbance': 'step'})
+                  {'figure': 'fig11', 'profile': prof, 'side': side,
+                   'compare': {'group': f'fig11_{side}', 'filter': prof},
+                   'metrics': [{'type': 'max_deviation', 't_step': 20.0}]})
     ns = int(34 * RATE)
     t = np.arange(ns) / RATE
     after = t >= SWAP_AT
@@ -121,7 +153,9 @@ def bags(tmp_path_factory):
     d_hat = [0.5 * np.sin(t) + np.where(after, 3.0, 0.0) for _ in JOINTS]
     profiles = ['binomial' if not a else 'optimal' for a in after]
     write_bag(out, 'swap', ns, err, {'figure': 'swap', 'profile': 'binomial',
-                                     'swap_at': SWAP_AT, 'swap_to': 'optimal'},
+                                     'swap': {'at': SWAP_AT, 'to': 'optimal'},
+                                     'metrics': [{'type': 'swap', 'frequency': W9,
+                                                  'window': 1.0}]},
               profiles=profiles, tau=tau, d_hat=d_hat)
     return out
 
@@ -134,6 +168,10 @@ def results(bags):
 def rows(results, figure, side):
     return {r['joint']: r for r in results['comparison']
             if r['figure'] == figure and r['side'] == side}
+
+
+def exps(results):
+    return results['experiments']
 
 
 def test_load_controller_state(bags):
@@ -175,8 +213,7 @@ def test_swap_analysis():
 
 
 def test_metrics_from_bags(results):
-    res = results
-    exps = {e['name']: e for e in res['experiments']}
+    exps = results['experiments']
     assert not [e for e in exps.values() if 'error' in e]
     for prof, amps in FIG9.items():
         for jn, a in zip(JOINTS, amps):
@@ -192,7 +229,7 @@ def test_metrics_from_bags(results):
             assert m['t_max'] == pytest.approx(20.5)
             assert m['e_pre'] == pytest.approx(0.001)
     for jn in JOINTS:
-        sw = exps['swap']['joints'][jn]
+        sw = exps['swap']['metrics']['swap'][jn]
         assert sw['t_switch'] == pytest.approx(SWAP_AT)
         assert sw['tau_jump'] == pytest.approx(5.0, abs=0.03)
         assert sw['d_hat_jump'] == pytest.approx(3.0, abs=0.02)
@@ -239,7 +276,7 @@ def test_report_files(results, tmp_path):
     paths = write_report(res, str(tmp_path))
     names = {os.path.basename(p) for p in paths}
     assert names == {'report.md', 'results.json', 'fig9_errors.png', 'fig10_errors.png',
-                     'fig11_errors.png', 'swap.png'}
+                     'fig11_errors.png', 'swap_swap.png'}
     for p in paths:
         assert os.path.getsize(p) > 0
     with open(tmp_path / 'results.json') as f:
@@ -248,11 +285,79 @@ def test_report_files(results, tmp_path):
     assert len(js['comparison']) == len(res['comparison'])
     assert js['linear_bound']['shoulder']['pd_static'] == pytest.approx(1 / 1200.0)
     text = (tmp_path / 'report.md').read_text()
-    assert 'Binomial cutoffs used' in text and 'Linear-model bound' in text
+    assert 'Binomial cutoffs' in text and 'Linear-model bound' in text
+    assert 'Deployed filters' in text and '`/x/paper_dob.yaml`' in text
 
 
 def test_cli(bags, tmp_path, capsys):
     assert main([bags, '--out', str(tmp_path / 'rep')]) == 0
     out = capsys.readouterr().out
-    assert '| fig11 | link | shoulder |' in out
+    assert '| fig11_link | fig11 | link | shoulder |' in out
     assert os.path.isfile(tmp_path / 'rep' / 'report.md')
+
+
+def test_results_keyed_by_run_name_two_runs_one_label(tmp_path):
+    """Two runs with the same figure, side and profile do not overwrite each other."""
+    out = str(tmp_path)
+    n = int(15 * RATE)
+    for name, amp in (('a', 0.01), ('b', 0.02)):
+        write_bag(out, name, n, sines([amp, amp], W10, n),
+                  {'figure': 'fig10', 'profile': 'optimal', 'side': 'motor',
+                   'metrics': [{'type': 'amplitude', 'frequency': W10}]})
+    res = analyse(out)
+    assert set(res['experiments']) == {'a', 'b'}
+    assert res['experiments']['a']['joints']['shoulder']['amplitude'] == pytest.approx(0.01,
+                                                                                     rel=1e-3)
+    assert res['experiments']['b']['joints']['shoulder']['amplitude'] == pytest.approx(0.02,
+                                                                                     rel=1e-3)
+
+
+def test_metric_comes_from_the_entry_not_the_figure(tmp_path):
+    """A run labelled fig9 whose entry asks for max_deviation gets max_deviation."""
+    out = str(tmp_path)
+    n = int(25 * RATE)
+    write_bag(out, 'odd', n, steps([0.004, 0.002], n),
+              {'figure': 'fig9', 'metrics': [{'type': 'max_deviation', 't_step': 20.0}]})
+    exp = analyse(out)['experiments']['odd']
+    assert exp['metric'] == 'max_deviation'
+    assert exp['joints']['shoulder']['max_deviation'] == pytest.approx(0.004, rel=1e-9)
+
+
+def test_a_gap_in_the_bag_refuses_the_metrics(tmp_path):
+    out = str(tmp_path)
+    n = int(15 * RATE)
+    write_bag(out, 'gappy', n, sines([0.01, 0.01], W10, n),
+              {'metrics': [{'type': 'amplitude', 'frequency': W10}]})
+    car = json.load(open(os.path.join(out, 'gappy.json')))
+    car['run']['rate_hz'] = 2 * RATE              # the bag holds every other sample only
+    json.dump(car, open(os.path.join(out, 'gappy.json'), 'w'))
+    exp = analyse(out)['experiments']['gappy']
+    assert 'missing' in exp['error'] and 'refused' in exp['error']
+
+
+def test_failed_run_is_reported_and_fails_the_cli(tmp_path, capsys):
+    write_sidecar(str(tmp_path), 'dead', {'metrics': []}, 1.0, status='failed')
+    assert main([str(tmp_path), '--out', str(tmp_path / 'rep')]) == 1
+    assert 'dead: run failed: controller died' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('case', ['missing', 'empty', 'not_json', 'bad_key', 'old_format'])
+def test_cli_bad_input_is_one_line_and_status_2(tmp_path, capsys, case):
+    d = tmp_path / 'bags'
+    if case != 'missing':
+        d.mkdir()
+    if case == 'not_json':
+        (d / 'x').mkdir()
+        (d / 'x.json').write_text('{not json')
+    elif case == 'bad_key':
+        write_sidecar(str(d), 'x', {'metrics': [{'type': 'amplitude', 'frequency': -1.0}]}, 1.0)
+    elif case == 'old_format':
+        (d / 'x').mkdir()
+        (d / 'x.json').write_text(json.dumps({'name': 'x', 'figure': 'fig9'}))
+    assert main([str(d)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith('analyse_experiments: error: ')
+    expect = {'missing': 'no such directory', 'empty': 'no experiment', 'not_json': 'x.json: not JSON',
+              'bad_key': 'x.json: run.metrics[0].frequency', 'old_format': 'x.json: format'}[case]
+    assert expect in err[0]
+    assert not (tmp_path / 'bags' / 'report').exists() and (case != 'missing' or not d.exists())
