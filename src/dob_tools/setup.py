@@ -31,6 +31,7 @@ setup(
             'set_profile = dob_tools.set_profile:main',
             'analyse_experiments = dob_tools.analysis_cli:main',
             'run_experiments = dob_tools.experiments.runner:main',
+            'dob_bag = dob_tools.bag.cli:main',
         ],
     },
 )
