@@ -12,7 +12,8 @@ Metrics are plain functions over numpy arrays: :func:`steady_state_amplitude`,
 :func:`step_max_deviation` and :func:`swap_analysis`. :func:`analyse` applies to every run the
 metrics its own entry names (``metrics:``; never a figure-name rule), keys the results by run
 name, refuses metrics over a gap in the recorded controller state, pairs the binomial and
-optimal run of each ``compare`` group and compares them with the paper; :func:`linear_step_bound` gives an independent bound from the
+optimal run of each ``compare`` group and compares them with the paper;
+:func:`linear_step_bound` gives an independent bound from the
 linear nominal loop; :func:`write_report` writes ``report.md``, ``results.json`` and the figures.
 """
 
@@ -25,7 +26,8 @@ import numpy as np
 
 __all__ = [
     'AnalysisError', 'CONTROLLER_STATE_TOPIC', 'PAPER', 'TABLE_B1', 'analyse', 'find_mcap',
-    'format_table', 'linear_step_bound', 'run_prediction', 'load_controller_state', 'load_sidecars', 'step_max_deviation',
+    'format_table', 'linear_step_bound', 'run_prediction', 'load_controller_state',
+    'load_sidecars', 'step_max_deviation',
     'steady_state_amplitude', 'swap_analysis', 'write_report',
 ]
 
@@ -541,7 +543,7 @@ def _metric(m, data, run):
 
 
 def _base(car):
-    """The fields of a sidecar every result carries."""
+    """Return the fields of a sidecar that every result carries."""
     run = car['run']
     cmp_ = run.get('compare') or {}
     return {'name': car['name'], 'figure': run.get('figure'), 'profile': run.get('profile'),
@@ -871,7 +873,7 @@ def _report_md(results, figures):
              'one comparison group.', '', format_table(results), '']
     for fig_key, paper in PAPER.items():
         lines.append(f'- {fig_key}: {paper["note"]}')
-    lines += ['', '## Deployed filters (as loaded: the controller\'s parameter services after '
+    lines += ['', "## Deployed filters (as loaded: the controller's parameter services after "
               'start-up and at the end of the run)', '',
               '| run | parameter files | active profile start -> end | joint '
               '| live Q denominator at start | at end |', '|---|---|---|---|---|---|']
@@ -954,7 +956,7 @@ def _report_md(results, figures):
     pred = {k: v for k, v in (results.get('prediction') or {}).items() if v and 'error' not in v}
     if pred:
         lines += ['', '## Linear prediction of the loop as deployed', '',
-                  'Independent check of each run\'s first metric: the two-mass joint of eq. (19) '
+                  "Independent check of each run's first metric: the two-mass joint of eq. (19) "
                   'at the link inertia of the held posture (q = 0), P on the link angle, D and '
                   'observer on the motor velocity, the live filter of the run '
                   '(`dob_controller.loop_analysis.disturbance_response`). At the link side the '

@@ -11,7 +11,7 @@ a malformed sidecar: one line naming the file and the key).
 import argparse
 import sys
 
-from dob_tools.analysis import AnalysisError, analyse, format_table, write_report
+from dob_tools.analysis import analyse, AnalysisError, format_table, write_report
 
 __all__ = ['main']
 

@@ -306,10 +306,9 @@ def test_results_keyed_by_run_name_two_runs_one_label(tmp_path):
                    'metrics': [{'type': 'amplitude', 'frequency': W10}]})
     res = analyse(out)
     assert set(res['experiments']) == {'a', 'b'}
-    assert res['experiments']['a']['joints']['shoulder']['amplitude'] == pytest.approx(0.01,
-                                                                                     rel=1e-3)
-    assert res['experiments']['b']['joints']['shoulder']['amplitude'] == pytest.approx(0.02,
-                                                                                     rel=1e-3)
+    got = {n: res['experiments'][n]['joints']['shoulder']['amplitude'] for n in 'ab'}
+    assert got['a'] == pytest.approx(0.01, rel=1e-3)
+    assert got['b'] == pytest.approx(0.02, rel=1e-3)
 
 
 def test_metric_comes_from_the_entry_not_the_figure(tmp_path):
@@ -357,7 +356,8 @@ def test_cli_bad_input_is_one_line_and_status_2(tmp_path, capsys, case):
     assert main([str(d)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith('analyse_experiments: error: ')
-    expect = {'missing': 'no such directory', 'empty': 'no experiment', 'not_json': 'x.json: not JSON',
+    expect = {'missing': 'no such directory', 'empty': 'no experiment',
+              'not_json': 'x.json: not JSON',
               'bad_key': 'x.json: run.metrics[0].frequency', 'old_format': 'x.json: format'}[case]
     assert expect in err[0]
     assert not (tmp_path / 'bags' / 'report').exists() and (case != 'missing' or not d.exists())

@@ -196,7 +196,7 @@ def _wait_recorded_topics(node, topics, procs, timeout, refresh=None):
 
 
 def _announce(node, topics):
-    """Publishers that never publish, so that the recorder subscribes before a node starts.
+    """Create publishers that never publish, so that the recorder subscribes before a node starts.
 
     The recorder subscribes to a topic only once the graph lists a publisher of it (the type and
     QoS to match come from the publishers), at its next discovery round. A node that publishes
@@ -220,7 +220,7 @@ def _announce(node, topics):
 
 
 def _controller_topics():
-    """The controller's published topics, types and QoS (dob_controller.controller_node)."""
+    """Return the controller's published topics, types and QoS (its controller_node)."""
     from dob_msgs.msg import ControllerState
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
@@ -492,7 +492,7 @@ def _attempt(node, run, out_dir, domain):
 
 
 def _wait_params(node, procs):
-    """The controller's live parameters once its services answer (it may still refuse)."""
+    """Return the controller's live parameters once its services answer."""
     procs_list = list(procs.values())
     _wait(lambda: _published_topics(node, CONTROLLER) is not None, 60.0,
           'the controller node', procs_list)
@@ -568,8 +568,8 @@ class _Scheduler:
         with open(plan, 'w', encoding='utf-8') as f:
             json.dump({'run': run, 'out': self.out, 'domain': domain,
                        'attempts': self.attempts}, f, indent=1)
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-                   PYTHONUNBUFFERED='1')
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain),
+                   ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
         env.pop('ROS_LOCALHOST_ONLY', None)
         env.pop('ROS_STATIC_PEERS', None)
         t0 = time.monotonic()

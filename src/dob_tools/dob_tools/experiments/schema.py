@@ -452,7 +452,8 @@ def validate_document(doc, source='<experiments>', variables=None, base_dir='.')
     for i, entry in enumerate(runs):
         run = _run(chk, f'runs[{i}]', entry, defaults, files, var, base_dir)
         if run['name'] in seen:
-            chk.bad(f'runs[{i}].name', f'{run["name"]!r} already used by runs[{seen[run["name"]]}]')
+            chk.bad(f'runs[{i}].name',
+                    f'{run["name"]!r} already used by runs[{seen[run["name"]]}]')
         elif run['name']:
             seen[run['name']] = i
         out.append(run)
