@@ -1,0 +1,148 @@
+"""Experiment files (ROS-free): the paper's file validates, every bad key gets its own line."""
+
+import json
+import os
+
+from dob_tools.experiments.deploy import deploy
+from dob_tools.experiments.plan import (controller_args, format_value, load_params, PlanError,
+                                        simulator_args)
+from dob_tools.experiments.schema import (ExperimentFileError, load_experiment_file,
+                                          load_experiment_files, validate_document)
+import pytest
+import yaml
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+PAPER = os.path.join(HERE, '..', 'config', 'experiments', 'paper.yaml')
+
+
+def _doc(**run):
+    entry = {'name': 'r', 'profile': 'optimal', 'duration': 1.0, 'controller_params': ['/p.yaml']}
+    entry.update(run)
+    return {'format': 'dob_experiments/1', 'runs': [entry]}
+
+
+def test_paper_file_validates_with_its_runs(tmp_path):
+    doc = load_experiment_file(PAPER, {'design_dir': str(tmp_path)})
+    runs = {r['name']: r for r in doc['runs']}
+    assert len(runs) == 15
+    assert runs['fig11_motor_optimal']['metrics'] == [{'type': 'max_deviation', 't_step': 3.0}]
+    assert runs['fig10_link_binomial']['metrics'][0] == {'type': 'amplitude', 'frequency': 0.5,
+                                                         'periods': 1}
+    assert runs['swap_binomial_to_optimal']['swap'] == {'at': 20.0, 'to': 'optimal'}
+    assert runs['fig9_optimal']['controller_params'][-1] == str(
+        tmp_path / 'deployed_paper_pair.yaml')
+    assert runs['fig10_motor_optimal_certified']['controller_params'][-1] == str(
+        tmp_path / 'dob_params.yaml')
+    groups = {}
+    for r in runs.values():
+        if r['compare']:
+            groups.setdefault(r['compare']['group'], set()).add(r['compare']['filter'])
+    assert all(v == {'binomial', 'optimal'} for v in groups.values()) and len(groups) == 7
+
+
+@pytest.mark.parametrize('run, key', [
+    ({'duration': 0.0}, 'runs[0] (r).duration'),
+    ({'timing': 'fast'}, 'runs[0] (r).timing'),
+    ({'colour': 'red'}, 'runs[0] (r).colour'),
+    ({'profile': None}, 'runs[0] (r).profile'),
+    ({'reference': {'joint1': {'type': 'sine', 'amplitude': 'big'}}},
+     'runs[0] (r).reference.joint1.amplitude'),
+    ({'disturbance': {'side': 'top', 'terms': [{'joint': '*', 'type': 'step'}]}},
+     'runs[0] (r).disturbance.side'),
+    ({'disturbance': {'side': 'link', 'terms': [{'joint': '*', 'type': 'ramp'}]}},
+     'runs[0] (r).disturbance.terms[0].type'),
+    ({'disturbance': {'side': 'link', 'terms': [{'joint': '*', 'type': 'step',
+                                                 'amplitude': float('nan')}]}},
+     'runs[0] (r).disturbance.terms[0].amplitude'),
+    ({'swap': {'at': 5.0, 'to': 'optimal'}}, 'runs[0] (r).swap.at'),
+    ({'metrics': [{'type': 'amplitude'}]}, 'runs[0] (r).metrics[0].frequency'),
+    ({'metrics': [{'type': 'max_deviation'}]}, 'runs[0] (r).metrics[0].t_step'),
+    ({'metrics': [{'type': 'swap', 'frequency': 1.0}]}, 'runs[0] (r).metrics[0]'),
+    ({'simulator': {'rate_hz': 10.0}}, 'runs[0] (r).simulator.rate_hz'),
+    ({'controller': {'active_profile': 'x'}}, 'runs[0] (r).controller.active_profile'),
+    ({'excitation': {'joint1.excitation.amplitude': [1.0, 'a']}},
+     'runs[0] (r).excitation.joint1.excitation.amplitude'),
+    ({'compare': {'group': 'g', 'filter': 'best'}}, 'runs[0] (r).compare.filter'),
+    ({'controller_params': ['${nope}/x.yaml']}, 'runs[0] (r).controller_params[0]'),
+])
+def test_every_bad_key_is_one_line_naming_it(run, key):
+    with pytest.raises(ExperimentFileError) as err:
+        validate_document(_doc(**run), source='f.yaml')
+    lines = err.value.problems
+    assert sum(line.startswith(f'f.yaml: {key}:') for line in lines) == 1, lines
+
+
+def test_duplicate_names_within_and_across_files(tmp_path):
+    doc = _doc()
+    doc['runs'].append(dict(doc['runs'][0]))
+    with pytest.raises(ExperimentFileError, match=r"runs\[1\].name: 'r' already used"):
+        validate_document(doc, source='f.yaml')
+    a, b = tmp_path / 'a.yaml', tmp_path / 'b.yaml'
+    a.write_text(yaml.safe_dump(_doc()))
+    b.write_text(yaml.safe_dump(_doc()))
+    with pytest.raises(ExperimentFileError, match="run 'r' also in"):
+        load_experiment_files([str(a), str(b)])
+
+
+def test_unreadable_and_non_yaml_files_are_one_line(tmp_path):
+    with pytest.raises(ExperimentFileError, match='cannot read'):
+        load_experiment_file(str(tmp_path / 'missing.yaml'))
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('runs: [\n')
+    with pytest.raises(ExperimentFileError, match=r'not valid YAML \(line'):
+        load_experiment_file(str(bad))
+
+
+def test_format_value_keeps_the_type():
+    assert format_value(1.0) == '1.0' and format_value(2) == '2'
+    assert format_value([0, 1]) == '[0, 1]' and format_value(['a', 'b']) == '[a, b]'
+    assert format_value('true') == "'true'" and format_value('1.5') == "'1.5'"
+    assert yaml.safe_load(format_value(1e-7)) == 1e-7
+    assert isinstance(yaml.safe_load(format_value(1e-7)), float)
+
+
+def test_arguments_follow_the_joints_of_the_data(tmp_path):
+    """Seven joints with their own names: references and disturbance terms follow the data."""
+    joints = [f'j{i}' for i in range(7)]
+    params = tmp_path / 'p.yaml'
+    params.write_text(yaml.safe_dump({'/**': {'ros__parameters': {'joints': joints}}}))
+    run = validate_document(_doc(
+        controller_params=[str(params)],
+        reference={'*': {'type': 'hold', 'offset': 0.0}, 'j3': {'offset': 0.5}},
+        disturbance={'side': 'motor', 'terms': [{'joint': 'j6', 'type': 'step', 'amplitude': 2.0,
+                                                 't0': 1.0}, {'joint': 0, 'type': 'sinusoid',
+                                                              'frequency': 3.0}]},
+        excitation={'j1.excitation.type': 'multisine'}))['runs'][0]
+    assert load_params(run['controller_params'])['joints'] == joints
+    args = controller_args(run, joints)
+    assert args[:3] == ['--ros-args', '--params-file', str(params)]
+    assert '-p' in args and 'j3.reference.offset:=0.5' in args
+    assert 'j6.reference.type:=hold' in args and 'j1.excitation.type:=multisine' in args
+    sim = simulator_args(run, joints)
+    assert 'disturbance.joint:=[6, 0]' in sim and 'disturbance.side:=motor' in sim
+    assert 'disturbance.type:=[step, sinusoid]' in sim and 'max_duration:=1.0' in sim
+    bad = dict(run, disturbance={'side': 'link', 'terms': [{'joint': 'elbow', 'type': 'step',
+                                                            'amplitude': 1.0, 't0': 0.0,
+                                                            'frequency': 0.0, 'phase': 0.0}]})
+    with pytest.raises(PlanError, match="'elbow' is not a simulator joint"):
+        simulator_args(bad, joints)
+
+
+def test_deploy_writes_the_records_filters(tmp_path):
+    rec = {'joints': [{'joint': 'a', 'kp': 1.0, 'kd': 2.0, 'J_n': 3.0, 'B_n': 4.0,
+                       'filters': {'optimal_raw': {'num': [2.0, 1.0], 'den': [1.0, 2.0, 1.0],
+                                                   'label': 'opt'},
+                                   'binomial_spec': {'num': [3.0, 1.0], 'den': [1.0, 3.0, 1.0],
+                                                     'label': 'bin'}}}]}
+    path = tmp_path / 'record.json'
+    path.write_text(json.dumps(rec))
+    out = tmp_path / 'out.yaml'
+    deploy(str(path), str(out))
+    params = load_params([str(out)])
+    assert params['profile.optimal.a.q_den'] == [1.0, 2.0, 1.0]
+    assert params['profile.binomial.a.q_num'] == [3.0, 1.0]
+    assert params['a.kp'] == 1.0 and params['joints'] == ['a']
+    del rec['joints'][0]['filters']['optimal_raw']
+    path.write_text(json.dumps(rec))
+    with pytest.raises(ValueError, match="joint a: no filter 'optimal_raw'"):
+        deploy(str(path), str(out))
