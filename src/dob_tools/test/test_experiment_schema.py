@@ -3,13 +3,14 @@
 import json
 import os
 
+import pytest
+import yaml
+
 from dob_tools.experiments.deploy import deploy
 from dob_tools.experiments.plan import (controller_args, format_value, load_params, PlanError,
                                         simulator_args)
 from dob_tools.experiments.schema import (ExperimentFileError, load_experiment_file,
                                           load_experiment_files, validate_document)
-import pytest
-import yaml
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 PAPER = os.path.join(HERE, '..', 'config', 'experiments', 'paper.yaml')
