@@ -16,6 +16,14 @@ from dob_tools.analysis import analyse, AnalysisError, format_table, write_repor
 __all__ = ['main']
 
 
+class _Parser(argparse.ArgumentParser):
+    """Argument errors as one line and status 2 (no usage block)."""
+
+    def error(self, message):
+        self.exit(2, f'{self.prog}: error: {message} (see --help)\n')
+
+
+
 def main(argv=None):
     """Analyse ``<bags_dir>``, print the comparison table and write the report.
 
@@ -29,8 +37,8 @@ def main(argv=None):
     int
         0 on success, 1 if a run has an error, 2 on bad input.
     """
-    parser = argparse.ArgumentParser(prog='analyse_experiments',
-                                     description=__doc__.splitlines()[0])
+    parser = _Parser(prog='analyse_experiments',
+                     description=__doc__.splitlines()[0])
     parser.add_argument('bags_dir', help='directory of the sidecars <name>.json and bags <name>/')
     parser.add_argument('--out', default=None,
                         help='report directory (default: <bags_dir>/report)')

@@ -46,6 +46,14 @@ from dob_tools.experiments.schema import ExperimentFileError, load_experiment_fi
 
 __all__ = ['main', 'run_one']
 
+
+class _Parser(argparse.ArgumentParser):
+    """Argument errors as one line and status 2 (no usage block)."""
+
+    def error(self, message):
+        self.exit(2, f'{self.prog}: error: {message} (see --help)\n')
+
+
 SIDECAR_FORMAT = 'dob_experiment_sidecar/1'
 CONTROLLER = '/dob_controller'
 SIMULATOR = '/flexible_arm_sim'
@@ -629,8 +637,8 @@ def main(argv=None):
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ['--worker'] and len(argv) == 2:
         return _worker_main(argv[1])
-    parser = argparse.ArgumentParser(prog='run_experiments',
-                                     description=__doc__.splitlines()[0])
+    parser = _Parser(prog='run_experiments',
+                     description=__doc__.splitlines()[0])
     parser.add_argument('files', nargs='+', help='experiment files (dob_experiments/1)')
     parser.add_argument('--out', help='output directory (bags, sidecars, logs)')
     parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
