@@ -54,14 +54,22 @@ python -m dob_tools.experiments.deploy "$design/design_record.json" \
   "$design/deployed_paper_pair.yaml"
 
 echo "== 4/5 experiments: $experiments ${extra[*]}"
+# a failed run fails the job - after the analysis, which reports it beside the others
+runs_ok=1
 "$here/ros_run.sh" dob_tools run_experiments "$experiments" "${extra[@]}" --out "$bags" \
-  --set "design_dir=$design" "${opts[@]}"
+  --set "design_dir=$design" "${opts[@]}" || runs_ok=0
 
 echo "== 5/5 analysis"
-"$here/ros_run.sh" dob_tools analyse_experiments "$bags" --out "$out/report"
+analysis_ok=1
+"$here/ros_run.sh" dob_tools analyse_experiments "$bags" --out "$out/report" || analysis_ok=0
 echo
 echo "deployed: $design/deployed_paper_pair.yaml (paper pair), $design/dob_params.yaml (certified pair);"
 echo "          what each run actually loaded: 'Deployed filters' in the report, live_parameters in $bags/<run>.json"
 echo "report:   $out/report/report.md (figures beside it), numbers: $out/report/results.json"
 echo "bags:     $bags (ros2 bag info / Foxglove / rosbags open them)"
 echo "done in $(( $(date +%s) - t_start )) s"
+if [ "$runs_ok" = 0 ] || [ "$analysis_ok" = 0 ]; then
+  echo "error: $([ "$runs_ok" = 0 ] && echo 'a run failed' || echo 'the analysis refused a run')" \
+       "(reasons above and in $out/report/report.md)" >&2
+  exit 1
+fi

@@ -23,7 +23,6 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f'{self.prog}: error: {message} (see --help)\n')
 
 
-
 def main(argv=None):
     """Analyse ``<bags_dir>``, print the comparison table and write the report.
 

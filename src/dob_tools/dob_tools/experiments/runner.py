@@ -227,6 +227,15 @@ def _announce(node, topics):
     return [node.create_publisher(cls, topic, qos) for topic, (cls, qos) in topics.items()]
 
 
+def _raise_priority(pid):
+    """Give the recorder RECORDER_NICE if allowed (root); say what it got."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, pid, RECORDER_NICE)
+    except PermissionError:
+        return f'nice {os.getpriority(os.PRIO_PROCESS, pid)} (not allowed to raise it)'
+    return f'nice {RECORDER_NICE}'
+
+
 def _controller_topics():
     """Return the controller's published topics, types and QoS (its controller_node)."""
     from dob_msgs.msg import ControllerState
@@ -316,8 +325,10 @@ def bag_summary(bag_dir):
 # ---------------------------------------------------------------------------------------------
 # One run (worker process)
 
-#: Niceness of the loop's nodes relative to the recorder (0: same priority).
-LOOP_NICE = 5
+#: Niceness of the loop's nodes (the recorder must never fall behind the lockstep loop).
+LOOP_NICE = 10
+#: Niceness of the recorder where the user may raise priorities (root), else left as is.
+RECORDER_NICE = -5
 
 #: Attempts of a run whose bag misses the start or samples of the loop (lockstep: identical).
 ATTEMPTS = 3
@@ -425,6 +436,8 @@ def _attempt(node, run, out_dir, domain):
             if label != 'recorder' and LOOP_NICE and shutil.which('nice'):
                 argv = ['nice', '-n', str(LOOP_NICE)] + argv
             procs[label] = _Proc(label, argv, os.path.join(logs, f'{label}.log'))
+            if label == 'recorder':
+                car['recorder_priority'] = _raise_priority(procs[label].popen.pid)
             return procs[label]
 
         start('recorder', rec_argv)
