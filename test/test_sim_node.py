@@ -271,3 +271,41 @@ def test_disturbance_topic_adds_an_external_torque(probe):
     last = probe.joint[-1]
     assert last.position[1] > 1e-3                  # only the external torque lifts link 2
     assert sim.stop() == 0
+
+
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+def test_start_on_trigger_publishes_nothing_until_started(probe, mode):
+    from std_srvs.srv import Trigger
+    sim = start_sim(f'timing_mode:={mode}', 'start_on_trigger:=true', 'lockstep_timeout:=30.0')
+    client = probe.node.create_client(Trigger, '/flexible_arm_sim/start')
+    assert probe.spin_until(lambda: client.service_is_ready(), 30.0), sim.log()
+    # up and reporting, but no state and no step; a command now is refused, never applied
+    assert probe.spin_until(lambda: len(probe.status) >= 3, 30.0), sim.log()
+    names = ['joint1', 'joint2']
+    probe.command(names, HOLD, JointState())              # stamp 0: would answer step 0
+    probe.arr.publish(Float64MultiArray(data=HOLD))
+    n = len(probe.status)
+    assert probe.spin_until(lambda: len(probe.status) > n + 2 and
+                            probe.status[-1].commands_rejected >= 2, 30.0), sim.log()
+    assert probe.joint == [] and probe.status[-1].steps == 0
+    assert probe.status[-1].commands_accepted == 0
+    assert 'before ~/start' in probe.status[-1].last_rejection
+
+    def call():
+        fut = client.call_async(Trigger.Request())
+        assert probe.spin_until(fut.done, 30.0), sim.log()
+        return fut.result()
+
+    first = call()
+    assert first.success, first.message
+    assert probe.spin_until(lambda: len(probe.joint) > 0, 30.0), sim.log()
+    assert stamp_ns(probe.joint[0]) == 0                  # the run's first state comes first
+    again = call()
+    assert not again.success and again.message == 'already started'
+    if mode == 'lockstep':                                # time runs from the answer on
+        probe.on_state = lambda msg: probe.command(names, HOLD, msg)
+        probe.command(names, HOLD, probe.joint[0])
+        assert probe.spin_until(lambda: stamp_ns(probe.joint[-1]) >= 100_000_000, 30.0), \
+            sim.log()
+        probe.on_state = None
+    assert sim.stop() == 0

@@ -318,6 +318,9 @@ NODE_SCHEMA = (
     Spec('exit_at_end', BOOL, False, 'end the node when max_duration is reached'),
     Spec('start_delay', DOUBLE, 0.0, 'lockstep: wall seconds to wait before offering the '
          'first state (lets recorders discover the topics first)', lo=0.0, hi=3600.0),
+    Spec('start_on_trigger', BOOL, False, 'publish nothing (no state, no /clock) and do not '
+         'step until the ~/start service (std_srvs/Trigger) is called, in both timing modes: '
+         'lets a recorder match every publisher before the loop starts'),
     Spec('sensing.link_resolution', DOUBLE, 0.0, 'encoder resolution of the published link '
          'angles [rad]; 0: exact', lo=0.0, hi=1.0),
     Spec('sensing.motor_resolution', DOUBLE, 0.0, 'encoder resolution of the published motor '

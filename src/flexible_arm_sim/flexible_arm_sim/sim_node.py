@@ -39,6 +39,7 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
 
 from flexible_arm_sim import params as P
 from flexible_arm_sim.commands import array_command, check_stamp, named_command, REJECT_KINDS
@@ -194,7 +195,10 @@ class SimNode(Node):
         self.exit_at_end = bool(values['exit_at_end'])
         self.finished = Future()
         self.start_wall = time.monotonic() + float(values['start_delay'])
-        if self.mode == 'realtime' or self.start_wall <= time.monotonic():
+        self.started = not values['start_on_trigger']
+        if not self.started:
+            self.create_service(Trigger, '~/start', self.on_start)
+        elif self.mode == 'realtime' or self.start_wall <= time.monotonic():
             self.publish_state()
         sensing = 'exact sensing' if not self.sensor.enabled else (
             f'sensing: resolution link {self.sensor.link_resolution:g} / motor '
@@ -239,7 +243,10 @@ class SimNode(Node):
         self.last_rejection = f'{topic}: {reason}'
         self.throttle.warn('command', f'command refused ({kind}): {self.last_rejection}')
 
-    def _accept(self, torques, advance):
+    def _accept(self, torques, advance, topic='effort_command'):
+        if not self.started:            # start_on_trigger: no state has been offered yet
+            self._reject('stamp', 'before ~/start: no state has been offered yet', topic)
+            return
         self.tau = torques
         self.counters['accepted'] += 1
         self.last_command_step = self.k
@@ -276,7 +283,7 @@ class SimNode(Node):
         if torques is None:
             self._reject(kind, reason, 'effort_controller/commands')
             return
-        self._accept(torques, self.mode == 'lockstep')
+        self._accept(torques, self.mode == 'lockstep', 'effort_controller/commands')
 
     def on_disturbance(self, msg):
         """Replace the topic part of the external torque (names + efforts)."""
@@ -366,12 +373,30 @@ class SimNode(Node):
         self.pub_joint.publish(j)
         self.last_publish_wall = time.monotonic()
 
+    def on_start(self, request, response):
+        """``~/start`` (start_on_trigger): offer the first state; time runs from now on."""
+        if self.started:
+            response.success = False
+            response.message = 'already started'
+            return response
+        self.started = True
+        self.start_wall = time.monotonic()
+        self.last_publish_wall = self.start_wall
+        self.publish_state()
+        self.get_logger().info('started by ~/start')
+        response.success = True
+        response.message = f'started: first state offered at step {self.k}'
+        return response
+
     def on_step_timer(self):
         """Real-time mode: one period per wall timer tick."""
-        self.advance()
+        if self.started:
+            self.advance()
 
     def on_lockstep_watchdog(self):
         """Lockstep mode: advance (counted) when the answer is late; re-offer the first state."""
+        if not self.started:
+            return
         now = time.monotonic()
         waited = now - self.last_publish_wall
         if self.last_command_step is None:

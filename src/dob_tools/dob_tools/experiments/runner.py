@@ -15,11 +15,12 @@ ROS graph (never on log wording):
 1. the recorder's node is in the graph;
 2. the controller's parameter services answer; its live parameters are dumped (GetParameters)
    into the sidecar, so that the report shows what was actually loaded;
-3. the recorder is subscribed to every topic the controller publishes;
-4. the simulator starts; the worker waits until the recorder is subscribed to every topic the
-   simulator publishes. (In lockstep the simulator re-offers its first state and time stands
-   still until the controller answers; see the package README for what is still needed so that
-   the loop can only start after the recorder has matched the simulator's publishers.)
+3. the simulator starts with ``start_on_trigger:=true``: it publishes nothing and does not
+   step;
+4. the worker waits until the recorder has matched every publisher of every topic the
+   controller and the simulator publish (the graph's publishers against the recorder's
+   ``~/status``), then calls the simulator's ``~/start``: the loop's first state is offered
+   only now, so the first recorded message of each loop topic carries the run's first stamp;
 5. a ``swap`` runs ``set_profile --at-time``; its exit status is checked (a refused swap fails
    the run with the controller's reason).
 
@@ -203,30 +204,6 @@ def _wait_recorded_topics(node, topics, procs, timeout, refresh=None):
                 topics = refresh()
 
 
-def _announce(node, topics):
-    """Create publishers that never publish, so that the recorder subscribes before a node starts.
-
-    The recorder subscribes to a topic only once the graph lists a publisher of it (the type and
-    QoS to match come from the publishers), at its next discovery round. A node that publishes
-    as soon as it starts (the controller answers the first state it gets) would lose its first
-    messages; announcing its topics with the node's own type and QoS lets the recorder's
-    subscription exist before, so that the new node's writers only need a DDS match.
-
-    Parameters
-    ----------
-    node : rclpy.node.Node
-        The runner's node.
-    topics : dict
-        ``topic -> (message class, QoSProfile)``.
-
-    Returns
-    -------
-    list
-        The publishers (destroy them once the real node is matched).
-    """
-    return [node.create_publisher(cls, topic, qos) for topic, (cls, qos) in topics.items()]
-
-
 def _raise_priority(pid):
     """Give the recorder RECORDER_NICE if allowed (root); say what it got."""
     try:
@@ -236,15 +213,30 @@ def _raise_priority(pid):
     return f'nice {RECORDER_NICE}'
 
 
-def _controller_topics():
-    """Return the controller's published topics, types and QoS (its controller_node)."""
-    from dob_msgs.msg import ControllerState
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import JointState
+def _trigger(node, service, procs, timeout):
+    """Call the simulator's ``~/start`` (std_srvs/Trigger); return its answer's message."""
+    from rclpy.executors import SingleThreadedExecutor
+    from std_srvs.srv import Trigger
 
-    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-    return {'/effort_command': (JointState, qos),
-            CONTROLLER + '/controller_state': (ControllerState, qos)}
+    client = node.create_client(Trigger, service)
+    try:
+        _wait(lambda: client.service_is_ready(), timeout, f'the service {service}', procs)
+        executor = SingleThreadedExecutor(context=node.context)
+        executor.add_node(node)
+        try:
+            fut = client.call_async(Trigger.Request())
+            executor.spin_until_future_complete(fut, timeout_sec=timeout)
+        finally:
+            executor.remove_node(node)
+            executor.shutdown()
+        if not fut.done():
+            raise RunFailed(f'{service} did not answer within {timeout:g} s')
+        answer = fut.result()
+        if not answer.success:
+            raise RunFailed(f'{service} refused: {answer.message}')
+        return answer.message
+    finally:
+        node.destroy_client(client)
 
 
 def _dump_parameters(node, fqn, timeout=20.0):
@@ -450,27 +442,17 @@ def _attempt(node, run, out_dir, domain):
             start('set_profile', [_executable('dob_tools', 'set_profile'), '--node',
                                   CONTROLLER, '--profile', sw['to'], '--at-time',
                                   repr(float(sw['at'])), '--timeout', '120'])
-        # lockstep: the simulator first - it re-offers its first state and time stands still
-        # until the controller answers, so its topics are matched before the loop can start;
-        # realtime: the controller first (a simulator without commands would let the arm fall)
-        order = ('simulator', 'controller') if run['timing'] == 'lockstep' else (
-            'controller', 'simulator')
-        car['start_order'] = list(order)
-        for label in order:
-            if label == 'simulator':
-                start('simulator', sim_argv)
-                car['recorded_before_start']['simulator'] = _wait_recorded(
-                    node, SIMULATOR, list(procs.values()), 60.0)
-            else:
-                topics = _controller_topics()
-                pubs = _announce(node, topics)
-                _wait_recorded_topics(node, list(topics), list(procs.values()), 60.0)
-                start('controller', ctl_argv)
-                car['live_parameters']['start'] = _wait_params(node, procs)
-                car['recorded_before_start']['controller'] = _wait_recorded(
-                    node, CONTROLLER, list(procs.values()), 60.0)
-                for pub in pubs:
-                    node.destroy_publisher(pub)
+        # the simulator waits for ~/start (start_on_trigger): no state, no /clock and no step
+        # before the recorder has matched every publisher of both loop nodes, so the first
+        # recorded message of every loop topic is the run's first
+        start('controller', ctl_argv)
+        car['live_parameters']['start'] = _wait_params(node, procs)
+        start('simulator', sim_argv + ['-p', 'start_on_trigger:=true'])
+        car['start_order'] = ['controller', 'simulator', 'trigger']
+        for label, fqn in (('controller', CONTROLLER), ('simulator', SIMULATOR)):
+            car['recorded_before_start'][label] = _wait_recorded(
+                node, fqn, list(procs.values()), 60.0)
+        car['start'] = _trigger(node, SIMULATOR + '/start', list(procs.values()), 60.0)
         _supervise(run, procs)
         if 'set_profile' in procs:
             sp = procs['set_profile']
