@@ -152,7 +152,7 @@ def test_designed_yaml_loads_and_is_reported_back(loop_factory, tmp_path):
                          capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stdout + res.stderr
     import yaml
-    written = yaml.safe_load((out / 'dob_params.yaml').read_text())['/**']['ros__parameters']
+    written = yaml.safe_load((out / 'dob_params.yaml').read_text())['/dob_controller']['ros__parameters']
     lp = loop_factory(params_file=str(out / 'dob_params.yaml'),
                       controller_args=['--params-file', PAPER_PARAMS, '--params-file',
                                        str(out / 'dob_params.yaml')])

@@ -36,7 +36,7 @@ def designed(tmp_path_factory):
                          capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stdout + res.stderr
     path = out / 'dob_params.yaml'
-    return str(path), yaml.safe_load(path.read_text())['/**']['ros__parameters']
+    return str(path), yaml.safe_load(path.read_text())['/dob_controller']['ros__parameters']
 
 
 @pytest.fixture
@@ -81,9 +81,10 @@ def test_param_load_of_the_designers_yaml_into_a_running_loop(rig, designed):
     assert r.spin(60.0, lambda: r.states and r.states[-1].header.stamp.sec >= 1), \
         r.ctl.log() + sim.log()
     swaps = r.states[-1].filter_swaps
-    results, lines = ros2param.load(r.node, r.executor, NODE, path, use_wildcard=True)
+    # `ros2 param load /dob_controller FILE`, no --use-wildcard: the file has the node's key
+    results, lines = ros2param.load(r.node, r.executor, NODE, path)
     assert [n for n, _, _ in results] == list(
-        ros2param.parameter_dict_from_yaml_file(path, True))      # one request, file order
+        ros2param.parameter_dict_from_yaml_file(path, False))     # one request, file order
     for name, ok, reason in results:
         if name in READ_ONLY:
             assert not ok and 'read-only' in reason, (name, reason)

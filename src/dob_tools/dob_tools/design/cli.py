@@ -12,7 +12,7 @@ import numpy as np
 from scipy.signal import BadCoefficients
 
 from dob_tools.design.certificate import format_certificate, velocity_label
-from dob_tools.design.param_yaml import write_params_yaml
+from dob_tools.design.param_yaml import DEFAULT_NODE, write_params_yaml
 from dob_tools.design.pipeline import design_spec, DesignRefused
 from dob_tools.design.spec import load_spec
 
@@ -75,7 +75,8 @@ def certificate_text(records):
     return '\n'.join(lines)
 
 
-def run(spec_path, out_dir, strict=False, plots=True, quiet=False, trust_weights=False):
+def run(spec_path, out_dir, strict=False, plots=True, quiet=False, trust_weights=False,
+        node=DEFAULT_NODE):
     """Run the designer; return ``(records, paths)``. Raises on refusal / bad spec."""
     spec = load_spec(spec_path)
     records, reasons = design_spec(spec, strict=strict, trust_weights=trust_weights,
@@ -110,7 +111,7 @@ def run(spec_path, out_dir, strict=False, plots=True, quiet=False, trust_weights
     paths = {'params': os.path.join(out_dir, 'dob_params.yaml'),
              'record': os.path.join(out_dir, 'design_record.json'),
              'certificate': os.path.join(out_dir, 'certificate.txt')}
-    write_params_yaml(paths['params'], joints, profiles, active='optimal')
+    write_params_yaml(paths['params'], joints, profiles, active='optimal', node=node)
     with open(paths['record'], 'w', encoding='utf-8') as fh:
         json.dump(_clean({'spec': spec, 'joints': records, 'refusal_reasons': reasons}), fh,
                   indent=1, default=_json_default)
@@ -141,12 +142,15 @@ def main(argv=None):
                              'family closed loop always counts')
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
     parser.add_argument('--quiet', action='store_true', help='no progress / certificate')
+    parser.add_argument('--node', default=DEFAULT_NODE,
+                        help='node key of the parameter YAML (default %(default)s: what '
+                             "`ros2 param load` needs; '/**' for any node)")
     args = parser.parse_args(argv)
     # ill-conditioned trial filters of the optimiser are expected; the results are checked
     warnings.simplefilter('ignore', BadCoefficients)
     try:
         _, paths = run(args.spec, args.out_dir, strict=args.strict, plots=not args.no_plots,
-                       quiet=args.quiet, trust_weights=args.trust_weights)
+                       quiet=args.quiet, trust_weights=args.trust_weights, node=args.node)
     except ValueError as exc:
         print(f'design_qfilter: error: {exc}', file=sys.stderr)
         return 1

@@ -33,7 +33,14 @@ def _quote(text):
     return "'" + str(text).replace("'", "''") + "'"
 
 
-def params_yaml(joints, profiles, active='optimal', node='/**'):
+#: Node key of the designer's file: the controller's default node name, so that
+#: ``ros2 param load /dob_controller FILE`` loads it as it is (ros2param reads ``/**`` only with
+#: ``--use-wildcard``); ``--params-file`` at start-up matches it too. A renamed controller node:
+#: ``design_qfilter --node /my_ns/my_controller`` (or ``--node '/**'`` for any node).
+DEFAULT_NODE = '/dob_controller'
+
+
+def params_yaml(joints, profiles, active='optimal', node=DEFAULT_NODE):
     """Return the parameter YAML text.
 
     Parameters
@@ -45,8 +52,8 @@ def params_yaml(joints, profiles, active='optimal', node='/**'):
     active : str
         Active profile; its filters are also written as ``<joint>.q_num/q_den``.
     node : str
-        Node name key (``/**`` matches every node; ``ros2 param load`` then needs
-        ``--use-wildcard``).
+        Node name key (default :data:`DEFAULT_NODE`; ``/**`` matches every node, and
+        ``ros2 param load`` then needs ``--use-wildcard``).
 
     Notes
     -----
@@ -83,7 +90,7 @@ def params_yaml(joints, profiles, active='optimal', node='/**'):
     return '\n'.join(out) + '\n'
 
 
-def write_params_yaml(path, joints, profiles, active='optimal'):
+def write_params_yaml(path, joints, profiles, active='optimal', node=DEFAULT_NODE):
     """Write :func:`params_yaml` to ``path``."""
     with open(path, 'w', encoding='utf-8') as fh:
-        fh.write(params_yaml(joints, profiles, active))
+        fh.write(params_yaml(joints, profiles, active, node))
