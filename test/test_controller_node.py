@@ -86,7 +86,10 @@ def loop_factory(rclpy_context):
 def test_tracks_fig9_reference_and_swaps_bumplessly(loop_factory):
     lp = loop_factory(controller_args=['-p', 'active_profile:=binomial'])
     assert lp.params.wait_for_services(timeout_sec=20.0), lp.ctl.log()
-    assert lp.spin_until(lambda: lp.sim_time() >= 4.0, 90.0), lp.ctl.log() + lp.sim.log()
+    # the probe may match the controller's publisher after the loop started (lockstep runs
+    # faster than real time): wait for 4 s of loop time and 2 s of it observed before the swap
+    assert lp.spin_until(lambda: lp.sim_time() >= 4.0 and len(lp.states) >= 2 * RATE, 90.0), \
+        lp.ctl.log() + lp.sim.log()
     assert lp.states[-1].active_profile == 'binomial'
     result = lp.set_atomically([Parameter('active_profile', value='optimal')])
     assert result.successful, result.reason
@@ -152,7 +155,7 @@ def test_designed_yaml_loads_and_is_reported_back(loop_factory, tmp_path):
                          capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stdout + res.stderr
     import yaml
-    written = yaml.safe_load((out / 'dob_params.yaml').read_text())['/dob_controller']['ros__parameters']
+    written = yaml.safe_load((out / 'dob_params.yaml').read_text())['/**']['ros__parameters']
     lp = loop_factory(params_file=str(out / 'dob_params.yaml'),
                       controller_args=['--params-file', PAPER_PARAMS, '--params-file',
                                        str(out / 'dob_params.yaml')])

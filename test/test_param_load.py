@@ -27,16 +27,26 @@ READ_ONLY = {'joints', 'profiles', 'rate_hz', 'start_from_measured_torque',
              'joint2.disturbance_limit'}
 
 
+def _design(out, *extra):
+    res = subprocess.run([installed_executable('dob_tools', 'design_qfilter'), DESIGN_SPEC,
+                          '--out-dir', str(out), '--no-plots', '--quiet'] + list(extra),
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stdout + res.stderr
+    return out / 'dob_params.yaml'
+
+
 @pytest.fixture(scope='module')
 def designed(tmp_path_factory):
     """The designer's parameter file (design_qfilter on the paper's spec) and its content."""
-    out = tmp_path_factory.mktemp('design')
-    res = subprocess.run([installed_executable('dob_tools', 'design_qfilter'), DESIGN_SPEC,
-                          '--out-dir', str(out), '--no-plots', '--quiet'],
-                         capture_output=True, text=True, timeout=600)
-    assert res.returncode == 0, res.stdout + res.stderr
-    path = out / 'dob_params.yaml'
-    return str(path), yaml.safe_load(path.read_text())['/dob_controller']['ros__parameters']
+    path = _design(tmp_path_factory.mktemp('design'))
+    return str(path), yaml.safe_load(path.read_text())['/**']['ros__parameters']
+
+
+@pytest.fixture(scope='module')
+def designed_for_node(tmp_path_factory):
+    """The designer's file written for the node (``--node /dob_controller``)."""
+    path = _design(tmp_path_factory.mktemp('design_node'), '--node', NODE)
+    return str(path), yaml.safe_load(path.read_text())[NODE]['ros__parameters']
 
 
 @pytest.fixture
@@ -70,9 +80,11 @@ def paper():
             for j in p['joints']}
 
 
-def test_param_load_of_the_designers_yaml_into_a_running_loop(rig, designed):
+@pytest.mark.parametrize('node_key', [False, True])
+def test_param_load_of_the_designers_yaml_into_a_running_loop(rig, designed, designed_for_node,
+                                                              node_key):
     """Loaded one parameter at a time into a running lockstep loop: one swap, designed filters."""
-    path, content = designed
+    path, content = designed_for_node if node_key else designed
     sim = NodeProcess([installed_executable('flexible_arm_sim', 'sim_node'), '--ros-args',
                        '-p', 'timing_mode:=lockstep', '-p', 'rate_hz:=500.0',
                        '-p', 'lockstep_timeout:=10.0'], name='sim')
@@ -81,10 +93,12 @@ def test_param_load_of_the_designers_yaml_into_a_running_loop(rig, designed):
     assert r.spin(60.0, lambda: r.states and r.states[-1].header.stamp.sec >= 1), \
         r.ctl.log() + sim.log()
     swaps = r.states[-1].filter_swaps
-    # `ros2 param load /dob_controller FILE`, no --use-wildcard: the file has the node's key
-    results, lines = ros2param.load(r.node, r.executor, NODE, path)
+    # `ros2 param load --use-wildcard /dob_controller FILE` for the default /** key, plain
+    # `ros2 param load /dob_controller FILE` for a file written with --node /dob_controller
+    wildcard = not node_key
+    results, lines = ros2param.load(r.node, r.executor, NODE, path, use_wildcard=wildcard)
     assert [n for n, _, _ in results] == list(
-        ros2param.parameter_dict_from_yaml_file(path, False))     # one request, file order
+        ros2param.parameter_dict_from_yaml_file(path, wildcard))  # one request, file order
     for name, ok, reason in results:
         if name in READ_ONLY:
             assert not ok and 'read-only' in reason, (name, reason)

@@ -506,9 +506,13 @@ class ControllerNode(Node):
         self.last_state_ns = ns
         self.last_state_wall = now
         if self.stopped:
+            # the wall-clock watchdog had stopped the commands; the observers are re-initialised
+            # only when the stamps say states were missed (above): a lockstep loop that stalled
+            # on a loaded machine resumes exactly where it was, so its results do not depend
+            # on the load
             self.stopped = False
-            self.get_logger().info('joint states resumed: commanding again')
-            restart = True
+            self.get_logger().info('joint states resumed: commanding again' + (
+                '' if restart else ' (stamps continuous: observers kept)'))
         t = (ns - self.t0_ns) * 1e-9
         law = self.law
         if restart:

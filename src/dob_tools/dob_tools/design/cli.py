@@ -143,8 +143,9 @@ def main(argv=None):
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
     parser.add_argument('--quiet', action='store_true', help='no progress / certificate')
     parser.add_argument('--node', default=DEFAULT_NODE,
-                        help='node key of the parameter YAML (default %(default)s: what '
-                             "`ros2 param load` needs; '/**' for any node)")
+                        help='node key of the parameter YAML (default /**: any node; '
+                             '/dob_controller: what a plain `ros2 param load '
+                             '/dob_controller FILE` reads without --use-wildcard)')
     args = parser.parse_args(argv)
     # ill-conditioned trial filters of the optimiser are expected; the results are checked
     warnings.simplefilter('ignore', BadCoefficients)

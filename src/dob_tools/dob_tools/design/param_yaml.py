@@ -33,11 +33,13 @@ def _quote(text):
     return "'" + str(text).replace("'", "''") + "'"
 
 
-#: Node key of the designer's file: the controller's default node name, so that
-#: ``ros2 param load /dob_controller FILE`` loads it as it is (ros2param reads ``/**`` only with
-#: ``--use-wildcard``); ``--params-file`` at start-up matches it too. A renamed controller node:
-#: ``design_qfilter --node /my_ns/my_controller`` (or ``--node '/**'`` for any node).
-DEFAULT_NODE = '/dob_controller'
+#: Node key of the designer's file: ``/**`` (any node name), like the shipped
+#: ``config/paper_dob.yaml``, so the two layer in file order as ``--params-file`` (rclpy gives a
+#: ``/**`` entry precedence over a node-named one of an earlier file: mixing the two kinds
+#: silently kept the shipped filters). ``ros2 param load`` reads a ``/**`` section only with
+#: ``--use-wildcard``; ``design_qfilter --node /dob_controller`` writes a node-named file that
+#: plain ``ros2 param load /dob_controller FILE`` takes.
+DEFAULT_NODE = '/**'
 
 
 def params_yaml(joints, profiles, active='optimal', node=DEFAULT_NODE):

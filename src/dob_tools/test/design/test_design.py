@@ -183,8 +183,7 @@ def test_outputs_read_back(tmp_path):
     """Test outputs read back."""
     records, paths = run(SPEC, str(tmp_path), plots=False, quiet=True)
     data = yaml.safe_load(open(paths['params']))
-    assert list(data) == ['/dob_controller']      # what `ros2 param load` reads
-    p = data['/dob_controller']['ros__parameters']
+    p = data['/**']['ros__parameters']
     assert p['joints'] == ['joint1', 'joint2']
     assert p['profiles'] == ['binomial', 'optimal'] and p['active_profile'] == 'optimal'
     for j in p['joints']:
@@ -200,7 +199,7 @@ def test_outputs_read_back(tmp_path):
         from rclpy.parameter import parameter_dict_from_yaml_file
     except ImportError:
         pytest.skip('rclpy not importable')
-    params = parameter_dict_from_yaml_file(paths['params'])
+    params = parameter_dict_from_yaml_file(paths['params'], use_wildcard=True)
     assert list(params['joints'].value.string_array_value) == ['joint1', 'joint2']
     assert list(params['joint1.q_den'].value.double_array_value) == p['joint1']['q_den']
     assert list(params['profile.binomial.joint2.q_num'].value.double_array_value) == \
