@@ -171,7 +171,7 @@ class SimNode(Node):
 
         self.pub_joint = self.create_publisher(JointState, 'joint_states', _PUB_QOS)
         self.pub_motor = self.create_publisher(JointState, 'motor_states', _PUB_QOS)
-        self.pub_clock = self.create_publisher(Clock, '/clock', 10)
+        self.pub_clock = self.create_publisher(Clock, '/clock', _PUB_QOS)
         self.pub_status = self.create_publisher(SimulatorStatus, '~/status', 10)
         self.create_subscription(JointState, 'effort_command', self.on_named_command, _STATE_QOS)
         self.create_subscription(Float64MultiArray, 'effort_controller/commands',
