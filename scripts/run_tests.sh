@@ -15,6 +15,7 @@ dob_ros_isolation
 echo "[test] ROS_DOMAIN_ID=$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE"
 
 rm -rf build/_workspace_tests
+# stale results of an earlier run must not count; on a fresh clone there is no build/ to search
 find build -name 'pytest.xml' -path 'build/*' -delete 2>/dev/null || true
 
 status=0

@@ -84,7 +84,8 @@ else
     sed -n 's/^\([^#[:space:]][^[:space:]]*\)[[:space:]]*#[[:space:]]*\(all\|wheels\).*/\1/p' "$pins" > "$req"
   else
     sed -n 's/^\([^#[:space:]][^[:space:]]*\)[[:space:]]*#[[:space:]]*all.*/\1/p' "$pins" > "$req"
-    # keep the numpy the system ROS was built against
+    # keep the numpy the system ROS was built against (a system without numpy leaves the
+    # constraints file empty on purpose: pip then installs the pinned one)
     "$DOB_VENV/bin/python" -c 'import numpy; print("numpy==" + numpy.__version__)' > "$con" 2>/dev/null || true
   fi
   echo "[setup] installing $(wc -l < "$req") pinned packages (pip, quiet) ..."
@@ -94,6 +95,8 @@ else
   if [ "$mode" = "wheels" ]; then
     # Quirk of the ros-jazzy wheels: their CMake exports hard-code the wheel build machine's
     # Python paths (/opt/python/cp3XX-cp3XX/...). Point them at this venv's interpreter.
+    # (`|| true`: wheels without such paths leave nothing to patch; a real problem shows up as
+    # the colcon build of dob_msgs failing below, with its log.)
     pyinc=$("$DOB_VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')
     npinc=$("$DOB_VENV/bin/python" -c 'import numpy; print(numpy.get_include())')
     grep -rlE '/opt/python/cp3[0-9]+-cp3[0-9]+' --include='*.cmake' "$DOB_VENV/share" 2>/dev/null \

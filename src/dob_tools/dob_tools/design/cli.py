@@ -4,6 +4,7 @@
 import argparse
 import json
 import os
+import re
 import sys
 import warnings
 
@@ -147,6 +148,10 @@ def main(argv=None):
                              '/dob_controller: what a plain `ros2 param load '
                              '/dob_controller FILE` reads without --use-wildcard)')
     args = parser.parse_args(argv)
+    if args.node != '/**' and not re.fullmatch(r'(/[A-Za-z_][A-Za-z0-9_]*)+', args.node):
+        print(f'design_qfilter: error: --node {args.node!r}: expected /** or a fully qualified '
+              'node name such as /dob_controller', file=sys.stderr)
+        return 2
     # ill-conditioned trial filters of the optimiser are expected; the results are checked
     warnings.simplefilter('ignore', BadCoefficients)
     try:

@@ -136,3 +136,12 @@ def test_yaml_nan_literal_refused(tmp_path):
     path = _write(tmp_path, text)
     rc, _, err = _cli([path, '--out-dir', str(tmp_path / 'out'), '--quiet', '--no-plots'])
     assert rc == 1 and "key 'joints.joint1.plant.K_f': must be finite" in err, err
+
+
+@pytest.mark.parametrize('node', ['', 'dob_controller', '/bad name', '/1x', '/a//b'])
+def test_bad_node_key_is_refused_in_one_line(tmp_path, node):
+    """``--node`` must be /** or a fully qualified node name; nothing is written otherwise."""
+    rc, out, err = _cli([SPEC, '--out-dir', str(tmp_path / 'out'), '--node', node, '--quiet'])
+    assert rc == 2 and 'Traceback' not in err, err
+    assert len(err.strip().splitlines()) == 1 and '--node' in err, err
+    assert not (tmp_path / 'out').exists()
