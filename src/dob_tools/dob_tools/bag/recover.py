@@ -76,48 +76,43 @@ def read_salvageable(mcap_path):
 
     """
     schemas, channels, messages = {}, {}, []
+    complete = _walk(mcap_path, schemas, channels, messages.append)
+    return schemas, channels, messages, complete
+
+
+def _walk(mcap_path, schemas, channels, on_message):
+    """Collect schemas and channels, hand each message to ``on_message``; True if complete."""
     gen = _records(mcap_path)
-    complete = False
     while True:
         try:
             record = next(gen)
         except StopIteration as stop:
-            complete = bool(stop.value)
-            break
+            return bool(stop.value)
         if isinstance(record, Schema):
             schemas[record.id] = record
         elif isinstance(record, Channel):
             channels.setdefault(record.id, record)
         elif isinstance(record, Message):
-            messages.append(record)
-    return schemas, channels, messages, complete
+            on_message(record)
 
 
 def _scan(mcap_path):
     """Return (schemas, channels, count per channel, digest, t0, t1, complete) of a file."""
     schemas, channels, counts = {}, {}, {}
     digest = hashlib.blake2b(digest_size=16)
-    t0 = t1 = None
-    gen = _records(mcap_path)
-    complete = False
-    while True:
-        try:
-            record = next(gen)
-        except StopIteration as stop:
-            complete = bool(stop.value)
-            break
-        if isinstance(record, Schema):
-            schemas[record.id] = record
-        elif isinstance(record, Channel):
-            channels.setdefault(record.id, record)
-        elif isinstance(record, Message):
-            if record.channel_id not in channels or \
-                    channels[record.channel_id].schema_id not in schemas:
-                continue
-            counts[record.channel_id] = counts.get(record.channel_id, 0) + 1
-            _digest(digest, channels[record.channel_id].topic, record)
-            t0 = record.log_time if t0 is None else min(t0, record.log_time)
-            t1 = record.log_time if t1 is None else max(t1, record.log_time)
+    span = []
+
+    def on_message(record):
+        if record.channel_id not in channels or \
+                channels[record.channel_id].schema_id not in schemas:
+            return
+        counts[record.channel_id] = counts.get(record.channel_id, 0) + 1
+        _digest(digest, channels[record.channel_id].topic, record)
+        span[:] = [min(span[0], record.log_time), max(span[1], record.log_time)] if span \
+            else [record.log_time, record.log_time]
+
+    complete = _walk(mcap_path, schemas, channels, on_message)
+    t0, t1 = span if span else (None, None)
     return schemas, channels, counts, digest.hexdigest(), t0, t1, complete
 
 
