@@ -131,7 +131,8 @@ class NodeProcess:
                 except subprocess.TimeoutExpired:
                     continue
         self.returncode = self.proc.wait()
-        self._log.flush()
+        if not self._log.closed:
+            self._log.flush()
         return self.returncode
 
     def close(self):

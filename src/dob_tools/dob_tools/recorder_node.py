@@ -34,6 +34,7 @@ __all__ = ['NODE_NAME', 'RecorderNode', 'main']  # noqa: F822 - RecorderNode is 
 NODE_NAME = 'dob_recorder'
 SUBSCRIPTION_DEPTH = 10000      # keep_last depth of every recording subscription (10 s at 1 kHz)
 STATUS_PERIOD = 1.0             # [s] ~/status also on every change of matched counts or losses
+EVENT_POLL_PERIOD = 0.1        # [s] subscription events (matched, lost) are run this often
 TAKE_PERIOD = 0.002             # [s] the taker sleeps this long when every queue was empty
 DETECTION = ('dds_message_lost_events; publication sequence gaps on topics that never had more '
              'than one publisher; queue overflow')
@@ -81,6 +82,7 @@ def _node_class():
     from rclpy.exceptions import ParameterUninitializedException
     from rclpy.node import Node
     from rclpy.parameter import Parameter
+    from rclpy.qos import qos_policy_name_from_kind
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.subscription import Subscription
 
@@ -110,14 +112,23 @@ def _node_class():
     class TakenByRecorder(CallbackGroup):
         """Subscriptions here are taken by the taker thread, never by an executor.
 
-        Their event handlers (matched, message lost) do run in the executor.
+        Their event handlers (matched, message lost, incompatible QoS or type) run in the
+        executor only while :attr:`polling` is set (:meth:`RecorderNode.poll_events`, a few
+        times a second), so they are not in the executor's wait set the rest of the time:
+        with rmw_fastrtps a wait set holding a subscription's events wakes at every message of
+        that subscription, and the executor rebuilt its wait set for each of them (60 % of
+        the recorder's CPU in ``benchmarks/bench_loop_cost.py``).
         """
 
+        def __init__(self):
+            super().__init__()
+            self.polling = False
+
         def can_execute(self, entity):
-            return not isinstance(entity, Subscription)
+            return self.polling and not isinstance(entity, Subscription)
 
         def beginning_execution(self, entity):
-            return not isinstance(entity, Subscription)
+            return self.can_execute(entity)
 
         def ending_execution(self, entity):
             pass
@@ -210,6 +221,7 @@ def _node_class():
             self._last_status_key = None
             self._closed = False
             self._group = TakenByRecorder()
+            self._events_run = 0                # event callbacks run (matched, lost, ...)
             self._status_pub = self.create_publisher(RecorderStatus, '~/status', status_qos)
             self._exclude.add(self._status_pub.topic_name)
             steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -233,6 +245,24 @@ def _node_class():
                 return list(self.get_parameter(name).value)
             except ParameterUninitializedException:
                 return []
+
+        def poll_events(self, executor):
+            """Run the subscriptions' ready event callbacks (main thread, between spins).
+
+            The event handlers join the executor's wait set only here (see
+            :class:`TakenByRecorder`); each ``spin_once(0)`` runs one ready callback, and the
+            loop ends at the first spin that ran no event callback (a timer that was due
+            counts as that too: the rest waits for the next poll).
+            """
+            self._group.polling = True
+            try:
+                for _ in range(3 * len(self._topics) + 1):
+                    before = self._events_run
+                    executor.spin_once(timeout_sec=0.0)
+                    if self._events_run == before:
+                        break
+            finally:
+                self._group.polling = False
 
         # -- discovery ----------------------------------------------------------------------
         def _wanted(self, topic):
@@ -287,11 +317,13 @@ def _node_class():
                             else DurabilityPolicy.VOLATILE))
 
             def on_matched(event):
+                self._events_run += 1
                 self.get_logger().info(
                     f'{topic}: {event.current_count} publisher(s) matched')
                 self.publish_status()
 
             def on_lost(event):
+                self._events_run += 1
                 state = self._topics.get(topic)
                 if state is not None:
                     state.lost_dds = int(event.total_count)
@@ -300,7 +332,19 @@ def _node_class():
                     f'({event.total_count} so far)')
                 self.publish_status()
 
-            events = SubscriptionEventCallbacks(matched=on_matched, message_lost=on_lost)
+            def on_incompatible_qos(event):
+                self._events_run += 1
+                self.get_logger().warning(
+                    f'{topic}: a publisher offers incompatible QoS '
+                    f'({qos_policy_name_from_kind(event.last_policy_kind)}): not recorded')
+
+            def on_incompatible_type(event):
+                self._events_run += 1
+                self.get_logger().warning(f'{topic}: a publisher of another type: not recorded')
+
+            events = SubscriptionEventCallbacks(
+                matched=on_matched, message_lost=on_lost, incompatible_qos=on_incompatible_qos,
+                incompatible_type=on_incompatible_type, use_default_callbacks=False)
             sub = self.create_subscription(msg_class, topic, lambda *_: None, qos, raw=True,
                                            callback_group=self._group,
                                            event_callbacks=events)
@@ -565,8 +609,12 @@ def main(args=None):
             return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+        next_poll = 0.0
         while not stop.is_set() and node.error is None and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+            executor.spin_once(timeout_sec=EVENT_POLL_PERIOD)
+            if time.monotonic() >= next_poll:
+                node.poll_events(executor)
+                next_poll = time.monotonic() + EVENT_POLL_PERIOD
         executor.remove_node(node)
         error = node.close()
         node = None
