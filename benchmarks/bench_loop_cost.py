@@ -135,8 +135,7 @@ class Run:
             start('recorder', [exe('dob_tools', 'recorder_node'), '--ros-args', '-p',
                                f'output:={os.path.join(self.bag_dir, "bag")}'])
         start('controller', [exe('dob_controller', 'controller_node'), '--ros-args',
-                             '--params-file', PARAMS, '-p', f'rate_hz:={rate}',
-                             '-p', 'use_sim_time:=true'])
+                             '--params-file', PARAMS, '-p', f'rate_hz:={rate}'])
         time.sleep(2.0 if record else 1.0)     # let the recorder/controller come up first
         start('sim', [exe('flexible_arm_sim', 'sim_node'), '--ros-args', '-p',
                       'timing_mode:=lockstep', '-p', f'rate_hz:={rate}',

@@ -100,7 +100,7 @@ def run_node(make_node, args=None, done=None):
     args : list of str, optional
         Command-line arguments for ``rclpy.init``.
     done : callable, optional
-        ``done(node) -> bool``: stop spinning when it returns true.
+        ``done(node) -> rclpy.task.Future``: stop spinning when that future completes.
 
     Notes
     -----
@@ -111,7 +111,9 @@ def run_node(make_node, args=None, done=None):
 
     Signals: SIGINT and SIGTERM end the process with status 0 at any moment after
     :func:`install_signal_handlers` (called first here, and earlier by the entry points).
-    While spinning they only set a flag that the loop checks between bounded (0.25 s) waits.
+    While spinning they only set a flag that the loop checks between bounded (0.25 s) spins
+    (``spin_until_future_complete`` with a timeout: the executor runs every callback of that
+    time in one call, which cost less CPU per event than a ``spin_once`` per callback).
     rclpy's own handlers are not installed: with rclpy 7.1.6 a signal that lands just before
     an unbounded wait can leave the process asleep for good, and with the EventsExecutor a
     KeyboardInterrupt raised inside a callback surfaces as a RuntimeError (both seen in our
@@ -137,8 +139,11 @@ def run_node(make_node, args=None, done=None):
         executor = make_executor()
         executor.add_node(node)
         _STATE['spinning'] = True
-        while rclpy.ok() and not stop and not (done is not None and done(node)):
-            executor.spin_once(timeout_sec=0.25)
+        from rclpy.task import Future
+        until = done(node) if done is not None else Future()
+        while rclpy.ok() and not stop and not until.done():
+            # bounded spins of many callbacks each: no Python loop iteration per event
+            executor.spin_until_future_complete(until, timeout_sec=0.25)
     except Interrupted:
         pass
     except Exception as err:

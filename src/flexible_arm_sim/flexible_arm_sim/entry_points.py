@@ -12,7 +12,7 @@ __all__ = ['sim_node', 'command_echo']
 
 
 def _finished(node):
-    return node.finished.done()
+    return node.finished
 
 
 def sim_node(args=None):

@@ -354,11 +354,13 @@ class SimNode(Node):
         self.meas = self.sensor.measure(x[0:n], x[n:2 * n], x[2 * n:3 * n], x[3 * n:4 * n])
 
     def publish_state(self):
-        """Publish /clock, motor_states and joint_states of the current instant."""
+        """Publish motor_states, joint_states and /clock of the current instant.
+
+        In this order: the controller answers joint_states (with the motor half already
+        there), so /clock, which it does not need, goes out while it computes.
+        """
         stamp = _stamp(self.k * self.period_ns)
         q, qd, q_m, qd_m = self.meas
-        self.msg_clock.clock = stamp
-        self.pub_clock.publish(self.msg_clock)
         m = self.msg_motor
         m.header.stamp = stamp
         m.position = q_m.tolist()
@@ -371,6 +373,8 @@ class SimNode(Node):
         j.velocity = qd.tolist()
         j.effort = (self.K_f * (q_m - q)).tolist()
         self.pub_joint.publish(j)
+        self.msg_clock.clock = stamp
+        self.pub_clock.publish(self.msg_clock)
         self.last_publish_wall = time.monotonic()
 
     def on_start(self, request, response):
@@ -454,7 +458,7 @@ def main(args=None):
     The console script ``sim_node`` is :func:`flexible_arm_sim.entry_points.sim_node`, which
     installs the signal handlers before importing this module.
     """
-    run_node(SimNode, args, done=lambda node: node.finished.done())
+    run_node(SimNode, args, done=lambda node: node.finished)
 
 
 if __name__ == '__main__':

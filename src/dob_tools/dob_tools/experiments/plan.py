@@ -135,8 +135,11 @@ def controller_args(run, joints):
     args = ['--ros-args']
     for path in run['controller_params']:
         args += ['--params-file', path]
+    # no use_sim_time: the controller times its cycles by the state stamps and its watchdog by
+    # the steady clock, so ROS time is only its log stamps; with use_sim_time rclpy subscribes
+    # to /clock, one more message per cycle on the critical path (benchmarks/bench_loop_cost.py)
     p = {'active_profile': run['profile'], 'rate_hz': float(run['rate_hz']),
-         'use_sim_time': True}
+         'use_sim_time': False}
     ref = run['reference']
     for joint in joints:
         fields = dict(ref.get('*', {}))

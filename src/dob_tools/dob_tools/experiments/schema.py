@@ -68,7 +68,7 @@ _VAR = re.compile(r'\$\{([A-Za-z_][A-Za-z0-9_]*)\}')
 
 #: Parameters the runner sets itself, with the run key that sets them.
 MANAGED_CONTROLLER = {'active_profile': 'profile', 'rate_hz': 'rate_hz',
-                      'use_sim_time': '(always true)'}
+                      'use_sim_time': '(always false: cycles are timed by the state stamps)'}
 MANAGED_SIMULATOR = {'timing_mode': 'timing', 'rate_hz': 'rate_hz', 'max_duration': 'duration',
                      'exit_at_end': '(always true)', 'disturbance.side': 'disturbance',
                      'disturbance.joint': 'disturbance', 'disturbance.type': 'disturbance',
