@@ -20,6 +20,11 @@ construction, publishing, taking, logging, writing (MCAP), timers, callbacks (ou
 numpy included), executor (wait sets, dispatch, rclpy internals) and other. Each category's
 share of the samples times the process's measured CPU per cycle gives its ms per cycle.
 
+Then, unless ``--no-latency``, the real-time latency: the simulator in real-time mode at
+``--rate``, answered first by ``command_echo`` (the raw round trip), then by the controller
+with the recorder running; a third process (the probe of ``bench_param_changes.py``) takes the
+state-to-command latency of every cycle; the controller's p99 over the raw p99 (target 1.5).
+
 Ends with one line ``loop cost: total X ms/cycle, RTF Y (recorded), floor Z``.
 
 Run with the workspace sourced (``. scripts/env.sh``): ``python benchmarks/bench_loop_cost.py``.
@@ -234,6 +239,60 @@ def floor_run(rate, seconds):
     return steps / rate / wall, cpu, 1e3 * wall / steps
 
 
+def latency_run(rate, seconds, answer, record):
+    """Return state-to-command latencies [s] at ``rate`` real time, seen by a third process.
+
+    The simulator runs in real-time mode; ``answer`` is ``'echo'`` (command_echo: the raw
+    round trip of a bare rclpy node answering the same messages) or ``'controller'``; with
+    ``record`` the recorder records every topic meanwhile. The probe (the one of
+    ``bench_param_changes.py``) keeps, by stamp, the time each ``joint_states`` and each
+    answering ``effort_command`` arrived; latencies are taken over a window of ``seconds``.
+    """
+    import rclpy
+    from bench_param_changes import Probe
+    next_domain()
+    procs = []
+    bag_dir = tempfile.mkdtemp(prefix='dob-loopcost-bag-') if record else None
+    try:
+        if record:
+            procs.append(NodeProcess([installed_executable('dob_tools', 'recorder_node'),
+                                      '--ros-args', '-p',
+                                      f'output:={os.path.join(bag_dir, "bag")}'],
+                                     'loopcost-rt-recorder'))
+        if answer == 'echo':
+            procs.append(NodeProcess([installed_executable('flexible_arm_sim', 'command_echo')],
+                                     'loopcost-rt-echo'))
+        else:
+            procs.append(NodeProcess([installed_executable('dob_controller', 'controller_node'),
+                                      '--ros-args', '--params-file', PARAMS,
+                                      '-p', f'rate_hz:={rate}'], 'loopcost-rt-controller'))
+        time.sleep(2.0 if record else 1.0)
+        procs.append(NodeProcess([installed_executable('flexible_arm_sim', 'sim_node'),
+                                  '--ros-args', '-p', 'timing_mode:=realtime',
+                                  '-p', f'rate_hz:={rate}'], 'loopcost-rt-sim'))
+        ctx = rclpy.context.Context()
+        rclpy.init(context=ctx, domain_id=domain_id())
+        probe = Probe(ctx)
+        try:
+            probe.spin_while(lambda: len(probe.cmd_rx) < 2 * rate, 60.0)
+            if len(probe.cmd_rx) < 2 * rate:
+                raise RuntimeError(f'real-time loop ({answer}) does not run; logs: ' +
+                                   ', '.join(p.log_path for p in procs))
+            start = time.time()
+            probe.spin_while(lambda: time.time() < start + seconds, seconds + 5.0)
+            end = time.time()
+            probe.spin_while(lambda: True, 0.3)       # answers of the last states
+            return probe.latencies(start, end)
+        finally:
+            probe.node.destroy_node()
+            rclpy.try_shutdown(context=ctx)
+    finally:
+        for proc in reversed(procs):
+            proc.close()
+        if bag_dir:
+            shutil.rmtree(bag_dir, ignore_errors=True)
+
+
 def breakdown(path):
     """Return {category: share of the CPU samples} of a py-spy collapsed-stack file."""
     counts = collections.Counter()
@@ -258,7 +317,9 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--seconds', type=float, default=15.0, help='measurement window [s]')
     ap.add_argument('--rate', type=float, default=1000.0, help='[Hz]')
-    ap.add_argument('--no-profile', action='store_true', help='skip the cProfile breakdown')
+    ap.add_argument('--no-profile', action='store_true', help='skip the py-spy breakdown')
+    ap.add_argument('--no-latency', action='store_true',
+                    help='skip the real-time state-to-command latency runs')
     ap.add_argument('--pinger', action='store_true', help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.pinger:
@@ -325,6 +386,21 @@ def main():
         samples = [str(table[n][1]) if n in table else '-' for n in names]
         print('| samples | ' + ' | '.join(samples) + ' |')
         shutil.rmtree(prof_dir, ignore_errors=True)
+
+    if not args.no_latency:
+        from bench_param_changes import pct
+        raw = latency_run(args.rate, args.seconds, 'echo', False)
+        ctl = latency_run(args.rate, args.seconds, 'controller', True)
+        print()
+        print(f'state -> command latency at {args.rate:g} Hz real time, seen by a third process '
+              f'({args.seconds:g} s each):')
+        print('| answered by | n | median | p99 | max |')
+        print('|---|---|---|---|---|')
+        for label, v in (('command_echo (raw round trip)', raw),
+                         ('controller, recorder running', ctl)):
+            print(f'| {label} | {len(v)} | {1e3 * pct(v, 50):.3f} ms | {1e3 * pct(v, 99):.3f} ms'
+                  f' | {1e3 * max(v):.3f} ms |')
+        print(f'controller p99 / raw p99: {pct(ctl, 99) / pct(raw, 99):.2f} (target <= 1.5)')
 
     rtf_rec, cpu_rec = results[True]
     print()

@@ -11,7 +11,7 @@ Topics (relative names):
   (within ``reference_timeout``).
 - publishes ``effort_command`` (``sensor_msgs/JointState``: names + efforts [N m]) stamped with
   the stamp of the state it answers, and ``~/controller_state`` (``dob_msgs/ControllerState``)
-  every cycle.
+  every cycle while it has a subscriber (not built otherwise).
 
 Parameters: the table of :mod:`dob_controller.params` (``joints``, gains, nominal model, live
 filter ``<joint>.q_num/q_den``, profiles ``profile.<name>.<joint>.q_*``, ``active_profile``,
@@ -536,6 +536,8 @@ class ControllerNode(Node):
         cmd.header.stamp = js.header.stamp
         cmd.effort = tau.tolist()
         self.pub_cmd.publish(cmd)
+        if not self.pub_state.get_subscription_count():
+            return          # nobody records or watches ~/controller_state: not built (cheaper)
         d = self.diag
         d.header.stamp = js.header.stamp
         d.state_stamp = js.header.stamp
