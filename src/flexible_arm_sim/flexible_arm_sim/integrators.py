@@ -1,4 +1,4 @@
-# flexible_arm_sim/integrators.py - fixed-step RK4 for the flexible two-link arm, eq. (19)
+# flexible_arm_sim/integrators.py - fixed-step RK4 for the flexible-joint arm, eq. (19)
 """Fixed-step fourth-order Runge-Kutta with ``N`` substeps per control period.
 
 The inputs (motor torque, external torques) are held constant over one control period
@@ -14,7 +14,7 @@ Convergence test of ``test/test_integrators.py`` (motor PD of Table B-I from res
 ``N`` and ``2N`` substeps is 4.9e-10 rad (N = 1), 3.1e-11 (N = 2), 1.9e-12 (N = 4), the
 factor 16 of a fourth-order method. One substep already meets the 1e-7 rad tolerance; two
 give a margin of 3000 for stiffer shafts or heavier payloads at ~80x real time.
-See README_model.md for the figures.
+The package README ("Integrator") has the figures.
 
 References
 ----------
@@ -22,11 +22,9 @@ References
 
 """
 
-import math
-
 import numpy as np
 
-from flexible_arm_sim.model import coefficients
+from flexible_arm_sim.arms import arm_model
 
 __all__ = ['DEFAULT_SUBSTEPS', 'rk4_step', 'ArmStepper']
 
@@ -65,18 +63,30 @@ def rk4_step(f, x, dt, substeps=1):
 
 
 class ArmStepper:
-    """Fast RK4 stepper for the two-link flexible arm of eq. (19), scalar arithmetic.
+    """RK4 stepper of an arm of eq. (19) with the inputs held over the control period.
 
-    The 2x2 ``J(q)`` solve is a closed-form inverse; no arrays are created inside the
-    substeps, only the returned state.
+    Generic over :class:`flexible_arm_sim.arms.ArmModel`: an arm that supplies a fused kernel
+    (:meth:`~flexible_arm_sim.arms.ArmModel.rk4_kernel`; the paper's
+    :class:`~flexible_arm_sim.arms.TwoLinkArm`: scalar arithmetic, closed-form 2x2 solve, no
+    arrays inside the substeps) is stepped by it, any other by :func:`rk4_step` over
+    :meth:`~flexible_arm_sim.arms.ArmModel.derivative` (numpy, any joint count).
 
     Parameters
     ----------
-    arm : ArmParams
-        Two-link arm (constants are copied at construction; build a new stepper to
-        change them, e.g. a payload).
+    arm : ArmParams or flexible_arm_sim.arms.ArmModel
+        The arm (constants are copied at construction; build a new stepper to change them,
+        e.g. a payload).
     substeps : int >= 1
         RK4 steps per call of :meth:`step`.
+
+    Attributes
+    ----------
+    arm : ArmParams or ArmModel
+        As given.
+    model : flexible_arm_sim.arms.ArmModel
+        The model stepped.
+    n_joints : int
+        Joint count ``n``; the state has ``4 n`` entries.
 
     Examples
     --------
@@ -91,78 +101,38 @@ class ArmStepper:
         if int(substeps) < 1:
             raise ValueError(f'substeps must be >= 1, got {substeps}')
         self.arm = arm
+        self.model = arm_model(arm)
+        self.n_joints = self.model.n_joints
         self.substeps = int(substeps)
-        c = coefficients(arm)
-        j1, j2 = arm.joints
-        self._c = (c.a, c.b, c.d, c.g1, c.g2, j1.K_f, j2.K_f, j1.B, j2.B,
-                   j1.B_M, j2.B_M, 1.0 / j1.J_M, 1.0 / j2.J_M)
+        kernel = self.model.rk4_kernel(self.substeps)
+        if kernel is not None:
+            self.step = kernel      # the fast path: no extra call per step
 
     def step(self, x, tau_M, dt, tau_link=None, tau_motor=None):
         """Advance the state by one control period with inputs held.
 
         Parameters
         ----------
-        x : array_like, shape (8,)
-            ``[q1, q2, qd1, qd2, qM1, qM2, qdM1, qdM2]`` [rad, rad/s].
-        tau_M : array_like, shape (2,)
+        x : array_like, shape (4 n,)
+            ``[q, qd, q_M, qd_M]`` [rad, rad/s].
+        tau_M : array_like, shape (n,)
             Motor torques [N m].
         dt : float > 0
             Control period [s].
-        tau_link, tau_motor : array_like, shape (2,), optional
+        tau_link, tau_motor : array_like, shape (n,), optional
             External torques at the link and the motor side [N m].
 
         Returns
         -------
-        ndarray, shape (8,)
+        ndarray, shape (4 n,)
             State after ``dt``.
 
         """
-        a, b, d, g1, g2, K1, K2, B1, B2, BM1, BM2, iJM1, iJM2 = self._c
-        cos, sin = math.cos, math.sin
-        q1, q2, w1, w2, m1, m2, v1, v2 = (float(v) for v in x)
-        u1, u2 = float(tau_M[0]), float(tau_M[1])
-        e1 = e2 = 0.0
-        if tau_link is not None:
-            e1, e2 = float(tau_link[0]), float(tau_link[1])
+        n = self.n_joints
+        u = np.array(tau_M, dtype=float).reshape(n)
+        e = np.zeros(n) if tau_link is None else np.array(tau_link, dtype=float).reshape(n)
         if tau_motor is not None:
-            u1 += float(tau_motor[0])
-            u2 += float(tau_motor[1])
-
-        def f(q1, q2, w1, w2, m1, m2, v1, v2):
-            c2, s2 = cos(q2), sin(q2)
-            c12 = cos(q1 + q2)
-            h = b * s2
-            s1 = K1 * (m1 - q1)
-            s2_ = K2 * (m2 - q2)
-            r1 = s1 + e1 - B1 * w1 + h * (2.0 * w1 * w2 + w2 * w2) - g1 * cos(q1) - g2 * c12
-            r2 = s2_ + e2 - B2 * w2 - h * w1 * w1 - g2 * c12
-            j11 = a + 2.0 * b * c2
-            j12 = d + b * c2
-            idet = 1.0 / (j11 * d - j12 * j12)
-            return ((d * r1 - j12 * r2) * idet, (j11 * r2 - j12 * r1) * idet,
-                    (u1 - s1 - BM1 * v1) * iJM1, (u2 - s2_ - BM2 * v2) * iJM2)
-
-        h = dt / self.substeps
-        hh = 0.5 * h
-        h6 = h / 6.0
-        for _ in range(self.substeps):
-            a1, a2, a3, a4 = f(q1, q2, w1, w2, m1, m2, v1, v2)
-            # stage 2: velocities of stage 1 are (w, v), accelerations a*
-            p1, p2, p3, p4 = w1 + hh * a1, w2 + hh * a2, v1 + hh * a3, v2 + hh * a4
-            b1, b2, b3, b4 = f(q1 + hh * w1, q2 + hh * w2, p1, p2,
-                               m1 + hh * v1, m2 + hh * v2, p3, p4)
-            r1, r2, r3, r4 = w1 + hh * b1, w2 + hh * b2, v1 + hh * b3, v2 + hh * b4
-            c1, c2, c3, c4 = f(q1 + hh * p1, q2 + hh * p2, r1, r2,
-                               m1 + hh * p3, m2 + hh * p4, r3, r4)
-            t1, t2, t3, t4 = w1 + h * c1, w2 + h * c2, v1 + h * c3, v2 + h * c4
-            d1, d2, d3, d4 = f(q1 + h * r1, q2 + h * r2, t1, t2,
-                               m1 + h * r3, m2 + h * r4, t3, t4)
-            q1 += h6 * (w1 + 2.0 * (p1 + r1) + t1)
-            q2 += h6 * (w2 + 2.0 * (p2 + r2) + t2)
-            m1 += h6 * (v1 + 2.0 * (p3 + r3) + t3)
-            m2 += h6 * (v2 + 2.0 * (p4 + r4) + t4)
-            w1 += h6 * (a1 + 2.0 * (b1 + c1) + d1)
-            w2 += h6 * (a2 + 2.0 * (b2 + c2) + d2)
-            v1 += h6 * (a3 + 2.0 * (b3 + c3) + d3)
-            v2 += h6 * (a4 + 2.0 * (b4 + c4) + d4)
-        return np.array((q1, q2, w1, w2, m1, m2, v1, v2))
+            u = u + np.asarray(tau_motor, dtype=float).reshape(n)
+        zero = np.zeros(n)
+        derivative = self.model.derivative
+        return rk4_step(lambda z: derivative(z, u, e, zero), x, dt, self.substeps)
