@@ -272,14 +272,15 @@ class TwoLinkArm(ArmModel):
         """
         c = self.coefficients
         j1, j2 = self.params.joints
-        consts = (c.a, c.b, c.d, c.g1, c.g2, j1.K_f, j2.K_f, j1.B, j2.B,
-                  j1.B_M, j2.B_M, 1.0 / j1.J_M, 1.0 / j2.J_M)
+        # constants bound once, read by the closures below (no unpacking per call)
+        a, b, d, g1, g2 = c.a, c.b, c.d, c.g1, c.g2
+        K1, K2, B1, B2, BM1, BM2 = j1.K_f, j2.K_f, j1.B, j2.B, j1.B_M, j2.B_M
+        iJM1, iJM2 = 1.0 / j1.J_M, 1.0 / j2.J_M
+        cos, sin = math.cos, math.sin
         substeps = int(substeps)
 
         def step(x, tau_M, dt, tau_link=None, tau_motor=None):
-            a, b, d, g1, g2, K1, K2, B1, B2, BM1, BM2, iJM1, iJM2 = consts
-            cos, sin = math.cos, math.sin
-            q1, q2, w1, w2, m1, m2, v1, v2 = (float(v) for v in x)
+            q1, q2, w1, w2, m1, m2, v1, v2 = np.asarray(x, dtype=float).tolist()
             u1, u2 = float(tau_M[0]), float(tau_M[1])
             e1 = e2 = 0.0
             if tau_link is not None:
@@ -392,24 +393,21 @@ class SerialArm(ArmModel):
             w[:i + 1] += params.g * mass * L
         self._c = c
         self._w = w
+        self._U = np.triu(np.ones((n, n)))     # S^T: (U v)_i = sum of v_a over a >= i
+        self._UT = self._U.T.copy()
+        self._outer_max = np.maximum.outer(np.arange(n), np.arange(n))
 
     def _absolute(self, q):
-        theta = np.cumsum(np.asarray(q, dtype=float))
-        diff = theta[:, None] - theta[None, :]
-        return theta, diff
-
-    @staticmethod
-    def _sum_beyond(v, axis=0):
-        """``S^T v`` along ``axis``: entry ``i`` is the sum over ``a >= i``."""
-        return np.flip(np.cumsum(np.flip(v, axis), axis), axis)
+        theta = np.cumsum(q)
+        return theta, theta[:, None] - theta[None, :]
 
     def _inertia(self, diff):
-        K = self._sum_beyond(self._sum_beyond(self._c * np.cos(diff), 0), 1)
+        K = self._U @ (self._c * np.cos(diff)) @ self._UT
         return 0.5 * (K + K.T)          # symmetric to the last bit (sums in either order)
 
     def _coriolis(self, diff, qd):
-        thd = np.cumsum(np.asarray(qd, dtype=float))
-        return self._sum_beyond((self._c * np.sin(diff)) @ (thd * thd))
+        thd = np.cumsum(qd)
+        return self._U @ ((self._c * np.sin(diff)) @ (thd * thd))
 
     def inertia(self, q):  # noqa: D102 (documented by the interface)
         return self._inertia(self._absolute(q)[1])
@@ -418,25 +416,21 @@ class SerialArm(ArmModel):
         return self._coriolis(self._absolute(q)[1], qd)
 
     def gravity(self, q):  # noqa: D102
-        return self._sum_beyond(self._w * np.cos(self._absolute(q)[0]))
+        return self._U @ (self._w * np.cos(np.cumsum(q)))
 
     def gravity_jacobian(self, q):  # noqa: D102
-        ws = -self._w * np.sin(self._absolute(q)[0])
-        n = self.n_joints
         # dG_i/dq_j = sum over a >= max(i, j) of -w_a sin(theta_a)
-        tail = self._sum_beyond(ws)
-        idx = np.maximum.outer(np.arange(n), np.arange(n))
-        return tail[idx]
+        return (self._U @ (-self._w * np.sin(np.cumsum(q))))[self._outer_max]
 
     def potential(self, q):  # noqa: D102
-        return float(self._w @ np.sin(self._absolute(q)[0]))
+        return float(self._w @ np.sin(np.cumsum(q)))
 
     def accelerations(self, q, qd, q_M, qd_M, tau_M, tau_link, tau_motor):
         """Eq. (19) with the trigonometry of the chain evaluated once (see the interface)."""
         theta, diff = self._absolute(q)
         shaft = self.K_f * (q_M - q)
         rhs = (shaft + tau_link - self.B * qd - self._coriolis(diff, qd)
-               - self._sum_beyond(self._w * np.cos(theta)))
+               - self._U @ (self._w * np.cos(theta)))
         qdd = np.linalg.solve(self._inertia(diff), rhs)
         qdd_M = (tau_M - shaft + tau_motor - self.B_M * qd_M) / self.J_M
         return qdd, qdd_M

@@ -134,5 +134,15 @@ class ArmStepper:
         if tau_motor is not None:
             u = u + np.asarray(tau_motor, dtype=float).reshape(n)
         zero = np.zeros(n)
-        derivative = self.model.derivative
-        return rk4_step(lambda z: derivative(z, u, e, zero), x, dt, self.substeps)
+        accelerations = self.model.accelerations
+
+        def f(z):
+            qd, qd_M = z[n:2 * n], z[3 * n:]
+            qdd, qdd_M = accelerations(z[:n], qd, z[2 * n:3 * n], qd_M, u, e, zero)
+            return np.concatenate((qd, qdd, qd_M, qdd_M))
+
+        x = np.asarray(x, dtype=float)
+        if x.shape != (4 * n,):
+            raise ValueError(f'state of a {n}-joint arm has {4 * n} entries, got shape '
+                             f'{x.shape}')
+        return rk4_step(f, x, dt, self.substeps)
