@@ -19,7 +19,8 @@ setup(
     zip_safe=True,
     maintainer='DOB control team',
     maintainer_email='dob@example.com',
-    description='Flexible-joint two-link manipulator simulator node (Yun & Su 2014, eq. (19)).',
+    description='Flexible-joint manipulator simulator node (Yun & Su 2014, eq. (19)); '
+                'the paper two-link arm or any joint count from YAML.',
     license='Apache-2.0',
     tests_require=['pytest'],
     # plain scripts, not console_scripts: they install the signal handlers before any slow

@@ -1,8 +1,9 @@
 # flexible_arm_sim/params.py - arm parameters from YAML (Tables A-1 and C-I of Yun & Su 2014)
 """Load and validate the arm parameters of :class:`flexible_arm_sim.model.ArmParams`.
 
-The joint count comes from the file (length of ``links`` and ``joints``); the dynamics in
-:mod:`flexible_arm_sim.model` then checks that it is a two-link arm.
+The joint count comes from the file (length of ``links`` and ``joints``, which must agree);
+:func:`flexible_arm_sim.arms.arm_model` steps two links with the paper's closed form and any
+other count with the generic serial chain.
 
 File layout (see ``config/paper_arm.yaml``)::
 

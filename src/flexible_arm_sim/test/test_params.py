@@ -40,7 +40,9 @@ def test_joint_count_comes_from_data(paper_dict, n):
     arm = arm_from_dict(data)
     assert arm.n_joints == n and len(arm.links) == n
     with pytest.raises(ValueError, match='two-link'):
-        model.coefficients(arm)
+        model.coefficients(arm)          # the closed form of App. A is two-link only ...
+    assert model.arm_model(arm).n_joints == n          # ... the stepped model is any n
+    assert model.inertia(arm, [0.0] * n).shape == (n, n)
 
 
 def _mutate(data, path, value):
