@@ -9,10 +9,11 @@ from dataclasses import replace
 import math
 
 from dob_tools.design.plant import flexible_joint_tf
-from flexible_arm_sim import model
-from flexible_arm_sim.params import load_arm_params
 import numpy as np
 import pytest
+
+from flexible_arm_sim import model
+from flexible_arm_sim.params import load_arm_params
 
 
 @pytest.fixture(scope='module')

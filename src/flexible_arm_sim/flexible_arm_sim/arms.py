@@ -45,10 +45,12 @@ __all__ = [
     'TwoLinkArm',
     'SerialArm',
     'arm_model',
+    'joint_vector',
 ]
 
 
-def _vec(v, n):
+def joint_vector(v, n):
+    """Return a per-joint argument as an array of shape (n,): None gives zeros, a scalar all."""
     if v is None:
         return np.zeros(n)
     return np.broadcast_to(np.asarray(v, dtype=float), (n,))
@@ -152,8 +154,8 @@ class ArmModel(abc.ABC):
             raise ValueError(f'state of a {n}-joint arm has {4 * n} entries, got shape '
                              f'{x.shape}')
         q, qd, q_M, qd_M = x[:n], x[n:2 * n], x[2 * n:3 * n], x[3 * n:]
-        qdd, qdd_M = self.accelerations(q, qd, q_M, qd_M, _vec(tau_M, n), _vec(tau_link, n),
-                                        _vec(tau_motor, n))
+        qdd, qdd_M = self.accelerations(q, qd, q_M, qd_M, joint_vector(tau_M, n),
+                                        joint_vector(tau_link, n), joint_vector(tau_motor, n))
         return np.concatenate([qd, qdd, qd_M, qdd_M])
 
     def rk4_kernel(self, substeps):

@@ -52,7 +52,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from flexible_arm_sim.arms import arm_model, ArmCoefficients, ArmModel, coefficients
+from flexible_arm_sim.arms import (arm_model, ArmCoefficients, ArmModel, coefficients,
+                                   joint_vector)
 
 __all__ = [
     'LinkParams',
@@ -257,12 +258,6 @@ def gravity_jacobian(arm, q):
     return arm_model(arm).gravity_jacobian(q)
 
 
-def _vec(v, n):
-    if v is None:
-        return np.zeros(n)
-    return np.broadcast_to(np.asarray(v, dtype=float), (n,))
-
-
 def dynamics(arm, x, tau_M=None, tau_link=None, tau_motor=None):
     r"""State derivative of the flexible-joint model, eq. (19).
 
@@ -336,7 +331,7 @@ def equilibrium_for_posture(arm, q, tau_link=None, tau_motor=None):
         raise ValueError(f'posture of a {m.n_joints}-joint arm needs {m.n_joints} angles, '
                          f'got shape {q.shape}')
     n = q.shape[0]
-    tau_link, tau_motor = _vec(tau_link, n), _vec(tau_motor, n)
+    tau_link, tau_motor = joint_vector(tau_link, n), joint_vector(tau_motor, n)
     shaft = m.gravity(q) - tau_link             # link side at rest: K_f (q_M - q) = G - tau_link
     tau_M = shaft - tau_motor                   # motor side at rest: tau_M + tau_motor = shaft
     return tau_M, pack_state(q, q_M=q + shaft / m.K_f)
@@ -374,7 +369,7 @@ def equilibrium_for_torque(arm, tau_M, q_guess=None, tau_link=None, tau_motor=No
     m = arm_model(arm)
     tau_M = np.asarray(tau_M, dtype=float)
     n = tau_M.shape[0]
-    tau_link, tau_motor = _vec(tau_link, n), _vec(tau_motor, n)
+    tau_link, tau_motor = joint_vector(tau_link, n), joint_vector(tau_motor, n)
     shaft = tau_M + tau_motor
     target = shaft + tau_link
     q0 = np.zeros(n) if q_guess is None else np.asarray(q_guess, dtype=float)
