@@ -77,9 +77,6 @@ __all__ = [
     'linearise',
 ]
 
-N_JOINTS = 2
-"""Joint count of the paper's arm (the default of :func:`state_size`)."""
-
 
 @dataclass(frozen=True)
 class LinkParams:
@@ -202,8 +199,8 @@ def with_payload(arm, payload):
     return replace(arm, payload=float(payload))
 
 
-def state_size(n_joints=N_JOINTS):
-    """Length of the state vector, ``4 n``."""
+def state_size(n_joints):
+    """Length of the state vector of an arm with ``n_joints`` joints, ``4 n``."""
     return 4 * n_joints
 
 
