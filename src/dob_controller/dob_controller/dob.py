@@ -19,10 +19,19 @@ import typing
 
 import numpy as np
 
-from dob_controller.loop_analysis import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY
 from dob_controller.qfilter import discretise, QFilter
 
-__all__ = ['DobBank', 'ControlLaw', 'Diagnostics', 'pd_torque', 'prepare']
+__all__ = ['DobBank', 'ControlLaw', 'Diagnostics', 'pd_torque', 'prepare',
+           'VELOCITY_SOURCES', 'CHOSEN_PD_VELOCITY', 'CHOSEN_DOB_VELOCITY']
+
+#: Velocity signals the simulator publishes: link ``qd`` and motor ``qd_M``.
+VELOCITY_SOURCES = ('link', 'motor')
+#: Velocity fed to the D term: the only stable choice over the paper's inertia range, chosen
+#: offline by ``dob_controller.loop_analysis.signal_choice_rows`` (README.md of the package,
+#: "Feedback signals (eigenvalue evidence)").
+CHOSEN_PD_VELOCITY = 'motor'
+#: Velocity fed to the observer (chosen the same way).
+CHOSEN_DOB_VELOCITY = 'motor'
 
 
 def _vec(value, n, name):

@@ -17,6 +17,8 @@ import itertools
 import control
 import numpy as np
 
+from dob_controller import paper
+from dob_controller.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY, VELOCITY_SOURCES
 from dob_controller.qfilter import observer_ss, QFilter
 
 __all__ = [
@@ -26,13 +28,6 @@ __all__ = [
     'max_real_part_over_range', 'signal_choice_rows', 'signal_choice_table',
     'disturbance_response',
 ]
-
-#: Velocity signals the simulator publishes: link ``qd`` and motor ``qd_M``.
-VELOCITY_SOURCES = ('link', 'motor')
-#: Velocity fed to the D term, chosen by :func:`signal_choice_rows` (see README_core.md).
-CHOSEN_PD_VELOCITY = 'motor'
-#: Velocity fed to the observer, chosen by :func:`signal_choice_rows`.
-CHOSEN_DOB_VELOCITY = 'motor'
 
 _OUT = {'link': 1, 'motor': 3}   # index of the velocity in the state (q, qd, q_M, qd_M)
 
@@ -86,14 +81,22 @@ class JointModel:
         return self.j_base + self.j_cos * c + payload * (self.p_base + self.p_cos * c)
 
 
-#: The paper's two joints (App. A-C), l1 = l2 = 1 m: J11 = 100.02 + 50 cos q2
-#: + m_p (l1^2 + l2^2 + 2 l1 l2 cos q2), J22 = 22.5 + m_p l2^2.
-PAPER_JOINTS = (
-    JointModel('joint1', K_f=12000.0, B=40.0, B_M=40.0, J_M=100.0, J_n=200.0,
-               kp=1200.0, kd=1000.0, j_base=100.02, j_cos=50.0, p_base=2.0, p_cos=2.0),
-    JointModel('joint2', K_f=12000.0, B=40.0, B_M=40.0, J_M=100.0, J_n=130.0,
-               kp=1800.0, kd=900.0, j_base=22.5, p_base=1.0),
-)
+def _paper_joints():
+    """Return the paper's joints from :mod:`dob_controller.paper` (Tables A-1, B-I, C-I)."""
+    law = paper.two_link_inertia()
+    out = []
+    for name in paper.JOINTS:
+        c1, b1 = paper.TABLE_C1[name], paper.TABLE_B1[name]
+        j_base, j_cos, p_base, p_cos = law[name]
+        out.append(JointModel(name, K_f=c1['K_f'], B=c1['B'], B_M=c1['B_M'], J_M=c1['J_M'],
+                              J_n=c1['J_n'], kp=b1['kp'], kd=b1['kd'], j_base=j_base,
+                              j_cos=j_cos, p_base=p_base, p_cos=p_cos))
+    return tuple(out)
+
+
+#: The paper's two joints (App. A-C, typo-fixed App. A, see :mod:`dob_controller.paper`):
+#: J11 = 100.02 + 50 cos q2 + m_p (l1^2 + l2^2 + 2 l1 l2 cos q2), J22 = 22.5 + m_p l2^2.
+PAPER_JOINTS = _paper_joints()
 
 
 def binomial_312(wc):
@@ -112,19 +115,20 @@ def binomial_312(wc):
     QFilter
 
     """
-    return QFilter([3.0 * wc, 3.0 * wc ** 2, wc ** 3],
-                   [1.0, 3.0 * wc, 3.0 * wc ** 2, wc ** 3], name=f'binomial wc={wc:g}')
+    return QFilter(*paper.binomial_filter(3, 1, 2, wc), name=f'binomial wc={wc:g}')
 
 
 def paper_filters():
     """Return ``{'optimal': (Q_opt1, Q_opt2), 'binomial': (Q_b1, Q_b2)}``, eqs. (25)-(26).
 
-    The binomial cutoffs are ``a_2/3`` of the optimal filters (8.2/3 and 6.2/3 rad/s).
+    The binomial cutoffs are ``a_2/3`` of the optimal filters (8.2/3 and 6.2/3 rad/s,
+    :data:`dob_controller.paper.BINOMIAL_CUTOFF`).
 
     """
-    opt = (QFilter([8.2, 28.8476, 48.2734], [1.0, 8.2, 28.8476, 48.2734], name='Q_opt1'),
-           QFilter([6.2, 16.6408, 21.2412], [1.0, 6.2, 16.6408, 21.2412], name='Q_opt2'))
-    return {'optimal': opt, 'binomial': (binomial_312(8.2 / 3.0), binomial_312(6.2 / 3.0))}
+    opt = tuple(QFilter(*paper.Q_OPT[j], name=f'Q_opt{i + 1}')
+                for i, j in enumerate(paper.JOINTS))
+    return {'optimal': opt,
+            'binomial': tuple(binomial_312(paper.BINOMIAL_CUTOFF[j]) for j in paper.JOINTS)}
 
 
 def two_mass_ss(J, J_M, K_f, B, B_M):
@@ -138,8 +142,9 @@ def two_mass_ss(J, J_M, K_f, B, B_M):
 
     Notes
     -----
-    The paper prints :math:`a_{G2} = J_M B_n + J B_M`; :math:`B_n` is a typo for the link
-    friction :math:`B` (expanding eq. (19) gives :math:`J_M B + J B_M`).
+    The paper's eq. (20) has two typos (:math:`a_{G2}`, :math:`b_{G0}`); the reasons are in
+    :mod:`dob_controller.paper` (item 4), eq. (20) itself in
+    :func:`dob_tools.design.plant.flexible_joint_tf`.
 
     """
     A = np.array([[0.0, 1.0, 0.0, 0.0],
@@ -289,7 +294,7 @@ def signal_choice_table(rows=None):
 
 
 def disturbance_response(joint, J, qfilter=None, side='link', pd_velocity=CHOSEN_PD_VELOCITY,
-                         dob_velocity=CHOSEN_DOB_VELOCITY):
+                         dob_velocity=CHOSEN_DOB_VELOCITY, b_n=None):
     r"""Return the linear closed loop from an external torque to the tracking error ``-q``.
 
     The loop of :func:`closed_loop_matrix` (two-mass joint at link inertia ``J``, PD, the
@@ -311,6 +316,8 @@ def disturbance_response(joint, J, qfilter=None, side='link', pd_velocity=CHOSEN
         Where the external torque enters.
     pd_velocity, dob_velocity : {'link', 'motor'}
         Velocity fed to the D term and to the observer.
+    b_n : float, optional
+        Nominal damping of the observer [N m s/rad]; default ``joint.B_n`` (``B + B_M``).
 
     Returns
     -------
@@ -321,8 +328,8 @@ def disturbance_response(joint, J, qfilter=None, side='link', pd_velocity=CHOSEN
     if side not in ('link', 'motor'):
         raise ValueError(f"side must be 'link' or 'motor', got {side!r}")
     plant = two_mass_ss(J, joint.J_M, joint.K_f, joint.B, joint.B_M)
-    A = closed_loop_matrix(plant, joint.kp, joint.kd, qfilter, joint.J_n, joint.B_n,
-                           pd_velocity, dob_velocity)
+    A = closed_loop_matrix(plant, joint.kp, joint.kd, qfilter, joint.J_n,
+                           joint.B_n if b_n is None else b_n, pd_velocity, dob_velocity)
     n = A.shape[0]
     Bd = np.zeros((n, 1))
     if side == 'link':

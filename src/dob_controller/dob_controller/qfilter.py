@@ -17,8 +17,6 @@ inputs ordered ``(omega, tau)``, which is proper for every relative order ``k >=
 import dataclasses
 
 import numpy as np
-import scipy.linalg
-import scipy.signal
 
 __all__ = [
     'QFilter', 'filter_structure', 'validate_qfilter', 'observer_ss', 'discretise',
@@ -198,6 +196,8 @@ def _as_coeffs(q_or_num, den):
 
 def _balance(A, B, C):
     """Return a balanced similarity transform ``(A, B, C)`` or the input if not minimal."""
+    import scipy.linalg   # lazy: parameter-time only, keeps the 1 kHz modules numpy-only
+
     try:
         Wc = scipy.linalg.solve_continuous_lyapunov(A, -B @ B.T)
         Wo = scipy.linalg.solve_continuous_lyapunov(A.T, -C.T @ C)
@@ -336,6 +336,7 @@ def discretise(num, den, dt, j_n, b_n, method='tustin', balance=True):
         raise ValueError(f'unknown method {method!r}; use one of {DISCRETISATION_METHODS}')
     Ac, Bc, Cc, Dc = observer_ss(num, den, j_n, b_n, balance=balance)
     rule = 'zoh' if method == 'zoh' else 'bilinear'
+    import scipy.signal   # lazy: parameter-time only, keeps the 1 kHz modules numpy-only
     Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((Ac, Bc, Cc, Dc), dt, method=rule)
     return Ad, Bd, Cd, Dd
 

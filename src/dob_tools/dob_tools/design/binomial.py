@@ -1,8 +1,7 @@
 # dob_tools/design/binomial.py - binomial-coefficient Q-filters and their largest robust cutoff
 """Binomial Q-filters of class (n, k, q) (Yun & Su 2014, Sec. II, Fig. 1, Fig. 7)."""
 
-from math import comb
-
+from dob_controller.paper import binomial_filter
 import numpy as np
 
 from dob_tools.design._lti import hinf_norm, series, trim
@@ -47,12 +46,8 @@ def binomial_q(n, k, q, wc):
     >>> binomial_q(3, 1, 2, 1.0)[0].tolist()
     [3.0, 3.0, 1.0]
     """
-    if not (n >= 1 and 1 <= k <= n and 0 <= q <= n - k and wc > 0):
-        raise ValueError(f'invalid binomial class (n, k, q) = ({n}, {k}, {q}), wc = {wc}')
-    p = min(q, n - k)
-    den = np.array([comb(n, i) * wc ** i for i in range(n + 1)], dtype=float)
-    num = np.array([comb(n, i) * wc ** i for i in range(n - p, n + 1)], dtype=float)
-    return num, den
+    num, den = binomial_filter(n, k, q, wc)    # the one formula, dob_controller.paper
+    return np.array(num, dtype=float), np.array(den, dtype=float)
 
 
 def max_binomial_cutoff(n, k, q, wq, lo=1e-4, hi=1e5, rtol=1e-7):

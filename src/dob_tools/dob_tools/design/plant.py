@@ -40,12 +40,11 @@ def flexible_joint_tf(K_f, B, B_M, J_M, J):
 
     Notes
     -----
-    Eliminating :math:`q_M` from eq. (19),
-    :math:`q_M = q (J s^2 + B s + K_f)/K_f`, gives
-    :math:`(J_M s^2 + B_M s + K_f)(J s^2 + B s + K_f) - K_f^2`, whose :math:`s^3`
-    coefficient is :math:`J_M B + J B_M`.  The paper prints
-    :math:`a_{G2} = J_M B_n + J B_M`; :math:`B_n` there is a typo for the link friction
-    :math:`B` (the derivation has no nominal quantity in it).
+    This is the one implementation of eq. (20) in the offline tools. It corrects two typos of
+    the paper, :math:`a_{G2} = J_M B + J B_M` (printed with :math:`B_n`) and
+    :math:`b_{G0} = K_f` (printed as :math:`K_f (B_M + B)`); the derivation is in
+    :mod:`dob_controller.paper` (item 4), the single home of the paper's numbers and typo
+    notes.
 
     References
     ----------
