@@ -129,15 +129,21 @@ Q_OPT = {
 #: filter, i.e. the same ``s^2`` coefficient (a choice of this project, see the module text).
 BINOMIAL_CUTOFF = {j: Q_OPT[j][1][1] / 3.0 for j in JOINTS}
 
-#: What the paper reports on the simulations, per joint in :data:`JOINTS` order.
-#: Fig. 11 maxima [rad] are read off the figure; Fig. 10's ratio is the text's "about 3 times".
+#: The simulations of Sec. IV-C: what excites each figure and what the paper reports, per
+#: joint in :data:`JOINTS` order. ``reference``: sine of ``amplitude`` [rad] and ``frequency``
+#: [rad/s] (Fig. 9); ``disturbance``: torque of ``amplitude`` [N m], sinusoidal of
+#: ``frequency`` [rad/s] (Fig. 10) or a step at ``t0`` [s] (Fig. 11). Fig. 11 maxima [rad] are
+#: the text's; Fig. 10's ratio is the text's "about 3 times".
 FIGURES = {
     'fig9': {'metric': 'amplitude', 'ratio': None,
+             'reference': {'type': 'sine', 'amplitude': 1.0, 'frequency': 0.4},
              'note': 'optimal (solid) smaller than binomial (dotted); no number given'},
     'fig10': {'metric': 'amplitude', 'ratio': [3.0, 3.0],
+              'disturbance': {'type': 'sinusoid', 'amplitude': 1.0, 'frequency': 0.5},
               'note': 'errors by the proposed DOB "about 3 times smaller"'},
     'fig11': {'metric': 'max_deviation', 'binomial': [0.0095, 0.0053],
               'optimal': [0.003, 0.0026], 'ratio': [0.0095 / 0.003, 0.0053 / 0.0026],
+              'disturbance': {'type': 'step', 'amplitude': 1.0, 't0': 20.0},
               'note': 'maximum deviation from equilibrium after a 1 N m step at t = 20 s'},
 }
 

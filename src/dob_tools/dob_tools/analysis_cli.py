@@ -3,8 +3,9 @@
 
 Usage: ``analyse_experiments <bags_dir> [--out REPORT_DIR]``
 
-Exit status: 0 when every run was analysed; 1 when a run failed or its metrics were refused
-(the report is still written and names it); 2 on bad input (no such directory, no experiment,
+Exit status: 0 when every run was analysed; 1 when a run failed or its metrics were refused,
+or a comparison group was refused (two runs of one filter in it; the report is still written
+and names it); 2 on bad input (no such directory, no experiment,
 a malformed sidecar: one line naming the file and the key).
 """
 
@@ -34,7 +35,8 @@ def main(argv=None):
     Returns
     -------
     int
-        0 on success, 1 if a run has an error, 2 on bad input.
+        0 on success, 1 if a run has an error or a comparison group was refused, 2 on bad
+        input.
     """
     parser = _Parser(prog='analyse_experiments',
                      description=__doc__.splitlines()[0])
@@ -64,7 +66,9 @@ def main(argv=None):
         print(f'wrote {path}')
     for exp in errors:
         print(f'analyse_experiments: {exp["name"]}: {exp["error"]}', file=sys.stderr)
-    return 1 if errors else 0
+    for line in results.get('refused') or []:
+        print(f'analyse_experiments: {line}', file=sys.stderr)
+    return 1 if errors or results.get('refused') else 0
 
 
 if __name__ == '__main__':

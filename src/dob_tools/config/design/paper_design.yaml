@@ -9,7 +9,7 @@ joints:
   joint1:
     nominal: {J_n: 200.0, B_n: 80.0}            # B_n = B + B_M: low-frequency limit of (20)
     plant:
-      J: [50.0, 150.0]                          # 100.02 + 50 cos(q2) [kg m^2]
+      J: [50.0, 150.0]    # 100.02 + 50 cos(q2) [kg m^2], rounded (test/test_paper_constants.py)
       K_f: 12000.0
       B: 40.0
       B_M: 40.0
