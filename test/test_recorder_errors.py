@@ -2,8 +2,8 @@
 
 Bad parameters and unusable outputs end the recorder with status 2 and one line naming the
 reason. A disk that fills up while recording (a real, tiny tmpfs where this runs as root and may
-mount one; otherwise skipped - tests/test_bag_recover.py injects the same error in-process) ends
-it with status 1 and one line; ``dob_bag recover`` on that full disk fails without touching a
+mount one; otherwise skipped - src/dob_tools/test/test_bag_recover.py injects the same error
+in-process) ends it with status 1 and one line; ``dob_bag recover`` on that full disk fails without touching a
 byte; a copy on a roomy disk recovers into a gap-free prefix of what was published.
 """
 

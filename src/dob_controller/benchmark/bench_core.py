@@ -13,14 +13,15 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from dob_controller import paper  # noqa: E402
 from dob_controller.dob import ControlLaw, DobBank  # noqa: E402
-from dob_controller.loop_analysis import paper_filters  # noqa: E402
+from dob_controller.qfilter import QFilter  # noqa: E402
 from dob_controller.reference import Reference  # noqa: E402
 
 
 def bench(n_joints, n_ticks=20000, dt=1e-3):
     """Return per-tick times [s] of ``ControlLaw.update`` for ``n_joints`` paper joints."""
-    opt = paper_filters()['optimal']
+    opt = [QFilter(*paper.Q_OPT[j]) for j in paper.JOINTS]
     filters = [opt[i % 2] for i in range(n_joints)]
     j_n = [(200.0, 130.0)[i % 2] for i in range(n_joints)]
     law = ControlLaw([1200.0] * n_joints, [1000.0] * n_joints,

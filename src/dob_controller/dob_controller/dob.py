@@ -27,7 +27,7 @@ __all__ = ['DobBank', 'ControlLaw', 'Diagnostics', 'pd_torque', 'prepare',
 #: Velocity signals the simulator publishes: link ``qd`` and motor ``qd_M``.
 VELOCITY_SOURCES = ('link', 'motor')
 #: Velocity fed to the D term: the only stable choice over the paper's inertia range, chosen
-#: offline by ``dob_controller.loop_analysis.signal_choice_rows`` (README.md of the package,
+#: offline by ``dob_tools.loop_analysis.signal_choice_rows`` (README.md of the package,
 #: "Feedback signals (eigenvalue evidence)").
 CHOSEN_PD_VELOCITY = 'motor'
 #: Velocity fed to the observer (chosen the same way).
@@ -323,7 +323,7 @@ class ControlLaw:
     pd_velocity, dob_velocity : {'motor', 'link'}
         Velocity used by the D term and by the observer. Default: motor velocity for both,
         the only choice that is stable over the whole inertia range with the paper's
-        gains (see :mod:`dob_controller.loop_analysis`). The P term always uses the link
+        gains (see :mod:`dob_tools.loop_analysis`). The P term always uses the link
         angle ``q``.
 
     Notes

@@ -42,7 +42,7 @@ Typos of the paper, corrected wherever the model is written (reasons here, once)
    derivation has no nominal quantity in it) and the numerator is :math:`b_{G0} = K_f` (with
    :math:`a_{G0} = K_f(B_M + B)` the DC gain of :math:`s G` is :math:`1/(B_M + B)`, as the
    rigid limit requires). Implemented once by :func:`dob_tools.design.plant.flexible_joint_tf`;
-   :func:`dob_controller.loop_analysis.two_mass_ss` is the state space of eq. (19) itself.
+   :func:`dob_tools.loop_analysis.two_mass_ss` is the state space of eq. (19) itself.
 
 The simulator (``flexible_arm_sim``) keeps its own copy of these notes next to its model (it
 does not depend on this package); they say the same.

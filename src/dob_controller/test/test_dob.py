@@ -1,20 +1,19 @@
 """Tests of dob_controller.dob: observer bank, bumpless swap, anti-windup, closed loops."""
 
-import itertools
-
-import control
 import numpy as np
 import pytest
 import scipy.linalg
 
+from dob_controller import paper
 from dob_controller.dob import ControlLaw, DobBank, pd_torque
-from dob_controller.loop_analysis import closed_loop_matrix, nominal_ss, paper_filters
-from dob_controller.qfilter import discretise
+from dob_controller.qfilter import discretise, QFilter
 from dob_controller.reference import JointReference, Reference
 
 DT = 1e-3
-OPT = paper_filters()['optimal']
-BIN = paper_filters()['binomial']
+# The paper's filters, eqs. (25)/(26), and the binomial filters of the same a_2 (wc = a_2/3).
+OPT = tuple(QFilter(*paper.Q_OPT[j], name=j) for j in paper.JOINTS)
+BIN = tuple(QFilter(*paper.binomial_filter(3, 1, 2, paper.BINOMIAL_CUTOFF[j]), name=j)
+            for j in paper.JOINTS)
 # Paper joints (Tables B-I, C-I), cycled to make n-joint arms.
 J_N = (200.0, 130.0)
 KP = (1200.0, 1800.0)
@@ -264,30 +263,3 @@ class TestControlLaw:
         with pytest.raises(ValueError, match='non-finite'):
             law.update(0.001, np.array([np.nan, 0.0]), np.ones(2), np.ones(2), np.ones(2))
         np.testing.assert_array_equal(law.dob.state, x)
-
-
-class TestEq6:
-
-    @pytest.mark.parametrize('j', [0, 1])
-    @pytest.mark.parametrize('filters', ['optimal', 'binomial'])
-    def test_linear_loop_reproduces_sensitivity_eq6(self, j, filters):
-        # Claim (a): nominal plant + PD + continuous DOB (core pieces) vs control.tf algebra.
-        # With input disturbance (torque tau - d), y/d = -P_n (1 - Q)/(1 + P_n C) = -P_n S.
-        q = paper_filters()[filters][j]
-        j_n, kp, kd = J_N[j], KP[j], KD[j]
-        A = closed_loop_matrix(nominal_ss(j_n, B_N), kp, kd, q, j_n, B_N, 'link', 'link')
-        Bd = np.zeros((A.shape[0], 1))
-        Bd[1, 0] = Bd[3, 0] = -1.0 / j_n
-        Cq = np.zeros((1, A.shape[0]))
-        Cq[0, 0] = 1.0
-        s = control.tf('s')
-        Pn = 1 / (j_n * s ** 2 + B_N * s)
-        S = (1 - q.tf()) / (1 + Pn * (kp + kd * s))     # eq. (6), independent algebra
-        w = np.logspace(-1, 3, 120)   # below 0.1 rad/s |S| < 1e-9: rounding
-        G = np.array([(Cq @ np.linalg.solve(1j * x * np.eye(A.shape[0]) - A, Bd))[0, 0]
-                      for x in w])
-        S_loop = -G / Pn(1j * w)
-        np.testing.assert_allclose(S_loop, S(1j * w), rtol=1e-6)
-
-    def test_all_joint_filter_pairs_covered(self):
-        assert len(list(itertools.product(OPT, BIN))) == 4

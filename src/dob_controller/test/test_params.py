@@ -207,7 +207,7 @@ class TestRequests:
         assert law.kp[0] == 1000.0 and not law.dob_enabled
 
 
-@pytest.mark.parametrize('module', ['qfilter', 'dob', 'reference', 'params', 'loop_analysis'])
+@pytest.mark.parametrize('module', ['qfilter', 'dob', 'reference', 'params', 'paper'])
 def test_core_module_does_not_import_rclpy(module):
     code = (f'import sys; sys.path.insert(0, {PKG!r}); import dob_controller.{module}; '
             "assert 'rclpy' not in sys.modules")

@@ -3,12 +3,19 @@
 import numpy as np
 import pytest
 
-from dob_controller.loop_analysis import binomial_312, paper_filters
+from dob_controller import paper
 from dob_controller.qfilter import (discretise, filter_structure, frequency_response_error,
                                     observer_ss, QFilter, validate_qfilter)
 
-Q_OPT1, Q_OPT2 = paper_filters()['optimal']
-ALL_FILTERS = list(paper_filters()['optimal']) + list(paper_filters()['binomial'])
+
+def binomial_312(wc):
+    return QFilter(*paper.binomial_filter(3, 1, 2, wc), name=f'binomial wc={wc:g}')
+
+
+Q_OPT1, Q_OPT2 = (QFilter(*paper.Q_OPT[j], name=f'Q_opt{i + 1}')
+                  for i, j in enumerate(paper.JOINTS))
+ALL_FILTERS = [Q_OPT1, Q_OPT2] + [binomial_312(paper.BINOMIAL_CUTOFF[j])
+                                  for j in paper.JOINTS]
 NOMINAL = [(200.0, 80.0), (130.0, 80.0)]   # Table C-I: J_n, B_n = B + B_M
 
 

@@ -33,9 +33,8 @@ def test_realtime_module_imports_no_offline_library(module):
 
 
 def test_the_check_sees_an_offline_import():
-    # the same probe on the offline analysis module reports python-control and scipy
-    loaded = _loaded_after_import('dob_controller.loop_analysis')
-    assert 'control' in loaded and 'scipy' in loaded
+    # the same probe reports an offline library that a module pulls in
+    assert _loaded_after_import('scipy.signal') == ['scipy']
 
 
 def test_discretisation_still_works_with_the_lazy_scipy_import():

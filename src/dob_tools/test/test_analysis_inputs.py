@@ -11,16 +11,16 @@ import json
 import os
 
 from dob_controller import paper
-from dob_controller.loop_analysis import disturbance_response, PAPER_JOINTS
 from dob_controller.qfilter import QFilter
 import numpy as np
 import pytest
+from test_analysis import RATE, sines, W10, write_bag
 import yaml
 
 from dob_tools.analysis import analyse, controller_settings, run_prediction
 from dob_tools.analysis.compare import compare
 from dob_tools.analysis_cli import main
-from test_analysis import RATE, sines, W10, write_bag
+from dob_tools.loop_analysis import disturbance_response, PAPER_JOINTS
 
 ARM = os.path.join(os.path.dirname(__file__), '..', '..', 'flexible_arm_sim', 'config',
                    'paper_arm.yaml')
@@ -44,13 +44,13 @@ def _live():
 
 def _sidecar(sim_argv=(), live=None):
     live = _live() if live is None else live
-    return {'name': 'r', 'run': {
-        'metrics': [{'type': 'max_deviation', 't_step': 3.0}], 'swap': None,
-        'disturbance': {'side': 'motor', 'terms': [
-            {'joint': '*', 'type': 'step', 'amplitude': 1.0, 't0': 3.0}]}},
-        'joints': {'controller': list(live['joints']), 'simulator': list(live['joints'])},
-        'live_parameters': {'start': live},
-        'processes': {'simulator': {'argv': ['sim_node', '--ros-args', *sim_argv]}}}
+    run = {'metrics': [{'type': 'max_deviation', 't_step': 3.0}], 'swap': None,
+           'disturbance': {'side': 'motor', 'terms': [
+               {'joint': '*', 'type': 'step', 'amplitude': 1.0, 't0': 3.0}]}}
+    return {'name': 'r', 'run': run,
+            'joints': {'controller': list(live['joints']), 'simulator': list(live['joints'])},
+            'live_parameters': {'start': live},
+            'processes': {'simulator': {'argv': ['sim_node', '--ros-args', *sim_argv]}}}
 
 
 def _arm_file(tmp_path, **joint1):

@@ -8,7 +8,7 @@
   from the sidecar, loaded with :func:`flexible_arm_sim.params.load_arm_params`), and the
   link inertias at the held posture (:func:`flexible_arm_sim.model.inertia`).
 - :func:`run_prediction`: the two-mass joint of eq. (19) with that arm's joint, the run's
-  gains and live filter (:func:`dob_controller.loop_analysis.disturbance_response`).
+  gains and live filter (:func:`dob_tools.loop_analysis.disturbance_response`).
 - :func:`linear_step_bound` / :func:`linear_bounds`: the rigid nominal loop with the run's
   gains and the paper's filters (25)/(26) and binomial filters (the paper comparison).
 """
@@ -201,7 +201,7 @@ def run_prediction(sidecar, sim_params=None):
     Two-mass joint of eq. (19) with the run's arm (:func:`run_arm`: shaft, rotor and friction
     of the arm file the simulator loaded, link inertia ``J_ii(q)`` at the held posture), the
     run's gains and nominal model, D and observer on the motor velocity
-    (:func:`dob_controller.loop_analysis.disturbance_response`) and the live filter of the run
+    (:func:`dob_tools.loop_analysis.disturbance_response`) and the live filter of the run
     at start (``live_parameters.start``). Only for runs whose first metric is ``amplitude``
     (one sinusoidal term per joint: ``A |G(j w)|``) or ``max_deviation`` (one step term per
     joint: ``A max |g_step(t)|``), without a swap, holding a posture (``hold`` references).
@@ -221,7 +221,7 @@ def run_prediction(sidecar, sim_params=None):
         empty if not applicable.
     """
     import control
-    from dob_controller.loop_analysis import disturbance_response, JointModel
+    from dob_tools.loop_analysis import disturbance_response, JointModel
     from dob_controller.qfilter import QFilter
     from dob_tools.analysis.sidecars import simulator_parameters
 

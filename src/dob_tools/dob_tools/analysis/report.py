@@ -176,7 +176,7 @@ def _report_md(results, figures):
                   "with the shaft, rotor and friction of the arm file the run's simulator "
                   'loaded, at the link inertia J_ii(q) of the held posture, P on the link angle, '
                   "D and observer on the motor velocity, the run's gains, nominal model and "
-                  'live filter (`dob_controller.loop_analysis.disturbance_response`). Arm: '
+                  'live filter (`dob_tools.loop_analysis.disturbance_response`). Arm: '
                   + ', '.join(f'`{a}`' for a in sorted({v['arm'] for per in pred.values()
                                                         for v in per.values()}))
                   + '. At the link side the '

@@ -10,9 +10,9 @@ Two closed loops are evaluated on every member of the plant family of eq. (19)/(
 
 - ``family_closed_loop``: the loop *as deployed* by ``dob_controller`` - P on the link angle,
   D and the observer on the velocities named by the spec (``pd_velocity``,
-  ``dob_velocity``; default :data:`dob_controller.loop_analysis.CHOSEN_PD_VELOCITY` /
+  ``dob_velocity``; default :data:`dob_tools.loop_analysis.CHOSEN_PD_VELOCITY` /
   ``CHOSEN_DOB_VELOCITY``, the motor velocity), computed with
-  :func:`dob_controller.loop_analysis.closed_loop_matrix`.  It **counts for CERTIFIED**.
+  :func:`dob_tools.loop_analysis.closed_loop_matrix`.  It **counts for CERTIFIED**.
 - ``family_closed_loop_paper``: the paper's loop of eq. (3), ``C = K_p + K_d s`` on the link
   angle and the observer on the link angle.  Informative only: it counts for nothing (with
   Table C-I it is unstable for every filter, the shaft mode at the lightest link).
@@ -23,14 +23,14 @@ Two closed loops are evaluated on every member of the plant family of eq. (19)/(
 
 from dataclasses import dataclass
 
-from dob_controller.loop_analysis import (CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY,
-                                          closed_loop_matrix, two_mass_ss)
+from dob_controller.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY
 from dob_controller.qfilter import QFilter
 import numpy as np
 
 from dob_tools.design._lti import freqresp, hinf_norm, max_real_pole, series, trim
 from dob_tools.design.plant import flexible_joint_tf
 from dob_tools.design.weights import check_wq
+from dob_tools.loop_analysis import closed_loop_matrix, two_mass_ss
 
 __all__ = ['JointContext', 'certify', 'deployed_family_worst', 'velocity_label',
            'condition_title', 'low_frequency_sensitivity', 'format_certificate',
@@ -94,7 +94,7 @@ class JointContext:
         ``E(w)`` of (10) on ``w``.
     pd_velocity, dob_velocity : {'motor', 'link'}
         Velocity fed to the D term and to the observer in the deployed loop (default the
-        ``dob_controller.loop_analysis.CHOSEN_*`` constants).
+        ``dob_tools.loop_analysis.CHOSEN_*`` constants).
     """
 
     name: str
@@ -161,8 +161,8 @@ def deployed_family_worst(members, num, den, J_n, B_n, kp, kd, pd_velocity=CHOSE
 
     Notes
     -----
-    Each member is :func:`dob_controller.loop_analysis.two_mass_ss` with its own ``K_f, B,
-    B_M, J_M, J``; the loop is :func:`dob_controller.loop_analysis.closed_loop_matrix`
+    Each member is :func:`dob_tools.loop_analysis.two_mass_ss` with its own ``K_f, B,
+    B_M, J_M, J``; the loop is :func:`dob_tools.loop_analysis.closed_loop_matrix`
     with the spec's ``J_n, B_n`` (not re-derived here).
     """
     qf = None if num is None else QFilter(list(trim(num)), list(trim(den)))

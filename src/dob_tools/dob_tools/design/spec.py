@@ -21,7 +21,7 @@ Layout (per joint, any number of joints, in file order)::
 
 Plant values are a number, a ``[lo, hi]`` range or ``{values: [...]}``.  ``pd_velocity`` and
 ``dob_velocity`` name the velocity fed to the D term and to the observer in the deployed
-controller (default: ``dob_controller.loop_analysis.CHOSEN_PD_VELOCITY`` /
+controller (default: ``dob_tools.loop_analysis.CHOSEN_PD_VELOCITY`` /
 ``CHOSEN_DOB_VELOCITY``, the motor velocity); the family closed-loop check of the
 certificate uses them.
 """
@@ -29,8 +29,7 @@ certificate uses them.
 import math
 import numbers
 
-from dob_controller.loop_analysis import (CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY,
-                                          VELOCITY_SOURCES)
+from dob_controller.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY, VELOCITY_SOURCES
 import yaml
 
 __all__ = ['load_spec', 'validate_spec']

@@ -2,7 +2,7 @@
 
 import os
 
-from dob_controller.loop_analysis import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY
+from dob_controller.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY
 from dob_controller.qfilter import observer_ss
 import numpy as np
 import pytest

@@ -1,17 +1,18 @@
-"""Tests of dob_controller.loop_analysis: the signal choice for PD + DOB on flexible joints."""
+"""Tests of dob_tools.loop_analysis: the signal choice for PD + DOB on flexible joints."""
 
 import control
+from dob_controller import paper
+from dob_controller.dob import ControlLaw, DobBank
+from dob_controller.reference import Reference
 import numpy as np
 import pytest
 import scipy.linalg
 
-from dob_controller.dob import ControlLaw, DobBank
-from dob_controller.loop_analysis import (CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY,
-                                          closed_loop_eigenvalues, link_inertia_grid,
-                                          max_real_part_over_range, paper_filters,
-                                          PAPER_JOINTS, signal_choice_rows,
-                                          signal_choice_table, two_mass_ss)
-from dob_controller.reference import Reference
+from dob_tools.loop_analysis import (CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY,
+                                     closed_loop_eigenvalues, closed_loop_matrix,
+                                     link_inertia_grid, max_real_part_over_range,
+                                     nominal_ss, paper_filters, PAPER_JOINTS,
+                                     signal_choice_rows, signal_choice_table, two_mass_ss)
 
 ROWS = signal_choice_rows()
 
@@ -96,3 +97,30 @@ def test_discrete_law_on_two_mass_joint_converges_at_inertia_extremes(j, filters
     for J in (grid.min(), grid.max()):
         e = _simulate_two_mass(joint, J, q)
         assert np.all(np.isfinite(e)) and e[-1] < 1e-3 * 0.1
+
+
+class TestEq6:
+
+    @pytest.mark.parametrize('j', [0, 1])
+    @pytest.mark.parametrize('filters', ['optimal', 'binomial'])
+    def test_linear_loop_reproduces_sensitivity_eq6(self, j, filters):
+        # nominal plant + PD + continuous DOB (closed_loop_matrix) vs control.tf algebra.
+        # With input disturbance (torque tau - d), y/d = -P_n (1 - Q)/(1 + P_n C) = -P_n S.
+        q = paper_filters()[filters][j]
+        name = paper.JOINTS[j]
+        j_n, kp, kd = (paper.TABLE_C1[name]['J_n'], paper.TABLE_B1[name]['kp'],
+                       paper.TABLE_B1[name]['kd'])
+        B_N = paper.NOMINAL_DAMPING[name]
+        A = closed_loop_matrix(nominal_ss(j_n, B_N), kp, kd, q, j_n, B_N, 'link', 'link')
+        Bd = np.zeros((A.shape[0], 1))
+        Bd[1, 0] = Bd[3, 0] = -1.0 / j_n
+        Cq = np.zeros((1, A.shape[0]))
+        Cq[0, 0] = 1.0
+        s = control.tf('s')
+        Pn = 1 / (j_n * s ** 2 + B_N * s)
+        S = (1 - q.tf()) / (1 + Pn * (kp + kd * s))     # eq. (6), independent algebra
+        w = np.logspace(-1, 3, 120)   # below 0.1 rad/s |S| < 1e-9: rounding
+        G = np.array([(Cq @ np.linalg.solve(1j * x * np.eye(A.shape[0]) - A, Bd))[0, 0]
+                      for x in w])
+        S_loop = -G / Pn(1j * w)
+        np.testing.assert_allclose(S_loop, S(1j * w), rtol=1e-6)

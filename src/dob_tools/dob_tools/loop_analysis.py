@@ -5,21 +5,24 @@ model of eq. (19) with the link dynamics linearised (gravity, Coriolis and coupl
 the disturbance the DOB removes), written as a state space with link and motor outputs.
 Around it: P on the link angle, D on a chosen velocity, and the continuous observer filter
 of :func:`dob_controller.qfilter.observer_ss` fed with a chosen velocity. The eigenvalues
-over the link-inertia range tell which signal choice is stable.
+over the link-inertia range tell which signal choice is stable; the controller deploys the
+choice as :data:`dob_controller.dob.CHOSEN_PD_VELOCITY` / ``CHOSEN_DOB_VELOCITY``.
+:func:`disturbance_response` is the independent linear prediction of the experiments
+(:mod:`dob_tools.analysis.predictions`). Offline only (python-control); moved here from
+``dob_controller`` so that the controller package holds only what runs in the loop.
 
 """
 
-# loop_analysis.py - eigenvalue analysis of the signal choice for PD + DOB on flexible joints.
+# dob_tools/loop_analysis.py - eigenvalues of the signal choice for PD + DOB on flexible joints.
 
 import dataclasses
 import itertools
 
 import control
-import numpy as np
-
 from dob_controller import paper
 from dob_controller.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY, VELOCITY_SOURCES
 from dob_controller.qfilter import observer_ss, QFilter
+import numpy as np
 
 __all__ = [
     'JointModel', 'PAPER_JOINTS', 'VELOCITY_SOURCES', 'CHOSEN_PD_VELOCITY',
