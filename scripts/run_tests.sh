@@ -23,7 +23,9 @@ echo "[test] colcon test (package tests) ..."
 colcon test --base-paths src --executor sequential \
   --event-handlers console_cohesion+ summary+ --return-code-on-test-failure || status=1
 
-echo "[test] pytest test/ (cross-package tests) ..."
+# test/test_docs.py runs every doctest of the packages' modules (and checks the docs' file
+# references), so the doctests are part of this command
+echo "[test] pytest test/ (cross-package tests, the doctests of src/) ..."
 mkdir -p build/_workspace_tests
 python -m pytest test -q -p no:cacheprovider --junitxml=build/_workspace_tests/pytest.xml \
   -o junit_suite_name=workspace_tests || status=1

@@ -21,12 +21,14 @@ from dob_controller.reference import Reference  # noqa: E402
 
 def bench(n_joints, n_ticks=20000, dt=1e-3):
     """Return per-tick times [s] of ``ControlLaw.update`` for ``n_joints`` paper joints."""
+    first = paper.JOINTS[0]
     opt = [QFilter(*paper.Q_OPT[j]) for j in paper.JOINTS]
     filters = [opt[i % 2] for i in range(n_joints)]
-    j_n = [(200.0, 130.0)[i % 2] for i in range(n_joints)]
-    law = ControlLaw([1200.0] * n_joints, [1000.0] * n_joints,
-                     DobBank(filters, j_n, 80.0, dt, 2000.0), Reference.sine(n_joints),
-                     3000.0)
+    j_n = [paper.TABLE_C1[paper.JOINTS[i % 2]]['J_n'] for i in range(n_joints)]
+    law = ControlLaw([paper.TABLE_B1[first]['kp']] * n_joints,
+                     [paper.TABLE_B1[first]['kd']] * n_joints,
+                     DobBank(filters, j_n, paper.NOMINAL_DAMPING[first], dt, 2000.0),
+                     Reference.sine(n_joints), 3000.0)
     rng = np.random.default_rng(0)
     meas = 0.01 * rng.normal(size=(n_ticks, 4, n_joints))
     times = np.empty(n_ticks)
