@@ -12,6 +12,25 @@ __all__ = ['SIDES', 'plot_grid', 'plot_swap']
 SIDES = ('link', 'motor')
 
 
+def _pyplot():
+    """Return ``matplotlib.pyplot`` on the Agg backend (no display needed)."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _finish(plt, fig, axes, title, path):
+    """Label the time axes, title, save ``path`` (110 dpi) and close the figure."""
+    for ax in axes[-1]:
+        ax.set_xlabel('time [s]')
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _style(profile):
     """Line style of the paper: binomial dotted, optimal solid."""
     return {'binomial': ':', 'optimal': '-'}.get(profile, '--')
@@ -19,10 +38,7 @@ def _style(profile):
 
 def plot_grid(results, figure, exps, path):
     """Error plots of the runs of one figure label: rows = joints, columns = sides."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     series = results['_series']
     joints = results['joints']
     sides = sorted({str(e.get('side')) for e in exps},
@@ -45,20 +61,12 @@ def plot_grid(results, figure, exps, path):
             ax.set_ylabel('error [rad]')
             ax.grid(True)
             ax.legend(fontsize='small')
-        axes[-1][c].set_xlabel('time [s]')
-    fig.suptitle(f'{figure or "runs without a figure"}: errors')
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish(plt, fig, axes, f'{figure or "runs without a figure"}: errors', path)
 
 
 def plot_swap(results, exp, path):
     """Error and d_hat around the swap, one column per joint, a vertical line at the switch."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     data = results['_series'][exp['name']]
     joints = data['joints']
     fig, axes = plt.subplots(2, len(joints), squeeze=False, sharex=True,
@@ -81,9 +89,4 @@ def plot_swap(results, exp, path):
             ax.set_title(f'{name}: {key}')
             ax.grid(True)
             ax.legend(fontsize='small')
-        axes[-1][c].set_xlabel('time [s]')
-    fig.suptitle(f'Profile swap ({exp["name"]})')
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish(plt, fig, axes, f'Profile swap ({exp["name"]})', path)
