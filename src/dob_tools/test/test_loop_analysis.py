@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+from dob_tools.design.plant import flexible_joint_tf
 from dob_tools.loop_analysis import (CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY,
                                      closed_loop_eigenvalues, closed_loop_matrix,
                                      link_inertia_grid, max_real_part_over_range,
@@ -27,6 +28,9 @@ def test_two_mass_model_is_eq20_with_corrected_a_g2():
     eq20 = K_f / (s * (J_M * J * s ** 3 + (J_M * B + J * B_M) * s ** 2
                        + (K_f * (J_M + J) + B_M * B) * s + K_f * (B_M + B)))
     np.testing.assert_allclose(G(s).ravel(), eq20, rtol=1e-8)
+    # ... and is the designer's eq. (20), the one implementation of the transfer function
+    num, den = flexible_joint_tf(K_f, B, B_M, J_M, J)
+    np.testing.assert_allclose(G(s).ravel(), np.polyval(num, s) / np.polyval(den, s), rtol=1e-8)
     # Low-frequency limit 1/((J + J_M) s^2 + (B + B_M) s): hence B_n = B + B_M.
     lo = 1j * 1e-6
     assert complex(G(lo)) * (lo * (B + B_M)) == pytest.approx(1.0, rel=1e-4)
