@@ -84,20 +84,11 @@ def _broken_references(paths, tracked):
     return bad
 
 
-#: Known broken references in files another work stream owns this session (the simulator's
-#: model docs name a README_model.md that was never written); remove once they are fixed.
-KNOWN_BROKEN = {
-    'src/flexible_arm_sim/flexible_arm_sim/integrators.py: README_model.md',
-    'src/flexible_arm_sim/flexible_arm_sim/model.py: README_model.md',
-}
-
-
 def test_doc_references_point_to_files_that_exist():
     tracked = set(_tracked())
     docs = [d for d in _tracked('*.md', '*.py', '*.sh', '*.yaml', '*.cfg')
             if d != 'test/test_docs.py']          # this file names missing files on purpose
-    bad = [b for b in _broken_references(docs, tracked)
-           if re.sub(r':\d+:', ':', b) not in KNOWN_BROKEN]
+    bad = _broken_references(docs, tracked)
     assert bad == [], 'references to files that do not exist:\n' + '\n'.join(bad)
 
 
