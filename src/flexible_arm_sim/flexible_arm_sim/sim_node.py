@@ -51,7 +51,11 @@ from flexible_arm_sim.spinning import run_node
 
 __all__ = ['SimNode', 'main']
 
-_STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# commands are queued for 1000 messages: with a history of 10 a burst of other messages on the
+# topic (a flood of invalid commands, benchmarks/bench_flood.py) pushed the valid answer out of
+# the queue before it was taken, and lockstep waited lockstep_timeout for it; stale ones are
+# refused by their stamp, so a backlog never applies an old command
+_CMD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 # states are kept for 1000 periods for readers that lag (a recorder or a probe on a loaded
 # machine): with a history of 10 a reader 10 ms behind lost samples of a fast lockstep run
 _PUB_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -173,9 +177,9 @@ class SimNode(Node):
         self.pub_motor = self.create_publisher(JointState, 'motor_states', _PUB_QOS)
         self.pub_clock = self.create_publisher(Clock, '/clock', _PUB_QOS)
         self.pub_status = self.create_publisher(SimulatorStatus, '~/status', 10)
-        self.create_subscription(JointState, 'effort_command', self.on_named_command, _STATE_QOS)
+        self.create_subscription(JointState, 'effort_command', self.on_named_command, _CMD_QOS)
         self.create_subscription(Float64MultiArray, 'effort_controller/commands',
-                                 self.on_array_command, _STATE_QOS)
+                                 self.on_array_command, _CMD_QOS)
         self.create_subscription(JointState, 'disturbance_torque', self.on_disturbance, 10)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.add_post_set_parameters_callback(self.on_parameters_set)
