@@ -24,11 +24,12 @@ setup(
     description='Q-filter design, MCAP recording, experiments and analysis for the DOB stack.',
     license='Apache-2.0',
     tests_require=['pytest'],
+    # plain scripts, not console_scripts: they install the signal handlers before any slow
+    # import (see scripts/recorder_node); installed to lib/dob_tools like console scripts
+    scripts=['scripts/recorder_node', 'scripts/set_profile'],
     entry_points={
         'console_scripts': [
             'design_qfilter = dob_tools.design.cli:main',
-            'recorder_node = dob_tools.recorder_node:main',
-            'set_profile = dob_tools.set_profile:main',
             'analyse_experiments = dob_tools.analysis_cli:main',
             'run_experiments = dob_tools.experiments.runner:main',
             'dob_bag = dob_tools.bag.cli:main',

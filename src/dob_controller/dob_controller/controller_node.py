@@ -23,12 +23,12 @@ applied atomically - filters swapped bumplessly at the next cycle - or refused w
 import time
 import typing
 
+from dob_common import params as common
 from dob_msgs.msg import ControllerState, JointControlState
 import numpy as np
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
-                              ParameterException, ParameterUninitializedException)
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -47,30 +47,14 @@ _QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 # let a briefly busy reader (recorder, probe) catch up instead of losing samples (issue 10).
 # Depth plays no part in QoS matching.
 _QOS_PUB = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-_TYPES = {
-    P.BOOL: Parameter.Type.BOOL, P.DOUBLE: Parameter.Type.DOUBLE,
-    P.STRING: Parameter.Type.STRING, P.STRING_ARRAY: Parameter.Type.STRING_ARRAY,
-    P.DOUBLE_ARRAY: Parameter.Type.DOUBLE_ARRAY,
-}
 _WATCHDOG_PERIOD = 0.02     # [s] of the steady clock
-
-
-def _descriptor(spec):
-    d = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
-    if spec.type == P.DOUBLE and spec.lo is not None and spec.hi is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=float(spec.lo),
-                                                     to_value=float(spec.hi), step=0.0)]
-    return d
 
 
 def _stamp_ns(stamp):
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-def _plain(value):
-    """Return a parameter value as plain Python (lists for arrays)."""
-    return list(value) if isinstance(value, (list, tuple)) or hasattr(value, 'tolist') \
-        else value
+_plain = common.plain
 
 
 class _Update(typing.NamedTuple):
@@ -99,7 +83,7 @@ class ControllerNode(Node):
         self._server = None
         head = {s.name: s for s in P.SCHEMA if s.name in ('joints', 'profiles')}
         for name in ('joints', 'profiles'):
-            self._declare(name, _TYPES[head[name].type], _descriptor(head[name]))
+            common.declare(self, head[name])      # declarations: dob_common.params
         joints = self._read('joints')
         profiles = self._read('profiles') or []
         reasons = P.validate_joints(joints)
@@ -114,8 +98,7 @@ class ControllerNode(Node):
         self.specs = [s for s in P.expand_schema(self.joints, self.profiles)
                       if s.name not in ('joints', 'profiles')]
         for spec in self.specs:
-            default = spec.default if spec.default is not None else _TYPES[spec.type]
-            self._declare(spec.name, default, _descriptor(spec))
+            common.declare(self, spec)
 
         # complete (active profile -> live filters), validate the whole initial set, fail fast
         values = self._values()
@@ -195,32 +178,11 @@ class ControllerNode(Node):
         return super().destroy_node()
 
     # ---- parameters -----------------------------------------------------------------------
-    def _declare(self, name, default, descriptor):
-        """Declare one parameter; a refused start-up value becomes one clear ValueError."""
-        try:
-            self.declare_parameter(name, default, descriptor)
-        except InvalidParameterTypeException:
-            given = self._parameter_overrides.get(name)
-            got = f'{given.type_.name.lower()} {given.value!r}' if given is not None else '?'
-            want = (default if isinstance(default, Parameter.Type)
-                    else Parameter.Type.from_parameter_value(default)).name.lower()
-            raise ValueError(f'parameter {name}: expected a {want}, got {got}'
-                             + (' (write it with a decimal point)' if want == 'double' and
-                                got.startswith('integer') else '')) from None
-        except InvalidParameterValueException as err:
-            given = self._parameter_overrides.get(name)
-            reason = str(err).split('Reason: ')[-1].rstrip(': ' + name)
-            raise ValueError(f'parameter {name} = '
-                             f'{given.value if given is not None else "?"!r}: {reason}') from None
-        except (ParameterException, TypeError) as err:
-            raise ValueError(f'parameter {name}: {err}') from None
-
     def _read(self, name):
         try:
-            value = self.get_parameter(name).value
+            return _plain(self.get_parameter(name).value)
         except ParameterUninitializedException:
             return None
-        return _plain(value)
 
     def _values(self):
         """Return ``{name: value}`` of every schema parameter (cached between changes)."""

@@ -1,14 +1,15 @@
 # dob_controller/entry_points.py - executables: signal handlers before the slow imports
 """Entry points of dob_controller (``ros2 run dob_controller <name>``).
 
-This module imports only :mod:`dob_controller.spinning` (no rclpy, numpy or scipy at import
-time), so SIGINT/SIGTERM are handled from the first line of ``controller_node``: a signal during
-the seconds of importing rclpy and numpy ends the node cleanly with status 0.
+This module imports only :mod:`dob_common.spinning` (the runner every executable of the
+workspace shares; no rclpy, numpy or scipy at import time), so SIGINT/SIGTERM are handled from
+the first line of ``controller_node``: a signal during the seconds of importing rclpy and numpy
+ends the node cleanly with status 0.
 """
 
 import sys
 
-from dob_controller.spinning import install_signal_handlers, run_node
+from dob_common.spinning import install_signal_handlers, run_node
 
 __all__ = ['controller_node']
 
@@ -19,4 +20,4 @@ def controller_node(args=None):
     # the parameter services run in a thread of their own; a short GIL switch interval keeps a
     # validation there from holding a state's callback for the default 5 ms
     sys.setswitchinterval(2e-4)
-    run_node('dob_controller.controller_node:ControllerNode', args)
+    return run_node('dob_controller.controller_node:ControllerNode', args)

@@ -11,11 +11,11 @@ Sec. IV and Tables B-I, C-I give the values in ``config/paper_dob.yaml``.
 
 # params.py - parameter table, validate_* functions and ControlLaw builders (no rclpy).
 
-import dataclasses
 import functools
 import math
 import re
 
+from dob_common import params as common
 import numpy as np
 
 from dob_controller.dob import ControlLaw, DobBank
@@ -35,43 +35,14 @@ __all__ = [
     'control_law_from_params', 'apply_params',
 ]
 
-BOOL = 'bool'
-DOUBLE = 'double'
-STRING = 'string'
-STRING_ARRAY = 'string_array'
-DOUBLE_ARRAY = 'double_array'
+BOOL, DOUBLE, STRING = common.BOOL, common.DOUBLE, common.STRING
+STRING_ARRAY, DOUBLE_ARRAY = common.STRING_ARRAY, common.DOUBLE_ARRAY
+#: One parameter row (:class:`dob_common.params.Spec`: name, type, default, description,
+#: read_only, lo, hi); ``default=None``: the value must come from a params file. Ranges are
+#: inclusive and only on scalar doubles (the descriptor's ``floating_point_range``).
+Spec = common.Spec
 
 _JOINT_NAME = re.compile(r'^[A-Za-z_][A-Za-z0-9_]*$')
-
-
-@dataclasses.dataclass(frozen=True)
-class Spec:
-    """One parameter row.
-
-    Parameters
-    ----------
-    name : str
-        Full name, possibly with ``{joint}`` / ``{profile}`` placeholders.
-    type : str
-        One of ``BOOL, DOUBLE, STRING, STRING_ARRAY, DOUBLE_ARRAY``.
-    default : object or None
-        ``None``: no default, the value must come from a params file.
-    description : str
-        Text for people (``ParameterDescriptor.description``), with units.
-    read_only : bool
-        Structure: refused after declaration.
-    lo, hi : float or None
-        Inclusive range of a scalar DOUBLE (``floating_point_range``); arrays get none.
-
-    """
-
-    name: str
-    type: str  # noqa: A003 (the schema's column name, as in gpl's YAML)
-    default: object
-    description: str
-    read_only: bool = False
-    lo: float = None
-    hi: float = None
 
 
 SCHEMA = (
@@ -186,66 +157,34 @@ def expand_schema(joints, profiles=()):
 
 @functools.lru_cache(maxsize=64)
 def _expand(joints, profiles):
-    out = []
-    for spec in SCHEMA + PROFILE_SCHEMA:
-        names = [spec.name]
-        if '{profile}' in spec.name:
-            names = [n.replace('{profile}', p) for n in names for p in profiles]
-        if '{joint}' in spec.name:
-            names = [n.replace('{joint}', j) for n in names for j in joints]
-        out.extend(dataclasses.replace(spec, name=n) for n in names)
-    return tuple(out)
+    return tuple(common.expand(SCHEMA + PROFILE_SCHEMA, {'profile': profiles, 'joint': joints}))
 
 
 def defaults(specs):
     """Return ``{name: default}`` for the rows that have a default."""
-    return {s.name: s.default for s in specs if s.default is not None}
+    return common.defaults(specs)
 
 
 def schema_markdown(specs=SCHEMA + PROFILE_SCHEMA):
-    """Return the rows as a Markdown table (name, type, default, read-only, range, text)."""
-    lines = ['| name | type | default | read-only | range | description |',
-             '|---|---|---|---|---|---|']
-    for s in specs:
-        rng = '' if s.lo is None else f'[{s.lo:g}, {s.hi:g}]'
-        default = '-' if s.default is None else repr(s.default)
-        lines.append(f'| `{s.name}` | {s.type} | {default} | {"yes" if s.read_only else ""} '
-                     f'| {rng} | {s.description} |')
-    return '\n'.join(lines)
+    """Return the rows as the README's Markdown table (:func:`dob_common.params.markdown`)."""
+    return common.markdown(specs)
 
 
-_NUMBER_TYPES = (int, float, np.integer, np.floating)
-
-
-def _is_number(v):
-    """Return True for a real, non-bool number."""
-    t = type(v)
-    if t is float or t is int:
-        return True
-    return isinstance(v, _NUMBER_TYPES) and not isinstance(v, (bool, np.bool_))
+_is_number = common.is_number
 
 
 def _check_type(spec, value):
-    """Return a reason if ``value`` does not fit ``spec`` (type, finiteness, range)."""
+    """Return a reason if ``value`` does not fit ``spec`` (type, finiteness, range).
+
+    Scalars and string arrays follow the common rules (:func:`dob_common.params.check_value`);
+    a coefficient array (``DOUBLE_ARRAY``) is checked as a whole: a non-empty list of at most
+    ``MAX_FILTER_ORDER + 1`` finite numbers within ``+-COEFF_LIMIT``.
+    """
+    if spec.type != DOUBLE_ARRAY:
+        return common.check_value(spec, value)
     name = spec.name
-    if spec.type == BOOL:
-        return None if isinstance(value, (bool, np.bool_)) else f'{name} must be a bool'
-    if spec.type == STRING:
-        return None if isinstance(value, str) else f'{name} must be a string'
-    if spec.type == DOUBLE:
-        if not _is_number(value):
-            return f'{name} must be a number, got {value!r}'
-        if not math.isfinite(value):
-            return f'{name} must be finite, got {value!r}'
-        if spec.lo is not None and not spec.lo <= value <= spec.hi:
-            return f'{name} = {value!r} outside [{spec.lo:g}, {spec.hi:g}]'
-        return None
     if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):
         return f'{name} must be a list'
-    if spec.type == STRING_ARRAY:
-        if not all(isinstance(v, str) for v in value):
-            return f'{name} must be a list of strings'
-        return None
     if len(value) == 0:
         return f'{name} must not be empty'
     if not all(_is_number(v) for v in value):
@@ -276,16 +215,7 @@ def validate_joints(joints):
 
 def validate_types(params, specs):
     """Return reasons for missing parameters and values that do not fit their rows."""
-    reasons = []
-    for spec in specs:
-        if spec.name not in params or params[spec.name] is None:
-            if spec.default is None:
-                reasons.append(f'{spec.name} is missing')
-            continue
-        why = _check_type(spec, params[spec.name])
-        if why:
-            reasons.append(why)
-    return reasons
+    return common.check_rows(specs, params, _check_type)
 
 
 def _coeff_key(values):

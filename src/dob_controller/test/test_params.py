@@ -67,6 +67,13 @@ class TestSchema:
             if s.type == DOUBLE_ARRAY:
                 assert s.lo is None and s.default is None
 
+    def test_readme_table_is_the_generated_one(self):
+        from dob_common.params import readme_table
+        with open(os.path.join(PKG, 'README.md'), encoding='utf-8') as f:
+            readme = f.read()
+        assert readme_table(readme, 'dob_controller') == schema_markdown(), \
+            'README table differs from SCHEMA: run scripts/update_param_tables.py'
+
     def test_markdown_table_has_a_row_per_spec(self):
         assert len(schema_markdown().splitlines()) == len(expand_schema(['{joint}'],
                                                                         ['{profile}'])) + 2

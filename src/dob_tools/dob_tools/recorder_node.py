@@ -22,14 +22,17 @@ recording cleanly (also a SIGINT that the shell started us with as ignored).
 """
 
 import collections
+import dataclasses
 import json
 import os
-import signal
 import sys
 import threading
 import time
 
-__all__ = ['NODE_NAME', 'RecorderNode', 'main']  # noqa: F822 - RecorderNode is built lazily
+from dob_common import params as common
+from dob_common.spinning import install_signal_handlers, run_node
+
+__all__ = ['NODE_NAME', 'SCHEMA', 'RecorderNode', 'main']  # noqa: F822 - RecorderNode: lazy
 
 NODE_NAME = 'dob_recorder'
 SUBSCRIPTION_DEPTH = 10000      # keep_last depth of every recording subscription (10 s at 1 kHz)
@@ -38,6 +41,29 @@ EVENT_POLL_PERIOD = 0.1        # [s] subscription events (matched, lost) are run
 TAKE_PERIOD = 0.002             # [s] the taker sleeps this long when every queue was empty
 DETECTION = ('dds_message_lost_events; publication sequence gaps on topics that never had more '
              'than one publisher; queue overflow')
+
+_Spec = common.Spec
+#: The recorder's parameters (:mod:`dob_common.params` rows; all fixed at start-up).
+SCHEMA = (
+    _Spec('output', common.STRING, 'bags/rosbag2_{stamp}', 'bag directory (relative to the '
+          'working directory); {stamp}: the start time YYYY_MM_DD-HH_MM_SS', read_only=True,
+          rule='must not hold a bag'),
+    _Spec('topics', common.STRING_ARRAY, [], 'topics to record (`/` prefix optional); empty: '
+          'every topic discovered', read_only=True),
+    _Spec('exclude', common.STRING_ARRAY, [], 'topics never recorded', read_only=True),
+    _Spec('discovery_period', common.DOUBLE, 0.5, 'graph re-scan [s]: new topics are '
+          'subscribed as soon as they have a publisher', read_only=True, lo=0.0, lo_open=True),
+    _Spec('flush_period', common.DOUBLE, 1.0, 'chunk flush + `metadata.yaml` rewrite [s]: the '
+          'most a SIGKILL can lose', read_only=True, lo=0.0, lo_open=True),
+    _Spec('progress_period', common.DOUBLE, 5.0, 'log line with the message count per topic '
+          '[s]', read_only=True, lo=0.0, lo_open=True),
+    _Spec('depth', common.INTEGER, SUBSCRIPTION_DEPTH, '`keep_last` depth of every '
+          'subscription (10 s at 1 kHz)', read_only=True, lo=1),
+    _Spec('max_queue', common.INTEGER, 1_000_000, 'messages taken but not yet written, at '
+          'most; beyond, dropped and counted as lost (`queue`)', read_only=True, lo=1),
+    _Spec('compression', common.STRING, 'zstd', 'MCAP chunk compression', read_only=True,
+          choices=('zstd', 'lz4', 'none')),
+)
 
 
 def _normalize(name):
@@ -79,9 +105,7 @@ def _node_class():
     from rclpy.callback_groups import CallbackGroup
     from rclpy.clock import Clock, ClockType
     from rclpy.event_handler import SubscriptionEventCallbacks
-    from rclpy.exceptions import ParameterUninitializedException
     from rclpy.node import Node
-    from rclpy.parameter import Parameter
     from rclpy.qos import qos_policy_name_from_kind
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.subscription import Subscription
@@ -140,27 +164,9 @@ def _node_class():
         and ``/parameter_events`` are recorded like any other topic. Hidden topics (``/_...``)
         and the recorder's own ``~/status`` are not.
 
-        Parameters (ROS)
-        ----------------
-        output : str
-            Bag directory (default ``bags/rosbag2_<YYYY_MM_DD-HH_MM_SS>``); must not hold a bag.
-        topics : string array
-            Topics to record; empty (default) = all.
-        exclude : string array
-            Topics never recorded.
-        discovery_period : float > 0 [s]
-            Graph re-scan period (default 0.5).
-        flush_period : float > 0 [s]
-            Period of :meth:`BagWriter.flush` (default 1.0): what a SIGKILL can lose at most.
-        progress_period : float > 0 [s]
-            Period of the per-topic message count log (default 5.0).
-        depth : int > 0
-            ``keep_last`` depth of every subscription (default 10000).
-        max_queue : int > 0
-            Messages taken but not yet written, at most (default 1000000); beyond, messages are
-            dropped and counted as lost (``queue``).
-        compression : str
-            MCAP chunk compression: ``zstd`` (default), ``lz4`` or ``none``.
+        Parameters: the table :data:`SCHEMA` (``output``, ``topics``, ``exclude``, periods,
+        ``depth``, ``max_queue``, ``compression``; the package README renders it). All are
+        read-only: a bad value refuses the start with one line, nothing written.
 
         Notes
         -----
@@ -174,34 +180,24 @@ def _node_class():
         def __init__(self, **kwargs):
             super().__init__(NODE_NAME, **kwargs)
             stamp = time.strftime('%Y_%m_%d-%H_%M_%S')
-            self.declare_parameter('output', f'bags/rosbag2_{stamp}')
-            self.declare_parameter('topics', Parameter.Type.STRING_ARRAY)
-            self.declare_parameter('exclude', Parameter.Type.STRING_ARRAY)
-            self.declare_parameter('discovery_period', 0.5)
-            self.declare_parameter('flush_period', 1.0)
-            self.declare_parameter('progress_period', 5.0)
-            self.declare_parameter('depth', SUBSCRIPTION_DEPTH)
-            self.declare_parameter('max_queue', 1_000_000)
-            self.declare_parameter('compression', 'zstd')
-            self._only = {_normalize(t) for t in self._string_array('topics')}
-            self._exclude = {_normalize(t) for t in self._string_array('exclude')}
-            periods = {k: self.get_parameter(k).value
+            values = {}
+            for spec in SCHEMA:
+                if spec.name == 'output':
+                    spec = dataclasses.replace(spec, default=spec.default.format(stamp=stamp))
+                common.declare(self, spec)
+                values[spec.name] = common.read(self, spec)
+            reasons = common.check_rows(SCHEMA, values)
+            if reasons:
+                raise ValueError('; '.join(f'parameter {r}' for r in reasons))
+            self._only = {_normalize(t) for t in values['topics']}
+            self._exclude = {_normalize(t) for t in values['exclude']}
+            periods = {k: values[k]
                        for k in ('discovery_period', 'flush_period', 'progress_period')}
-            for key, value in periods.items():
-                if not isinstance(value, (int, float)) or not value > 0.0:
-                    raise ValueError(f'parameter {key} must be a number > 0, got {value!r}')
-            for key in ('depth', 'max_queue'):
-                value = self.get_parameter(key).value
-                if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                    raise ValueError(f'parameter {key} must be an integer >= 1, got {value!r}')
-            self._depth = self.get_parameter('depth').value
-            self._max_queue = self.get_parameter('max_queue').value
-            compression = self.get_parameter('compression').value
-            if compression not in ('zstd', 'lz4', 'none'):
-                raise ValueError(f'parameter compression must be zstd, lz4 or none, '
-                                 f'got {compression!r}')
+            self._depth = values['depth']
+            self._max_queue = values['max_queue']
+            compression = values['compression']
             self._flush_period = float(periods['flush_period'])
-            self.output = os.path.abspath(str(self.get_parameter('output').value))
+            self.output = os.path.abspath(str(values['output']))
             self._writer = BagWriter(self.output, compression=compression)   # OSError: caller
             self._writer.set_custom_data(DETECTION_KEY, DETECTION)
             self._writer.set_custom_data(COMPLETE_KEY, 'false')
@@ -239,12 +235,6 @@ def _node_class():
                                    + (f' (topics {sorted(self._only)})' if self._only else ''))
             self._on_discovery_timer()
             self.publish_status()
-
-        def _string_array(self, name):
-            try:
-                return list(self.get_parameter(name).value)
-            except ParameterUninitializedException:
-                return []
 
         def poll_events(self, executor):
             """Run the subscriptions' ready event callbacks (main thread, between spins).
@@ -579,54 +569,38 @@ def __getattr__(name):
     raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
 
 
+def _poll(node, executor):
+    """Run the subscriptions' event callbacks after each bounded spin; stop on a write error."""
+    node.poll_events(executor)
+    return node.error is not None
+
+
+def _close(node):
+    """Finish the bag (also after a signal); return the exit status."""
+    error = node.close()
+    if error is None:
+        return 0
+    print(f'recorder_node: write error, recording stopped: {error}', file=sys.stderr,
+          flush=True)
+    return 1
+
+
 def main(args=None):
     """Run the recorder until SIGINT/SIGTERM, then finish the bag; return the exit status.
 
     0: bag complete. 1: a write error (one line on stderr; the bag stays recoverable).
     2: bad parameters or unusable output (one line on stderr, nothing written).
+
+    The node runs under :func:`dob_common.spinning.run_node` like every node of the
+    workspace: a SingleThreadedExecutor in bounded spins of ``EVENT_POLL_PERIOD``, each
+    followed by :meth:`RecorderNode.poll_events`; a signal during the construction lets the
+    bag be created and closed (a complete, empty bag).
     """
-    stop = threading.Event()
-
-    def on_signal(signum, frame):
-        stop.set()
-
     # first thing: also replaces an inherited SIG_IGN (background job of a non-interactive shell)
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, on_signal)
-    import rclpy
-    from rclpy.exceptions import ParameterException
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    status = 0
-    try:
-        try:
-            node = __getattr__('RecorderNode')()
-        except (ValueError, OSError, ParameterException) as err:
-            print(f'recorder_node: {err}', file=sys.stderr, flush=True)
-            return 2
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        next_poll = 0.0
-        while not stop.is_set() and node.error is None and rclpy.ok():
-            executor.spin_once(timeout_sec=EVENT_POLL_PERIOD)
-            if time.monotonic() >= next_poll:
-                node.poll_events(executor)
-                next_poll = time.monotonic() + EVENT_POLL_PERIOD
-        executor.remove_node(node)
-        error = node.close()
-        node = None
-        if error is not None:
-            print(f'recorder_node: write error, recording stopped: {error}', file=sys.stderr,
-                  flush=True)
-            status = 1
-    finally:
-        if node is not None:
-            node.close()
-        rclpy.try_shutdown()
-    return status
+    install_signal_handlers()
+    return run_node('dob_tools.recorder_node:RecorderNode', args, executor='single',
+                    period=EVENT_POLL_PERIOD, between=_poll, finish=_close,
+                    user_errors=(OSError,), shield_construction=True)
 
 
 if __name__ == '__main__':

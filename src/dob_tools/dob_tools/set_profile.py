@@ -17,13 +17,17 @@ section and the section of the node (with or without the leading ``/``) are merg
 winning. Read-only parameters (``joints``, ``rate_hz``, ``profiles``, limits) that equal the
 running values are left out of the request; one that differs is refused with the reason (it
 can only change with a restart). A bad argument, file or answer ends with one line on stderr
-and a non-zero status: 2 for usage, files and communication, 1 for a refusal.
+and a non-zero status: 2 for usage, files and communication, 1 for a refusal. SIGINT or SIGTERM
+at any moment (also while it waits) ends it at once with 130 or 143: the change was not made,
+or its outcome is unknown (:func:`dob_common.spinning.run_tool`).
 """
 
 import argparse
 import math
 import sys
 import time
+
+from dob_common.spinning import run_tool
 
 __all__ = ['main']
 
@@ -160,7 +164,11 @@ def _time(text):
 
 
 def main(argv=None):
-    """Run the command line; return the exit status."""
+    """Run the command line; return the exit status (signals: :func:`run_tool`)."""
+    return run_tool(_main, argv)
+
+
+def _main(argv):
     parser = _Parser(prog='set_profile', description=__doc__.split('\n')[0])
     parser.add_argument('--node', default='/dob_controller', help='controller node name')
     group = parser.add_mutually_exclusive_group(required=True)
@@ -183,10 +191,12 @@ def _run(args, ros_args):
     from rclpy.executors import ExternalShutdownException
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
+    from rclpy.signals import SignalHandlerOptions
     if args.params_file is not None:
         file_parameters(args.params_file, args.node)        # a bad file fails before ROS
     try:
-        rclpy.init(args=['set_profile'] + ros_args)
+        rclpy.init(args=['set_profile'] + ros_args,
+                   signal_handler_options=SignalHandlerOptions.NO)   # ours: run_tool's
     except Exception as err:  # noqa: B902 - rclpy raises its own RCLError for bad ROS args
         raise _Fail(f'set_profile: bad ROS arguments {ros_args}: {err}') from None
     node = rclpy.create_node('set_profile')
@@ -220,7 +230,7 @@ def _run(args, ros_args):
         print(f'set_profile: {args.node} accepted {what}'
               + (f' ({result.reason})' if result.reason else ''))
         return 0
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:
         return 130
     finally:
         node.destroy_node()

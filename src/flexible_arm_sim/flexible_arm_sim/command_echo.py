@@ -16,7 +16,6 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from flexible_arm_sim.spinning import run_node
 
 __all__ = ['CommandEcho', 'main']
 
@@ -67,8 +66,9 @@ class CommandEcho(Node):
 
 
 def main(args=None):
-    """Run the commander until SIGINT/SIGTERM."""
-    run_node(CommandEcho, args)
+    """Run the commander until SIGINT/SIGTERM (the executable is entry_points's)."""
+    from flexible_arm_sim.entry_points import command_echo
+    return command_echo(args)
 
 
 if __name__ == '__main__':

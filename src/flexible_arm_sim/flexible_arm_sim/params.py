@@ -18,10 +18,11 @@ References
 
 """
 
-import dataclasses
+import functools
 import math
 from pathlib import Path
 
+from dob_common import params as common
 import yaml
 
 from flexible_arm_sim.model import ArmParams, JointParams, LinkParams
@@ -227,56 +228,19 @@ def load_arm_params(path=None):
     return arm_from_dict(data, source=str(path))
 
 
-# ---- node parameters: one table for declaration, validation and the README ----------------
+# ---- node parameters: one table (dob_common.params) for declaration, validation, README ----
 
-BOOL = 'bool'
-INTEGER = 'integer'
-DOUBLE = 'double'
-STRING = 'string'
-INTEGER_ARRAY = 'integer_array'
-DOUBLE_ARRAY = 'double_array'
-STRING_ARRAY = 'string_array'
+BOOL, INTEGER, DOUBLE, STRING = common.BOOL, common.INTEGER, common.DOUBLE, common.STRING
+INTEGER_ARRAY, DOUBLE_ARRAY = common.INTEGER_ARRAY, common.DOUBLE_ARRAY
+STRING_ARRAY = common.STRING_ARRAY
 
 STATE_BOUND = 1.0e6
 """Largest magnitude of any state entry [rad, rad/s] the simulator accepts as a good state."""
 
 
-@dataclasses.dataclass(frozen=True)
-class Spec:
-    """One row of the simulator's parameter table.
-
-    Parameters
-    ----------
-    name : str
-        Parameter name.
-    type : str
-        ``BOOL, INTEGER, DOUBLE, STRING, INTEGER_ARRAY, DOUBLE_ARRAY, STRING_ARRAY``.
-    default : object
-        Declared default.
-    description : str
-        Text for people (``ParameterDescriptor.description``), with units.
-    read_only : bool
-        Fixed after start-up (refused at runtime by rclpy).
-    lo, hi : float or None
-        Inclusive range of a number (arrays: of every element); declared as the descriptor's
-        ``floating_point_range`` / ``integer_range`` for scalars.
-    choices : tuple of str
-        Allowed values of a string (arrays: of every element).
-    rule : str
-        Further rule in words (cross-parameter checks of :func:`validate_node_params`).
-
-    """
-
-    name: str
-    type: str  # noqa: A003 (the table's column name)
-    default: object
-    description: str
-    read_only: bool = True
-    lo: float = None
-    hi: float = None
-    choices: tuple = ()
-    rule: str = ''
-
+#: One row of the simulator's table (:class:`dob_common.params.Spec`), read-only unless it
+#: says otherwise: most rows shape the run (rate, arm, profile) and are fixed at start-up.
+Spec = functools.partial(common.Spec, read_only=True)
 
 NODE_SCHEMA = (
     Spec('arm_config', STRING, '', 'arm parameter YAML; empty: the paper arm '
@@ -298,9 +262,9 @@ NODE_SCHEMA = (
     Spec('disturbance_limit', DOUBLE, 1.0e4, 'largest external torque [N m]: bound of each '
          "joint's sum of |disturbance.amplitude| and of every disturbance_torque effort",
          lo=0.0, hi=1.0e12),
-    Spec('initial_positions', DOUBLE_ARRAY, [0.0, 0.0], 'start at rest in gravity '
-         'equilibrium at these link angles [rad]', lo=-10.0, hi=10.0,
-         rule='one per joint'),
+    Spec('initial_positions', DOUBLE_ARRAY, [], 'start at rest in gravity equilibrium at '
+         'these link angles [rad]; empty: all zero', lo=-10.0, hi=10.0,
+         rule='empty or one per joint of the arm'),
     Spec('disturbance.side', STRING, 'link', 'where the profile and disturbance_torque act',
          choices=('link', 'motor')),
     Spec('disturbance.joint', INTEGER_ARRAY, [-1], 'joint index (0-based) of each term; '
@@ -339,84 +303,16 @@ NODE_SPECS = {s.name: s for s in NODE_SCHEMA}
 
 def node_defaults():
     """Return ``{name: default}`` of every simulator parameter."""
-    return {s.name: (list(s.default) if isinstance(s.default, list) else s.default)
-            for s in NODE_SCHEMA}
-
-
-def _fmt(v):
-    return f'{v:g}' if isinstance(v, float) else str(v)
+    return common.defaults(NODE_SCHEMA)
 
 
 def node_schema_markdown():
     """Return the simulator parameter table as Markdown (the README's table)."""
-    lines = ['| name | type | default | runtime | range | description |',
-             '|---|---|---|---|---|---|']
-    for s in NODE_SCHEMA:
-        parts = []
-        if s.lo is not None:
-            parts.append(f'[{_fmt(s.lo)}, {_fmt(s.hi)}]')
-        if s.choices:
-            parts.append(' \\| '.join(s.choices))
-        if s.rule:
-            parts.append(s.rule)
-        default = repr(s.default) if isinstance(s.default, str) else str(s.default)
-        default = default.replace('False', 'false').replace('True', 'true')
-        lines.append(f'| `{s.name}` | {s.type} | `{default}` | '
-                     f'{"" if s.read_only else "yes"} | {"; ".join(parts)} | {s.description} |')
-    return '\n'.join(lines)
+    return common.markdown(NODE_SCHEMA)
 
 
-def _is_int(v):
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
-def _is_real(v):
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
-def check_value(spec, value):
-    """Return why ``value`` does not fit the row ``spec`` (type, finiteness, range, choices).
-
-    Parameters
-    ----------
-    spec : Spec
-        The row.
-    value : object
-        Candidate value (Python types as rclpy gives them: bool, int, float, str, lists).
-
-    Returns
-    -------
-    str or None
-        The reason, ``None`` when the value fits.
-
-    """
-    name, t = spec.name, spec.type
-    scalar = t in (BOOL, INTEGER, DOUBLE, STRING)
-    if scalar:
-        items = [value]
-    else:
-        if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):
-            return f'{name} must be a list, got {value!r}'
-        items = list(value)
-    base = t.replace('_array', '')
-    for i, v in enumerate(items):
-        where = name if scalar else f'{name}[{i}]'
-        if base == BOOL and not isinstance(v, bool):
-            return f'{where} must be a bool, got {v!r}'
-        if base == STRING and not isinstance(v, str):
-            return f'{where} must be a string, got {v!r}'
-        if base == INTEGER and not _is_int(v):
-            return f'{where} must be an integer, got {v!r}'
-        if base == DOUBLE:
-            if not _is_real(v):
-                return f'{where} must be a number, got {v!r}'
-            if not math.isfinite(v):
-                return f'{where} must be finite, got {v!r}'
-        if spec.lo is not None and not spec.lo <= v <= spec.hi:
-            return f'{where} = {v!r} outside [{_fmt(spec.lo)}, {_fmt(spec.hi)}]'
-        if spec.choices and v not in spec.choices:
-            return f'{where} must be one of {"|".join(spec.choices)}, got {v!r}'
-    return None
+#: Why a value does not fit its row (:func:`dob_common.params.check_value`).
+check_value = common.check_value
 
 
 def validate_node_params(values, n_joints):
@@ -454,8 +350,8 @@ def validate_node_params(values, n_joints):
     if not (payload == -1.0 or 0.0 <= payload <= full['payload_limit']):
         reasons.append(f'payload = {payload!r} must be -1 or in [0, {full["payload_limit"]:g}] '
                        f'(payload_limit)')
-    if len(full['initial_positions']) != n_joints:
-        reasons.append(f'initial_positions needs {n_joints} values, got '
+    if len(full['initial_positions']) not in (0, n_joints):
+        reasons.append(f'initial_positions needs {n_joints} values (or none: all zero), got '
                        f'{len(full["initial_positions"])}')
     if full['command_timeout'] < 1.0 / full['rate_hz']:
         reasons.append(f'command_timeout = {full["command_timeout"]:g} s is shorter than one '

@@ -1,5 +1,8 @@
 # flexible_arm_sim/sim_node.py - ROS 2 node around the eq. (19) dynamics
-"""Simulator node of the flexible-joint two-link arm (Yun & Su 2014, eq. (19)).
+"""Simulator node of a flexible-joint arm (Yun & Su 2014, eq. (19)), any number of joints.
+
+The arm comes from ``arm_config`` (default: the paper's vertical two-link arm); the joint count,
+joint names and every per-joint array follow it.
 
 Topics (relative names; remap as usual):
 
@@ -16,8 +19,9 @@ Topics (relative names; remap as usual):
 - subscribes ``disturbance_torque`` (``sensor_msgs/JointState``: names + efforts [N m]) for an
   arbitrary external torque added to the parameter profile until the next message.
 
-Parameters: the table :data:`flexible_arm_sim.params.NODE_SCHEMA` (declaration with ranges,
-one validator for start-up and runtime requests, the README table).
+Parameters: the table :data:`flexible_arm_sim.params.NODE_SCHEMA` (rows of
+:mod:`dob_common.params`: declaration with ranges, one validator for start-up and runtime
+requests, the README table).
 
 Timing modes (``timing_mode``): ``realtime`` steps on a wall timer at ``rate_hz``; ``lockstep``
 advances one period only when the command answering the last published state arrived (or after
@@ -29,9 +33,9 @@ and the safe state are in the package README.
 import time
 
 from builtin_interfaces.msg import Time
+from dob_common import params as common
 from dob_msgs.msg import SimulatorStatus
 import numpy as np
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -47,7 +51,6 @@ from flexible_arm_sim.disturbances import build_profile, spec_from_columns
 from flexible_arm_sim.integrators import ArmStepper
 from flexible_arm_sim.model import equilibrium_for_posture, with_payload
 from flexible_arm_sim.sensing import SensorModel
-from flexible_arm_sim.spinning import run_node
 
 __all__ = ['SimNode', 'main']
 
@@ -58,32 +61,7 @@ _PUB_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 _LOG_PERIOD = 1.0            # [s] wall: at most one warning of each kind per period
 
 
-def _descriptor(spec, hi=None):
-    d = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
-    if spec.type in (P.DOUBLE, P.INTEGER) and spec.lo is not None:
-        top = spec.hi if hi is None else hi
-        if spec.type == P.DOUBLE:
-            d.floating_point_range = [FloatingPointRange(
-                from_value=float(spec.lo), to_value=float(top), step=0.0)]
-        else:
-            d.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(top), step=0)]
-    extra = []
-    if spec.lo is not None and spec.type not in (P.DOUBLE, P.INTEGER):
-        extra.append(f'every element in [{spec.lo:g}, {spec.hi:g}]')
-    if spec.choices:
-        extra.append('one of ' + '|'.join(spec.choices))
-    if spec.rule:
-        extra.append(spec.rule)
-    if extra:
-        d.additional_constraints = '; '.join(extra)
-    return d
-
-
-def _plain(value):
-    """Parameter value as plain Python (arrays as lists)."""
-    if isinstance(value, (str, bytes, bool, int, float)) or value is None:
-        return value
-    return list(value)
+_plain = common.plain
 
 
 def _stamp(ns):
@@ -118,7 +96,7 @@ class SimNode(Node):
             hi = None
             if spec.name == 'payload':
                 hi = max(float(self.get_parameter('payload_limit').value), 0.0)
-            self.declare_parameter(spec.name, spec.default, _descriptor(spec, hi))
+            common.declare(self, spec, hi)
         values = self._values()
         self.arm = P.load_arm_params(values['arm_config'] or None)
         self.joint_names = list(self.arm.joint_names)
@@ -151,8 +129,8 @@ class SimNode(Node):
         self.max_steps = int(round(values['max_duration'] / self.dt)) \
             if values['max_duration'] > 0.0 else None
         self.sensor = SensorModel.from_params(values)
-        _, self.x = equilibrium_for_posture(self.arm,
-                                            np.asarray(values['initial_positions'], float))
+        posture = np.asarray(values['initial_positions'] or np.zeros(n), float)
+        _, self.x = equilibrium_for_posture(self.arm, posture)
         self.k = 0
         self.tau = np.zeros(n)               # command held for the next step (after checks)
         self.tau_applied = np.zeros(n)       # what the motors got in the last step
@@ -205,13 +183,14 @@ class SimNode(Node):
             f'{self.sensor.motor_resolution:g} rad, rate noise {self.sensor.velocity_noise_std:g}'
             f' rad/s (seed {self.sensor.seed}), delay {self.sensor.delay_samples} samples')
         self.get_logger().info(
-            f'{self.mode} simulation of {n} joints {self.joint_names} at {self.rate_hz:g} Hz, '
+            f'{self.mode} simulation of {n} joint{"s" if n != 1 else ""} {self.joint_names} at '
+            f'{self.rate_hz:g} Hz, '
             f'{self.substeps} RK4 substeps, payload {self.arm.payload:g} kg, disturbance on '
             f'the {self.side} side, {sensing}')
 
     # ---- parameters -----------------------------------------------------------------------
     def _values(self):
-        return {s.name: _plain(self.get_parameter(s.name).value) for s in P.NODE_SCHEMA}
+        return {s.name: common.read(self, s) for s in P.NODE_SCHEMA}
 
     def on_set_parameters(self, params):
         """Validate a runtime request merged onto the current values (no side effects)."""
@@ -455,10 +434,11 @@ class SimNode(Node):
 def main(args=None):
     """Run the simulator node until SIGINT/SIGTERM (or the end of max_duration).
 
-    The console script ``sim_node`` is :func:`flexible_arm_sim.entry_points.sim_node`, which
+    The executable ``sim_node`` is :func:`flexible_arm_sim.entry_points.sim_node`, which
     installs the signal handlers before importing this module.
     """
-    run_node(SimNode, args, done=lambda node: node.finished)
+    from flexible_arm_sim.entry_points import sim_node
+    return sim_node(args)
 
 
 if __name__ == '__main__':

@@ -127,8 +127,18 @@ def test_defaults_are_valid_and_every_row_has_a_range_or_choices():
 
 
 def test_readme_table_is_the_generated_one():
+    from dob_common.params import readme_table
     readme = (Path(__file__).resolve().parents[1] / 'README.md').read_text()
-    assert node_schema_markdown() in readme
+    assert readme_table(readme, 'flexible_arm_sim') == node_schema_markdown(), \
+        'README table differs from NODE_SCHEMA: run scripts/update_param_tables.py'
+
+
+def test_initial_positions_default_follows_the_joint_count():
+    for n in (1, 2, 3):
+        assert validate_node_params({'initial_positions': []}, n) == []
+        assert validate_node_params({'initial_positions': [0.1] * n}, n) == []
+        assert any('needs' in r for r in validate_node_params(
+            {'initial_positions': [0.1] * (n + 1)}, n))
 
 
 @pytest.mark.parametrize('name, value, fragment', [

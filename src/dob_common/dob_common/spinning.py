@@ -1,14 +1,16 @@
+# dob_common/spinning.py - how every executable of the workspace starts and stops
 """Running a node: signal handlers first, the executor choice, a shutdown-safe main loop.
 
-This module imports nothing slow at import time (rclpy is imported inside the functions), so a
-console entry point can install the signal handlers before anything else happens:
+This module imports nothing slow at import time (rclpy is imported inside the functions), so an
+executable can install the signal handlers before anything else happens::
 
     def main(args=None):
         install_signal_handlers()            # first thing: before rclpy and the node's imports
-        run_node('my_pkg.my_node:MyNode', args)
+        return run_node('my_pkg.my_node:MyNode', args)
 
-The same file is in flexible_arm_sim and dob_controller (the packages do not depend on each
-other); keep the copies identical.
+Every executable of the workspace uses it: the simulator, ``command_echo`` and the controller
+(:func:`run_node`), the recorder (:func:`run_node` with its own executor, event polling and
+close), and the command-line tool ``set_profile`` (:func:`run_tool`).
 """
 
 import importlib
@@ -17,7 +19,8 @@ import re
 import signal
 import sys
 
-__all__ = ['Interrupted', 'install_signal_handlers', 'make_executor', 'run_node']
+__all__ = ['Interrupted', 'install_signal_handlers', 'make_executor', 'refuse', 'run_node',
+           'run_tool', 'stop_requested']
 
 _STATE = {'installed': False, 'spinning': False, 'stop': []}
 
@@ -47,13 +50,19 @@ def install_signal_handlers():
         _STATE['installed'] = True
 
 
-def make_executor():
-    """Return the executor named by ``DOB_EXECUTOR``: ``events`` (default) or ``single``.
+def stop_requested():
+    """Return the signals received so far (empty: none)."""
+    return list(_STATE['stop'])
+
+
+def make_executor(kind=None):
+    """Return the executor ``kind``, default ``DOB_EXECUTOR``: ``events`` (default) or ``single``.
 
     Jazzy's experimental EventsExecutor gave the faster lockstep loop in
     ``benchmarks/bench_ros_loop.py``; ``DOB_EXECUTOR=single`` selects the classic one.
     """
-    if os.environ.get('DOB_EXECUTOR', 'events') == 'single':
+    kind = kind or os.environ.get('DOB_EXECUTOR', 'events')
+    if kind == 'single':
         from rclpy.executors import SingleThreadedExecutor
         return SingleThreadedExecutor()
     from rclpy.experimental import EventsExecutor
@@ -76,8 +85,8 @@ _RCLPY_VALUE = re.compile(
     r'^Invalid parameter value \((.*)\) for parameter\. Reason: (.*): (\S+)$')
 
 
-def _refuse(err):
-    """Print one line (program: reason) and end with status 2."""
+def refuse(err, status=2):
+    """Print one line (program: reason) and end with ``status`` (default 2)."""
     text = ' '.join(str(err).split()) or type(err).__name__
     match = _RCLPY_VALUE.match(text)          # rclpy's wording for a descriptor refusal
     if match:
@@ -86,10 +95,11 @@ def _refuse(err):
     elif text.startswith('Trying to set parameter') and ': ' in text:
         text = text.rsplit(': ', 1)[0]        # rclpy appends the name a second time
     print(f'{os.path.basename(sys.argv[0] or "node")}: {text}', file=sys.stderr, flush=True)
-    raise SystemExit(2)
+    raise SystemExit(status)
 
 
-def run_node(make_node, args=None, done=None):
+def run_node(make_node, args=None, done=None, *, executor=None, period=0.25, between=None,
+             finish=None, user_errors=(), shield_construction=False):
     """Init rclpy, build the node, spin it until SIGINT/SIGTERM (or ``done(node)``), clean up.
 
     Parameters
@@ -101,6 +111,27 @@ def run_node(make_node, args=None, done=None):
         Command-line arguments for ``rclpy.init``.
     done : callable, optional
         ``done(node) -> rclpy.task.Future``: stop spinning when that future completes.
+    executor : str, optional
+        ``'events'`` or ``'single'`` (:func:`make_executor`; default ``DOB_EXECUTOR``).
+    period : float
+        Longest single bounded spin [s]: how long a signal may wait for the loop to see it.
+    between : callable, optional
+        ``between(node, executor) -> bool`` run after every bounded spin (e.g. the recorder's
+        event polling); a true result ends the loop.
+    finish : callable, optional
+        ``finish(node) -> int`` run once after the loop (the executor shut down first); it
+        destroys the node and returns the exit status. Default: destroy the node, status 0.
+    user_errors : tuple of type, optional
+        Further exception types of the construction that are a user's error (refused in
+        one line with status 2), e.g. ``OSError`` for an unusable output path.
+    shield_construction : bool
+        A signal during the node's constructor only sets the flag: the constructor completes,
+        the loop does not start and ``finish`` runs (for nodes that own files).
+
+    Returns
+    -------
+    int
+        The exit status: 0, or what ``finish`` returned.
 
     Notes
     -----
@@ -111,9 +142,9 @@ def run_node(make_node, args=None, done=None):
 
     Signals: SIGINT and SIGTERM end the process with status 0 at any moment after
     :func:`install_signal_handlers` (called first here, and earlier by the entry points).
-    While spinning they only set a flag that the loop checks between bounded (0.25 s) spins
-    (``spin_until_future_complete`` with a timeout: the executor runs every callback of that
-    time in one call, which cost less CPU per event than a ``spin_once`` per callback).
+    While spinning they only set a flag that the loop checks between bounded (``period``)
+    spins (``spin_until_future_complete`` with a timeout: the executor runs every callback of
+    that time in one call, which cost less CPU per event than a ``spin_once`` per callback).
     rclpy's own handlers are not installed: with rclpy 7.1.6 a signal that lands just before
     an unbounded wait can leave the process asleep for good, and with the EventsExecutor a
     KeyboardInterrupt raised inside a callback surfaces as a RuntimeError (both seen in our
@@ -122,7 +153,8 @@ def run_node(make_node, args=None, done=None):
     """
     install_signal_handlers()
     stop = _STATE['stop']
-    node = executor = rclpy = None
+    node = spinner = rclpy = None
+    status = 0
     try:
         if isinstance(make_node, str):
             module, _, attr = make_node.partition(':')
@@ -130,20 +162,24 @@ def run_node(make_node, args=None, done=None):
         import rclpy
         from rclpy.executors import ExternalShutdownException
         from rclpy.signals import SignalHandlerOptions
-        user_errors = _user_errors()
+        errors = _user_errors() + tuple(user_errors)
         try:
             rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+            if shield_construction:
+                _STATE['spinning'] = True       # a signal now: built, then finished at once
             node = make_node()
-        except user_errors as err:
-            _refuse(err)
-        executor = make_executor()
-        executor.add_node(node)
+        except errors as err:
+            refuse(err)
+        spinner = make_executor(executor)
+        spinner.add_node(node)
         _STATE['spinning'] = True
         from rclpy.task import Future
         until = done(node) if done is not None else Future()
         while rclpy.ok() and not stop and not until.done():
             # bounded spins of many callbacks each: no Python loop iteration per event
-            executor.spin_until_future_complete(until, timeout_sec=0.25)
+            spinner.spin_until_future_complete(until, timeout_sec=period)
+            if between is not None and between(node, spinner):
+                break
     except Interrupted:
         pass
     except Exception as err:
@@ -153,9 +189,34 @@ def run_node(make_node, args=None, done=None):
             print(f'error during shutdown: {err!r}', file=sys.stderr)
     finally:
         _STATE['spinning'] = True       # from here on a signal only sets the flag
-        if executor is not None:
-            executor.shutdown()     # release the node's entities first (EventsExecutor holds them)
+        if spinner is not None:
+            spinner.shutdown()      # release the node's entities first (EventsExecutor holds them)
         if node is not None:
-            node.destroy_node()
+            if finish is not None:
+                status = finish(node)
+            else:
+                node.destroy_node()
         if rclpy is not None:
             rclpy.try_shutdown()
+    return status
+
+
+def run_tool(body, *args):
+    """Run a command-line tool ``body(*args) -> status`` with the workspace's signal handling.
+
+    The handlers are installed first; SIGINT or SIGTERM at any moment ends the tool at once
+    (``rclpy.try_shutdown`` is called) with status ``128 + signal number`` (130, 143): an
+    interrupted command did not do its job, and the shell convention says so.
+
+    Returns
+    -------
+    int
+        ``body``'s status, or ``128 + signal`` when interrupted.
+    """
+    install_signal_handlers()
+    try:
+        return body(*args)
+    except Interrupted as sig:
+        if 'rclpy' in sys.modules:
+            sys.modules['rclpy'].try_shutdown()
+        return 128 + int(sig.args[0])

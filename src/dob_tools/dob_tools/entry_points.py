@@ -1,0 +1,25 @@
+# dob_tools/entry_points.py - executables: signal handlers before the slow imports
+"""Entry points of dob_tools' ROS executables (``ros2 run dob_tools <name>``).
+
+This module imports only :mod:`dob_common.spinning` (no rclpy at import time), so SIGINT and
+SIGTERM are handled from the first line: a signal while rclpy loads ends ``recorder_node``
+cleanly with status 0 and ``set_profile`` at once with 128 + the signal number.
+"""
+
+from dob_common.spinning import install_signal_handlers
+
+__all__ = ['recorder_node', 'set_profile']
+
+
+def recorder_node(args=None):
+    """Record until SIGINT/SIGTERM (:func:`dob_tools.recorder_node.main`)."""
+    install_signal_handlers()
+    from dob_tools.recorder_node import main
+    return main(args)
+
+
+def set_profile(argv=None):
+    """Switch or load Q-filters on a running controller (:func:`dob_tools.set_profile.main`)."""
+    install_signal_handlers()
+    from dob_tools.set_profile import main
+    return main(argv)
