@@ -1,7 +1,23 @@
 # dob_tools/design/param_yaml.py - write the controller's --params-file YAML
-"""Writer of the ``dob_controller`` parameter file (``--params-file`` layout, float literals)."""
+"""Writer of the ``dob_controller`` parameter file (``--params-file`` layout, float literals).
+
+The parameter names and their types come from the controller's table
+(:data:`dob_controller.params.SCHEMA`): every name written is a row of it, expanded over the
+joints and profiles, and each value is written as its row's type says (doubles always with a
+decimal point). A row renamed in the table fails here instead of writing a dead key.
+"""
+
+import re
+
+from dob_controller import params as table
 
 __all__ = ['format_float', 'params_yaml', 'write_params_yaml']
+
+#: Designer joint fields -> controller table rows (checked against the table when written).
+_JOINT_ROWS = (('kp', '{joint}.kp'), ('kd', '{joint}.kd'), ('J_n', '{joint}.nominal_inertia'),
+               ('B_n', '{joint}.nominal_damping'))
+_PLAIN = re.compile(r'^[A-Za-z_][A-Za-z0-9_]*$')
+_YAML_WORDS = {'y', 'n', 'yes', 'no', 'on', 'off', 'true', 'false', 'null'}
 
 
 def format_float(x):
@@ -69,27 +85,52 @@ def params_yaml(joints, profiles, active='optimal', node=DEFAULT_NODE):
     if active not in profiles:
         raise ValueError(f'active profile {active!r} not among {list(profiles)}')
     names = [j['name'] for j in joints]
-    out = [f'{node}:', '  ros__parameters:',
-           f"    joints: [{', '.join(names)}]",
-           f"    profiles: [{', '.join(profiles)}]",
-           '    profile:']
+    items = [('joints', names), ('profiles', list(profiles))]
     for pname, prof in profiles.items():
-        out += [f'      {pname}:', f"        description: {_quote(prof['description'])}"]
+        items.append((f'profile.{pname}.description', prof['description']))
         for name in names:
-            out += [f'        {name}:',
-                    f"          q_num: {_flist(prof[name]['num'])}",
-                    f"          q_den: {_flist(prof[name]['den'])}"]
+            items += [(f'profile.{pname}.{name}.q_num', prof[name]['num']),
+                      (f'profile.{pname}.{name}.q_den', prof[name]['den'])]
     for j in joints:
         filt = profiles[active][j['name']]
-        out += [f"    {j['name']}:",
-                f"      kp: {format_float(j['kp'])}",
-                f"      kd: {format_float(j['kd'])}",
-                f"      nominal_inertia: {format_float(j['J_n'])}",
-                f"      nominal_damping: {format_float(j['B_n'])}",
-                f"      q_num: {_flist(filt['num'])}",
-                f"      q_den: {_flist(filt['den'])}"]
-    out.append(f'    active_profile: {active}')
+        items += [(row.replace('{joint}', j['name']), j[key]) for key, row in _JOINT_ROWS]
+        items += [(f"{j['name']}.q_num", filt['num']), (f"{j['name']}.q_den", filt['den'])]
+    items.append(('active_profile', active))
+    specs = {s.name: s for s in table.expand_schema(names, list(profiles))}
+    out = [f'{node}:', '  ros__parameters:']
+    prev = []
+    for name, value in items:
+        if name not in specs:
+            raise ValueError(f'{name} is not a parameter of dob_controller (params.SCHEMA)')
+        parts = name.split('.')
+        same = 0
+        while same < min(len(prev), len(parts)) - 1 and prev[same] == parts[same]:
+            same += 1
+        out += ['  ' * (depth + 2) + parts[depth] + ':' for depth in range(same, len(parts) - 1)]
+        out.append('  ' * (len(parts) + 1) + f'{parts[-1]}: {_value(specs[name], value)}')
+        prev = parts
     return '\n'.join(out) + '\n'
+
+
+def _value(spec, value):
+    """Return ``value`` as YAML text of its row's type."""
+    if spec.type == table.DOUBLE:
+        return format_float(value)
+    if spec.type == table.DOUBLE_ARRAY:
+        return _flist(value)
+    if spec.type == table.STRING_ARRAY:
+        return '[' + ', '.join(_string(v) for v in value) + ']'
+    if spec.type == table.STRING:
+        return _string(value)
+    raise ValueError(f'{spec.name}: the designer writes no {spec.type} values')
+
+
+def _string(text):
+    """Return a name as is when YAML reads it back as that string, else quoted."""
+    text = str(text)
+    if _PLAIN.match(text) and text.lower() not in _YAML_WORDS:
+        return text
+    return _quote(text)
 
 
 def write_params_yaml(path, joints, profiles, active='optimal', node=DEFAULT_NODE):
