@@ -8,7 +8,11 @@ group, and are signalled by PID:
   running;
 - in the background of a non-interactive ``bash -c 'exe & wait'``, where SIGINT is inherited as
   ignored (the test checks that premise with ``sleep``), then SIGINT'd by PID;
-- start-up refusals: one line naming the parameter, status 2, no traceback.
+- start-up refusals: one line naming the parameter, status 2, no traceback;
+- ``set_profile`` (a command, not a node) ends at once with 128 + the signal number.
+
+The nodes are the simulator, the controller and the recorder (all run by
+``dob_common.spinning.run_node``).
 
 Only a signal sent before the interpreter can run any Python code (the first ~30 ms) cannot be
 honoured; the early moments therefore wait, besides the time after spawn, until the process has
@@ -21,6 +25,7 @@ import os
 import re
 import signal
 import subprocess
+import tempfile
 import time
 
 import pytest
@@ -31,10 +36,19 @@ CONTROLLER_PARAMS = os.path.join(WORKSPACE, 'src', 'dob_controller', 'config', '
 DEADLINE = 10.0          # generous bound on the exit after the signal [s] (target: 2 s)
 
 
+NODES = ['sim_node', 'controller_node', 'recorder_node']
+MARKERS = {'sim_node': 'simulation of', 'controller_node': 'dob_controller',
+           'recorder_node': 'recording to'}
+
+
 def _argv(node):
     if node == 'sim_node':
         return [installed_executable('flexible_arm_sim', 'sim_node'), '--ros-args',
                 '-p', 'timing_mode:=lockstep']
+    if node == 'recorder_node':
+        bag = os.path.join(tempfile.mkdtemp(prefix='dob_signals_'), 'bag')
+        return [installed_executable('dob_tools', 'recorder_node'), '--ros-args',
+                '-p', f'output:={bag}']
     return [installed_executable('dob_controller', 'controller_node'), '--ros-args',
             '--params-file', CONTROLLER_PARAMS]
 
@@ -82,7 +96,7 @@ def _exit_after(proc, sent):
 
 @pytest.mark.parametrize('moment', [0.05, 0.3, 1.0])
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
-@pytest.mark.parametrize('node', ['sim_node', 'controller_node'])
+@pytest.mark.parametrize('node', NODES)
 def test_node_ends_on_a_signal_during_start_up(node, sig, moment):
     assert _handlers_first(node), f'{node} is a console script: it imports before main() runs'
     spawned = time.monotonic()
@@ -93,7 +107,7 @@ def test_node_ends_on_a_signal_during_start_up(node, sig, moment):
     assert took < DEADLINE and 'Traceback' not in proc.log(), proc.log()
 
 
-@pytest.mark.parametrize('node', ['sim_node', 'controller_node'])
+@pytest.mark.parametrize('node', NODES)
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_node_ends_on_a_signal_once_its_handlers_are_in(node, sig):
     # covers the construction phase of the controller (its handlers come after its imports)
@@ -104,11 +118,11 @@ def test_node_ends_on_a_signal_once_its_handlers_are_in(node, sig):
     assert rc == 0 and 'Traceback' not in proc.log(), (rc, proc.log())
 
 
-@pytest.mark.parametrize('node', ['sim_node', 'controller_node'])
+@pytest.mark.parametrize('node', NODES)
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_running_node_ends_on_a_signal(node, sig):
     proc = NodeProcess(_argv(node), name=node)
-    marker = 'simulation of' if node == 'sim_node' else 'dob_controller'
+    marker = MARKERS[node]
     assert wait_for(lambda: marker in proc.log() or not proc.alive(), 60.0), proc.log()
     time.sleep(0.5)                                   # spinning now
     assert proc.alive(), proc.log()
@@ -142,10 +156,10 @@ def test_background_of_a_non_interactive_shell_inherits_an_ignored_sigint():
     bash.proc.wait(10.0)
 
 
-@pytest.mark.parametrize('node', ['sim_node', 'controller_node'])
+@pytest.mark.parametrize('node', NODES)
 def test_node_in_the_background_of_a_shell_ends_on_sigint(node):
     bash, pid = _background(_argv(node))
-    marker = 'simulation of' if node == 'sim_node' else 'dob_controller'
+    marker = MARKERS[node]
     assert wait_for(lambda: marker in bash.log() or not bash.alive(), 60.0), bash.log()
     assert bash.alive(), bash.log()
     os.kill(pid, signal.SIGINT)                   # by PID, as a script's `kill -INT $pid`
@@ -163,6 +177,7 @@ def test_node_in_the_background_of_a_shell_ends_on_sigint(node):
     ('sim_node', ['-p', 'initial_positions:=[0.0]'], 'initial_positions'),
     ('sim_node', ['-p', 'payload'], 'payload'),                     # malformed --ros-args
     ('controller_node', ['-p', 'state_timeout:=abc'], 'state_timeout'),
+    ('recorder_node', ['-p', 'depth:=0'], 'depth'),
 ])
 def test_start_up_refusal_is_one_line_and_status_2(node, args, name):
     res = subprocess.run(_argv(node) + args, env=ros_env(), capture_output=True, text=True,
@@ -171,3 +186,19 @@ def test_start_up_refusal_is_one_line_and_status_2(node, args, name):
     lines = [ln for ln in out.splitlines() if not ln.startswith('[ERROR] [') or 'rcl' not in ln]
     assert res.returncode == 2, out
     assert len(lines) == 1 and name in lines[0] and 'Traceback' not in out, out
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_set_profile_ends_at_once_on_a_signal_while_it_waits(sig):
+    # nobody answers: set_profile waits up to --timeout for the controller's services
+    proc = NodeProcess([installed_executable('dob_tools', 'set_profile'), '--profile', 'optimal',
+                        '--node', '/nobody_here', '--timeout', '60'], name='set_profile')
+    assert wait_for(lambda: _caught(proc.pid, signal.SIGTERM) or not proc.alive(), 30.0,
+                    period=0.002), proc.log()
+    time.sleep(1.5)                                   # in rclpy.init or the wait by now
+    assert proc.alive(), proc.log()
+    sent = time.monotonic()
+    os.kill(proc.pid, sig)
+    rc, took = _exit_after(proc, sent)
+    # an interrupted command did not do its job: 128 + signal, one clean exit, no traceback
+    assert rc == 128 + sig and 'Traceback' not in proc.log(), (rc, took, proc.log())

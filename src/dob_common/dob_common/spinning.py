@@ -19,8 +19,8 @@ import re
 import signal
 import sys
 
-__all__ = ['Interrupted', 'install_signal_handlers', 'make_executor', 'refuse', 'run_node',
-           'run_tool', 'stop_requested']
+__all__ = ['Interrupted', 'install_signal_handlers', 'make_executor', 'refuse', 'run_entry',
+           'run_node', 'run_tool', 'stop_requested']
 
 _STATE = {'installed': False, 'spinning': False, 'stop': []}
 
@@ -199,6 +199,21 @@ def run_node(make_node, args=None, done=None, *, executor=None, period=0.25, bet
         if rclpy is not None:
             rclpy.try_shutdown()
     return status
+
+
+def run_entry(target, *args, tool=False):
+    """Install the handlers, import ``'package.module:function'`` and return its call's status.
+
+    For an executable whose ``main`` lives in a module that is slow to import: a signal
+    during that import ends the process at once with status 0 (a node) or ``128 + signal``
+    (``tool=True``: a command that did not do its job), without a traceback.
+    """
+    install_signal_handlers()
+    try:
+        module, _, attr = target.partition(':')
+        return getattr(importlib.import_module(module), attr)(*args)
+    except Interrupted as sig:
+        return 128 + int(sig.args[0]) if tool else 0
 
 
 def run_tool(body, *args):

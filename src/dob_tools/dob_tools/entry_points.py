@@ -6,20 +6,16 @@ SIGTERM are handled from the first line: a signal while rclpy loads ends ``recor
 cleanly with status 0 and ``set_profile`` at once with 128 + the signal number.
 """
 
-from dob_common.spinning import install_signal_handlers
+from dob_common.spinning import run_entry
 
 __all__ = ['recorder_node', 'set_profile']
 
 
 def recorder_node(args=None):
     """Record until SIGINT/SIGTERM (:func:`dob_tools.recorder_node.main`)."""
-    install_signal_handlers()
-    from dob_tools.recorder_node import main
-    return main(args)
+    return run_entry('dob_tools.recorder_node:main', args)
 
 
 def set_profile(argv=None):
     """Switch or load Q-filters on a running controller (:func:`dob_tools.set_profile.main`)."""
-    install_signal_handlers()
-    from dob_tools.set_profile import main
-    return main(argv)
+    return run_entry('dob_tools.set_profile:main', argv, tool=True)
