@@ -117,7 +117,19 @@ def test_one_link_arm_is_published_and_held_in_gravity_equilibrium(probe, tmp_pa
         assert msg.position[0] == pytest.approx(q0, abs=1e-9)
         # published shaft torque K_f (q_M - q) holds gravity: m g l_C cos q0
         assert msg.effort[0] == pytest.approx(hold, rel=1e-9)
-    assert 'simulation of 1 joints' in sim.log()
+    assert 'simulation of 1 joint ' in sim.log()
+    assert sim.stop() == 0, sim.log()
+
+
+def test_initial_positions_default_fits_any_joint_count(probe, tmp_path):
+    # no initial_positions: the one-link arm starts at q = 0 (the default [] means all zero)
+    arm = tmp_path / 'one_link.yaml'
+    arm.write_text(ONE_LINK)
+    sim = start_sim(arm)
+    assert probe.spin_until(lambda: len(probe.joint) >= 1, 60.0), sim.log()
+    msg = probe.joint[0]
+    assert list(msg.name) == ['shoulder'] and msg.position[0] == 0.0
+    assert msg.effort[0] == pytest.approx(G_LEVER, rel=1e-9)      # gravity hold at cos 0 = 1
     assert sim.stop() == 0, sim.log()
 
 
