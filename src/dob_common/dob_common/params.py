@@ -391,7 +391,8 @@ def declare(node, spec, hi=None):
         got = f'{given.type_.name.lower()} {given.value!r}' if given is not None else '?'
         want = (value if isinstance(value, Parameter.Type)
                 else Parameter.Type.from_parameter_value(value)).name.lower()
-        raise ValueError(f'parameter {spec.name}: expected a {want}, got {got}'
+        article = 'an' if want[0] in 'aeiou' else 'a'
+        raise ValueError(f'parameter {spec.name}: expected {article} {want}, got {got}'
                          + (' (write it with a decimal point)' if want == 'double' and
                             got.startswith('integer') else '')) from None
     except InvalidParameterValueException as err:

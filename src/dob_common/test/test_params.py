@@ -122,3 +122,9 @@ def test_declare_refuses_a_bad_override_in_one_line(node_factory, override, word
     with pytest.raises(ValueError) as err:
         C.declare(node, C.Spec('rate', C.DOUBLE, 10.0, 'rate', lo=1.0, hi=100.0))
     assert words in str(err.value) and '\n' not in str(err.value)
+
+
+def test_declare_names_the_expected_integer(node_factory):
+    node = node_factory(depth='abc')
+    with pytest.raises(ValueError, match='parameter depth: expected an integer, got string'):
+        C.declare(node, C.Spec('depth', C.INTEGER, 5, 'depth', lo=1))
