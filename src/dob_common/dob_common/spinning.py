@@ -174,10 +174,12 @@ def run_node(make_node, args=None, done=None, *, executor=None, period=0.25, bet
         spinner.add_node(node)
         _STATE['spinning'] = True
         from rclpy.task import Future
-        until = done(node) if done is not None else Future()
-        while rclpy.ok() and not stop and not until.done():
-            # bounded spins of many callbacks each: no Python loop iteration per event
-            spinner.spin_until_future_complete(until, timeout_sec=period)
+        until = done(node) if done is not None else None
+        while rclpy.ok() and not stop and not (until is not None and until.done()):
+            # bounded spins of many callbacks each: no Python loop iteration per event; each
+            # spin adds a done callback to its future, so without `done` a fresh one each time
+            spinner.spin_until_future_complete(until if until is not None else Future(),
+                                               timeout_sec=period)
             if between is not None and between(node, spinner):
                 break
     except Interrupted:
