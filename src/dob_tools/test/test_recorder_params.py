@@ -39,3 +39,11 @@ def test_bad_values_are_refused_with_the_reason(name, value, words):
 
 def test_smallest_positive_period_is_accepted():
     assert check_rows(SCHEMA, dict(defaults(SCHEMA), flush_period=1e-9)) == []
+
+
+def test_executables_import_no_rclpy_before_their_handlers():
+    import subprocess
+    import sys
+    code = ('import sys, dob_tools.recorder_node, dob_tools.set_profile, dob_tools.entry_points; '
+            'assert "rclpy" not in sys.modules')
+    subprocess.run([sys.executable, '-c', code], check=True, cwd=PKG)
