@@ -167,15 +167,42 @@ def _words(choices):
 
 def _bound_reason(spec, where, v):
     lo, hi = spec.lo, spec.hi
-    below = lo is not None and (v <= lo if spec.lo_open else v < lo)
-    if not below and (hi is None or v <= hi):
-        return None
     if lo is not None and hi is not None:
         return f'{where} = {v!r} outside {"(" if spec.lo_open else "["}{_fmt(lo)}, {_fmt(hi)}]'
     kind = 'an integer' if spec.type.startswith(INTEGER) else 'a number'
     if lo is not None:
         return f'{where} must be {kind} {">" if spec.lo_open else ">="} {_fmt(lo)}, got {v!r}'
     return f'{where} must be {kind} <= {_fmt(hi)}, got {v!r}'
+
+
+def _item_reason(spec, base, where, v):
+    """Return why one value (a scalar, or one element of an array) does not fit ``spec``."""
+    if base == DOUBLE:
+        if not (type(v) is float or is_number(v)):
+            return f'{where} must be a number, got {v!r}'
+        if not math.isfinite(v):
+            return f'{where} must be finite, got {v!r}'
+    elif base == INTEGER:
+        if not is_integer(v):
+            return f'{where} must be an integer, got {v!r}'
+    elif base == STRING:
+        if not isinstance(v, str):
+            return f'{where} must be a string, got {v!r}'
+        if spec.choices and v not in spec.choices:
+            return (f'{where} must be {_words(spec.choices)}, got {v!r} '
+                    f'(one of {"|".join(spec.choices)})')
+        return None
+    elif not is_bool(v):
+        return f'{where} must be a bool, got {v!r}'
+    lo, hi = spec.lo, spec.hi
+    if lo is None and hi is None:
+        return None
+    if ((lo is None or (v > lo if spec.lo_open else v >= lo)) and (hi is None or v <= hi)):
+        return None
+    return _bound_reason(spec, where, v)
+
+
+_BASE = {t: t.replace('_array', '') for t in TYPES}
 
 
 def check_value(spec, value):
@@ -200,37 +227,20 @@ def check_value(spec, value):
     >>> check_value(Spec('depth', INTEGER, 10, 'queue', lo=1), 0)
     'depth must be an integer >= 1, got 0'
     """
+    base = _BASE[spec.type]
+    if base == spec.type:
+        return _item_reason(spec, base, spec.name, value)
     name = spec.name
-    if spec.is_array:
-        if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):
-            return f'{name} must be a list, got {value!r}'
-        items = [(f'{name}[{i}]', v) for i, v in enumerate(value)]
-    else:
-        items = [(name, value)]
-    base = spec.type.replace('_array', '')
-    for where, v in items:
-        if base == BOOL and not is_bool(v):
-            return f'{where} must be a bool, got {v!r}'
-        if base == STRING and not isinstance(v, str):
-            return f'{where} must be a string, got {v!r}'
-        if base == INTEGER and not is_integer(v):
-            return f'{where} must be an integer, got {v!r}'
-        if base == DOUBLE:
-            if not is_number(v):
-                return f'{where} must be a number, got {v!r}'
-            if not math.isfinite(v):
-                return f'{where} must be finite, got {v!r}'
-        if base in (INTEGER, DOUBLE) and (spec.lo is not None or spec.hi is not None):
-            why = _bound_reason(spec, where, v)
-            if why:
-                return why
-        if spec.choices and v not in spec.choices:
-            return (f'{where} must be {_words(spec.choices)}, got {v!r} '
-                    f'(one of {"|".join(spec.choices)})')
+    if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):
+        return f'{name} must be a list, got {value!r}'
+    for i, v in enumerate(value):
+        why = _item_reason(spec, base, f'{name}[{i}]', v)
+        if why:
+            return why
     return None
 
 
-def check_rows(specs, values, check=check_value):
+def check_rows(specs, values, checks=None):
     """Return the reasons of every row: missing required values and values that do not fit.
 
     Parameters
@@ -239,14 +249,16 @@ def check_rows(specs, values, check=check_value):
         The (expanded) rows.
     values : dict
         ``{name: value}``; a row missing or ``None`` is refused only when it has no default.
-    check : callable, optional
-        ``check(spec, value) -> str or None`` (default :func:`check_value`).
+    checks : dict, optional
+        ``{type: check(spec, value) -> str or None}``: a node's own rule for the rows of a
+        type (e.g. the controller's filter coefficients); other rows :func:`check_value`.
 
     Returns
     -------
     list of str
 
     """
+    checks = checks or {}
     reasons = []
     for spec in specs:
         value = values.get(spec.name)
@@ -254,7 +266,7 @@ def check_rows(specs, values, check=check_value):
             if spec.default is None:
                 reasons.append(f'{spec.name} is missing')
             continue
-        why = check(spec, value)
+        why = checks.get(spec.type, check_value)(spec, value)
         if why:
             reasons.append(why)
     return reasons

@@ -177,11 +177,19 @@ def _check_type(spec, value):
     """Return a reason if ``value`` does not fit ``spec`` (type, finiteness, range).
 
     Scalars and string arrays follow the common rules (:func:`dob_common.params.check_value`);
-    a coefficient array (``DOUBLE_ARRAY``) is checked as a whole: a non-empty list of at most
-    ``MAX_FILTER_ORDER + 1`` finite numbers within ``+-COEFF_LIMIT``.
+    a coefficient array (``DOUBLE_ARRAY``) is checked by :func:`_check_coefficients`.
     """
     if spec.type != DOUBLE_ARRAY:
         return common.check_value(spec, value)
+    return _check_coefficients(spec, value)
+
+
+def _check_coefficients(spec, value):
+    """Return a reason unless ``value`` is a usable list of Q-filter coefficients.
+
+    Usable: a non-empty list of at most ``MAX_FILTER_ORDER + 1`` finite numbers within
+    ``+-COEFF_LIMIT``; a reason names the whole array, not an element.
+    """
     name = spec.name
     if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):
         return f'{name} must be a list'
@@ -215,7 +223,7 @@ def validate_joints(joints):
 
 def validate_types(params, specs):
     """Return reasons for missing parameters and values that do not fit their rows."""
-    return common.check_rows(specs, params, _check_type)
+    return common.check_rows(specs, params, {DOUBLE_ARRAY: _check_coefficients})
 
 
 def _coeff_key(values):
