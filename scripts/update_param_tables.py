@@ -8,7 +8,7 @@ a test of each package fails when the README and the table differ. Run after edi
     python scripts/update_param_tables.py --check  # exit 1 (naming the README) if one differs
 
 Needs the packages importable (``. scripts/env.sh`` after a build, or the source tree: the
-script puts ``src/<pkg>`` on the path itself). Imports no rclpy.
+script puts ``src/<pkg>`` on the path itself).
 """
 
 import argparse
@@ -28,9 +28,12 @@ def tables():
     from dob_tools.recorder_node import SCHEMA as RECORDER
     from dob_common.params import markdown
     from flexible_arm_sim.params import node_schema_markdown
+    from flexible_arm_sim.command_echo import SCHEMA as command_echo
     src = os.path.join(ROOT, 'src')
     return [(os.path.join(src, 'flexible_arm_sim', 'README.md'), 'flexible_arm_sim',
              node_schema_markdown()),
+            (os.path.join(src, 'flexible_arm_sim', 'README.md'), 'command_echo',
+             markdown(command_echo)),
             (os.path.join(src, 'dob_controller', 'README.md'), 'dob_controller',
              schema_markdown()),
             (os.path.join(src, 'dob_tools', 'README.md'), 'recorder_node', markdown(RECORDER))]

@@ -10,16 +10,29 @@ JointState``, stamped with the state it answers) or, with ``convention:=array``,
 
 import math
 
-from rcl_interfaces.msg import ParameterDescriptor
+from dob_common import params as common
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 
-__all__ = ['CommandEcho', 'main']
+__all__ = ['SCHEMA', 'CommandEcho', 'main']
 
 _QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+#: The commander's parameters (:mod:`dob_common.params` rows, fixed at start-up); per-joint
+#: arrays repeat their last entry for further joints.
+SCHEMA = (
+    common.Spec('offset', common.DOUBLE_ARRAY, [0.0], 'effort offset per joint [N m]',
+                read_only=True),
+    common.Spec('amplitude', common.DOUBLE_ARRAY, [0.0], 'sine amplitude per joint [N m]',
+                read_only=True),
+    common.Spec('frequency', common.DOUBLE, 1.0, 'sine frequency [rad/s]', read_only=True),
+    common.Spec('convention', common.STRING, 'named', 'named: sensor_msgs/JointState on '
+                'effort_command; array: std_msgs/Float64MultiArray on '
+                'effort_controller/commands', read_only=True, choices=('named', 'array')),
+)
 
 
 class CommandEcho(Node):
@@ -27,15 +40,18 @@ class CommandEcho(Node):
 
     def __init__(self, **kwargs):
         super().__init__('command_echo', **kwargs)
-        d = ParameterDescriptor
-        self.offset = list(self.declare_parameter(
-            'offset', [0.0], d(description='effort offset per joint [N m]')).value)
-        self.amplitude = list(self.declare_parameter(
-            'amplitude', [0.0], d(description='sine amplitude per joint [N m]')).value)
-        self.frequency = self.declare_parameter(
-            'frequency', 1.0, d(description='sine frequency [rad/s]')).value
-        self.convention = self.declare_parameter(
-            'convention', 'named', d(description='named (JointState) | array')).value
+        values = {}
+        for spec in SCHEMA:
+            common.declare(self, spec)
+            values[spec.name] = common.read(self, spec)
+        reasons = common.check_rows(SCHEMA, values)
+        for key in ('offset', 'amplitude'):
+            if not values[key]:
+                reasons.append(f'{key} must not be empty')
+        if reasons:
+            raise ValueError('invalid parameters: ' + '; '.join(reasons))
+        self.offset, self.amplitude = values['offset'], values['amplitude']
+        self.frequency, self.convention = values['frequency'], values['convention']
         self.count = 0
         if self.convention == 'array':
             self.pub = self.create_publisher(Float64MultiArray, 'effort_controller/commands',

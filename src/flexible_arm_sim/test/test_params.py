@@ -133,6 +133,14 @@ def test_readme_table_is_the_generated_one():
         'README table differs from NODE_SCHEMA: run scripts/update_param_tables.py'
 
 
+def test_command_echo_readme_table_is_the_generated_one():
+    pytest.importorskip('rclpy')
+    from dob_common.params import markdown, readme_table
+    from flexible_arm_sim.command_echo import SCHEMA
+    readme = (Path(__file__).resolve().parents[1] / 'README.md').read_text()
+    assert readme_table(readme, 'command_echo') == markdown(SCHEMA)
+
+
 def test_initial_positions_default_follows_the_joint_count():
     for n in (1, 2, 3):
         assert validate_node_params({'initial_positions': []}, n) == []
