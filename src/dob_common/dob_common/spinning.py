@@ -175,11 +175,17 @@ def run_node(make_node, args=None, done=None, *, executor=None, period=0.25, bet
         _STATE['spinning'] = True
         from rclpy.task import Future
         until = done(node) if done is not None else None
+        # bounded spins of many callbacks each: no Python loop iteration per event. Each spin
+        # adds a done callback to the future it waits on, so every spin waits on a fresh one,
+        # which `until` completes (one callback on `until` for the whole run)
+        current = [Future()]
+        if until is not None:
+            until.add_done_callback(lambda _: current[0].done() or current[0].set_result(True))
         while rclpy.ok() and not stop and not (until is not None and until.done()):
-            # bounded spins of many callbacks each: no Python loop iteration per event; each
-            # spin adds a done callback to its future, so without `done` a fresh one each time
-            spinner.spin_until_future_complete(until if until is not None else Future(),
-                                               timeout_sec=period)
+            current[0] = Future()
+            if until is not None and until.done():
+                break
+            spinner.spin_until_future_complete(current[0], timeout_sec=period)
             if between is not None and between(node, spinner):
                 break
     except Interrupted:
