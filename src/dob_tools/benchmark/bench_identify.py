@@ -18,6 +18,7 @@ import sys
 import tempfile
 import time
 
+import dob_tools.identify  # noqa: F401  (first: one BLAS thread, see its docstring)
 from flexible_arm_sim.params import load_arm_params
 import yaml
 

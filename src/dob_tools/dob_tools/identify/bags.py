@@ -9,6 +9,7 @@ excitation (``JointControlState.excitation``), i.e. all the estimator needs.
 import numpy as np
 
 from dob_tools.analysis import CONTROLLER_STATE_TOPIC, find_mcap
+from dob_tools.identify.columns import decode_columns, Irregular
 from dob_tools.identify.harness import Recording
 
 __all__ = ['read_recording', 'write_recording', 'excited_joint']
@@ -39,42 +40,29 @@ def _types_of(msgdef, msgtype):
     return types
 
 
-def _messages(bag_dir, topic):
-    """Yield the decoded messages of ``topic`` (rosbags; mcap_ros2 when rosbags cannot)."""
-    try:
-        from rosbags.rosbag2 import Reader
-        from rosbags.typesys import get_typestore, Stores
-    except ImportError:      # pragma: no cover - rosbags is pinned
-        Reader = None
-    if Reader is not None:
-        with Reader(bag_dir) as reader:
-            conns = [c for c in reader.connections if c.topic == topic]
-            if conns:
-                store = get_typestore(Stores.ROS2_JAZZY)
-                store.register(_types_of(conns[0].msgdef.data, conns[0].msgtype))
-                for conn, _, raw in reader.messages(connections=conns):
-                    yield store.deserialize_cdr(raw, conn.msgtype)
-            return
-    from mcap_ros2.reader import read_ros2_messages
-    for item in read_ros2_messages(find_mcap(bag_dir), topics=[topic]):
-        yield item.ros_msg
+def _raw_messages(bag_dir, topic):
+    """Return ``(store, msgtype, [raw CDR bytes])`` of ``topic`` read with rosbags.
 
-
-def read_recording(bag_dir, topic=CONTROLLER_STATE_TOPIC):
-    """Return the :class:`Recording` of one bag (stamps from the message headers).
-
-    Read with :mod:`rosbags` (its generated CDR decoder, about 6x faster than
-    ``mcap_ros2`` here), the message types taken from the bag's own schema.
-
-    Raises
-    ------
-    ValueError
-        No message on ``topic``, messages without the ``excitation`` field (a controller
-        older than the identification support), or joints missing from a message.
+    ``store`` is a typestore with the bag's own schema registered; ``None`` when the bag has
+    no such topic.
     """
-    find_mcap(bag_dir)       # FileNotFoundError (one line) for a folder without a bag
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import get_typestore, Stores
+    with Reader(bag_dir) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        if not conns:
+            return None, None, []
+        store = get_typestore(Stores.ROS2_JAZZY)
+        store.register(_types_of(conns[0].msgdef.data, conns[0].msgtype))
+        return store, conns[0].msgtype, [raw for _, _, raw in
+                                         reader.messages(connections=conns)]
+
+
+def _rows_one_by_one(bag_dir, topic, store, msgtype, raws):
+    """Decode message by message (any layout): ``(names, stamps, rows)``."""
     stamps, rows, names = [], [], None
-    for msg in _messages(bag_dir, topic):
+    for raw in raws:
+        msg = store.deserialize_cdr(raw, msgtype)
         if names is None:
             names = [j.name for j in msg.joints]
             if msg.joints and not hasattr(msg.joints[0], 'excitation'):
@@ -85,11 +73,52 @@ def read_recording(bag_dir, topic=CONTROLLER_STATE_TOPIC):
             raise ValueError(f'{bag_dir}: a {topic} message lacks joints of {names}')
         stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
         rows.append([[float(getattr(by_name[n], f)) for f in _FIELDS] for n in names])
-    if not stamps:
+    return names, np.asarray(stamps), np.asarray(rows, dtype=float).reshape(
+        len(rows), len(names or []), len(_FIELDS))
+
+
+def _rows_as_columns(bag_dir, topic, store, msgtype, raws):
+    """Decode all messages at once (:mod:`.columns`); :class:`Irregular` when it cannot."""
+    first = store.deserialize_cdr(raws[0], msgtype)
+    n = len(first.joints)
+    if n and not hasattr(first.joints[0], 'excitation'):
+        raise ValueError(f'{bag_dir}: {topic} has no excitation field (recorded by a '
+                         'controller without identification support)')
+    wanted = ['header.stamp.sec', 'header.stamp.nanosec', 'joints'] + \
+        [f'joints.{i}.{f}' for i in range(n) for f in ('name',) + _FIELDS]
+    cols = decode_columns(raws, store, msgtype, wanted)
+    names = [cols[f'joints.{i}.name'] for i in range(n)]
+    stamps = cols['header.stamp.sec'].astype(float) + 1e-9 * cols['header.stamp.nanosec']
+    rows = np.stack([np.stack([cols[f'joints.{i}.{f}'] for f in _FIELDS], axis=-1)
+                     for i in range(n)], axis=1) if n else np.zeros((len(raws), 0, 6))
+    return names, stamps, rows
+
+
+def read_recording(bag_dir, topic=CONTROLLER_STATE_TOPIC):
+    """Return the :class:`Recording` of one bag (stamps from the message headers).
+
+    The raw messages are read with :mod:`rosbags` and decoded all at once as columns
+    (:mod:`.columns`, the types from the bag's own schema); a topic whose layout varies
+    between messages (e.g. the joint list changes) is decoded message by message with the
+    rosbags CDR decoder instead - same result, about 30x slower.
+
+    Raises
+    ------
+    ValueError
+        No message on ``topic``, messages without the ``excitation`` field (a controller
+        older than the identification support), or joints missing from a message.
+    """
+    find_mcap(bag_dir)       # FileNotFoundError (one line) for a folder without a bag
+    store, msgtype, raws = _raw_messages(bag_dir, topic)
+    if not raws:
         raise ValueError(f'{bag_dir}: no message on {topic}')
-    order = np.argsort(np.asarray(stamps), kind='stable')
-    data = np.asarray(rows, dtype=float)[order]
-    t = np.asarray(stamps)[order]
+    try:
+        names, stamps, data = _rows_as_columns(bag_dir, topic, store, msgtype, raws)
+    except Irregular:
+        names, stamps, data = _rows_one_by_one(bag_dir, topic, store, msgtype, raws)
+    order = np.argsort(stamps, kind='stable')
+    data = data[order]
+    t = stamps[order]
     return Recording(tuple(names), t - t[0], *(data[:, :, k].copy() for k in range(6)),
                      meta={'bag': str(bag_dir)})
 

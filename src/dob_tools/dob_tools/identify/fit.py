@@ -178,12 +178,44 @@ def wu_tf(x, order):
     return num, den
 
 
+def _wu_logmag(x, order, w):
+    r"""Return :math:`\log|W_U(j\omega)|` of :func:`wu_tf` and its Jacobian in ``x``.
+
+    Per section ``p = s^2 + 2 z w_0 s + w_0^2`` (``w_0 = e^a``, ``z = e^b``):
+    :math:`\partial_a \log|p| = \mathrm{Re}((2 z w_0 s + 2 w_0^2)/p)`,
+    :math:`\partial_b \log|p| = \mathrm{Re}(2 z w_0 s/p)`; first order ``s + w_0``:
+    :math:`\partial_a \log|p| = \mathrm{Re}(w_0/p)`. Exact, so SLSQP needs no finite
+    differences (the fit was the slowest step from bags to spec with them).
+    """
+    s = 1j * np.asarray(w, dtype=float)
+    x = np.clip(np.asarray(x, dtype=float), -50.0, 50.0)     # exp stays finite
+    val = np.full(s.shape, x[0])
+    jac = np.zeros((s.size, x.size))
+    jac[:, 0] = 1.0
+    k = 1
+    for _ in range(order // 2):
+        for sign, (a, b) in ((1.0, (k, k + 1)), (-1.0, (k + 2, k + 3))):
+            w0, z = np.exp(x[a]), np.exp(x[b])
+            p = s * s + 2 * z * w0 * s + w0 * w0
+            val += sign * np.log(np.abs(p))
+            jac[:, a] = sign * np.real((2 * z * w0 * s + 2 * w0 * w0) / p)
+            jac[:, b] = sign * np.real(2 * z * w0 * s / p)
+        k += 4
+    if order % 2:
+        for sign, a in ((1.0, k), (-1.0, k + 1)):
+            w0 = np.exp(x[a])
+            p = s + w0
+            val += sign * np.log(np.abs(p))
+            jac[:, a] = sign * np.real(w0 / p)
+    return val, jac
+
+
 def fit_wu(w, envelope, order=4, margin=0.1, x0=None):
     r"""Fit a stable, minimum-phase ``W_U`` of ``order`` above ``envelope`` with a margin.
 
     Minimises the mean log excess :math:`\log|W_U| - \log(\mathrm{env} (1 + m))` subject to
-    it being >= 0 at every frequency (SLSQP), then raises the gain so the bound holds on the
-    grid exactly.
+    it being >= 0 at every frequency (SLSQP with the exact gradients of
+    :func:`_wu_logmag`), then raises the gain so the bound holds on the grid exactly.
 
     Parameters
     ----------
@@ -214,15 +246,19 @@ def fit_wu(w, envelope, order=4, margin=0.1, x0=None):
         x0 = np.array(x)
 
     def logmag(x):
-        num, den = wu_tf(x, order)
-        return np.log(np.abs(freqresp(num, den, w)))
+        return _wu_logmag(x, order, w)[0]
 
+    def objective(x):
+        v, j = _wu_logmag(x, order, w)
+        return float(np.mean(v - lt)), j.mean(axis=0)
+
+    cons = [{'type': 'ineq', 'fun': lambda x: logmag(x) - lt,
+             'jac': lambda x: _wu_logmag(x, order, w)[1]}]
     best = None
     for start in (x0, x0 + 0.3, x0 - 0.3):
-        res = optimize.minimize(lambda x: np.mean(logmag(x) - lt), start, method='SLSQP',
-                                constraints=[{'type': 'ineq', 'fun': lambda x: logmag(x) - lt}],
+        res = optimize.minimize(objective, start, jac=True, method='SLSQP', constraints=cons,
                                 options={'maxiter': 400})
-        x = res.x.copy()
+        x = np.clip(res.x, -50.0, 50.0)
         x[0] += max(0.0, float(np.max(lt - logmag(x))))
         score = float(np.mean(logmag(x) - lt))
         if best is None or score < best[0]:
