@@ -63,7 +63,7 @@ def main(argv=None):
                                    progress=lambda s: print(s, file=sys.stderr))
     t_sim = time.perf_counter() - t0
     t0 = time.perf_counter()
-    idents = [PL.identify_condition(runs, dt) for _, runs in exps]
+    idents = PL.identify_conditions([runs for _, runs in exps], dt)
     design = PL.build_design(idents, CONTROLLER, dt, source='identified on the simulated '
                              'paper arm (dob_tools.identify.accuracy)')
     t_id = time.perf_counter() - t0

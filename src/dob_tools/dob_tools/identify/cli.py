@@ -87,7 +87,7 @@ def run(bags, params_path, out_dir, period, wu_order=4, wu_margin=0.1, structure
         recs.append(rec)
     groups = group_conditions(recs)
     dt = recs[0].dt
-    idents = [PL.identify_condition(g, dt) for g in groups]
+    idents = PL.identify_conditions(groups, dt)
     design = PL.build_design(idents, ctrl, dt, wu_order=wu_order, wu_margin=wu_margin,
                              structure=structure,
                              source=f'identify_joints from {len(bags)} bags, '

@@ -370,7 +370,7 @@ def arm_model_response(p, w):
     return np.moveaxis(s * X[:, n:], 0, -1), np.moveaxis(X[:, :n], 0, -1)
 
 
-def fit_arm_model(mimo, dt, w_max_factor=2.5):
+def fit_arm_model(mimo, dt, w_max_factor=2.5, starts=(), log_bound=8.0):
     r"""Fit the linearised eq. (19) of all joints to the open-loop matrices of :class:`MimoFRF`.
 
     Unknowns: the symmetric link inertia ``J(q0)`` and gravity stiffness ``dG/dq``, per joint
@@ -379,7 +379,12 @@ def fit_arm_model(mimo, dt, w_max_factor=2.5):
     Starts from the single-joint fits of the diagonal (:func:`fit_joint_model`). Residuals:
     model minus measurement of every element, relative to :math:`\sqrt{|P_{ii} P_{jj}|}`,
     weighted by the coherence, on the lines up to ``w_max_factor`` times the highest
-    resonance.
+    resonance. ``starts``: further start points, earlier results of this function (e.g. the
+    fits of the arm's other conditions: ``J_M, B_M, B, K_f`` do not depend on the posture);
+    ``log_bound``: bound of the logarithms of the unknowns relative to the single fits'
+    values (a single fit can lose a link inertia by e^15: on the simulated paper arm at
+    10 kg, q2 = 0, J = 1e-5 for a true 32.5; the start points of other conditions need a
+    wider bound to stay reachable, see :func:`.pipeline.identify_conditions`).
 
     Returns
     -------
@@ -406,7 +411,8 @@ def fit_arm_model(mimo, dt, w_max_factor=2.5):
     nv = np.sqrt(np.abs(np.einsum('iik->ik', pv)[:, None] * np.einsum('iik->ik', pv)[None]))
     nq = np.sqrt(np.abs(np.einsum('iik->ik', pq)[:, None] * np.einsum('iik->ik', pq)[None]))
     iu = np.triu_indices(n, 1)
-    jscale = np.mean([f['J'] for f in singles])
+    j_link = np.array([f['J'] for f in singles])
+    jscale = np.mean(j_link)
     kscale = np.mean([f['J_M'] + f['J'] for f in singles])
     base = {k: np.array([f[k] for f in singles]) for k in ('J_M', 'B_M', 'B', 'K_f')}
     for key in ('B_M', 'B'):     # a friction the single fit lost still needs a scale
@@ -414,7 +420,7 @@ def fit_arm_model(mimo, dt, w_max_factor=2.5):
 
     def unpack(x):
         k = 0
-        J = np.diag(np.exp(x[k:k + n]) * np.array([f['J'] for f in singles]))
+        J = np.diag(np.exp(x[k:k + n]) * j_link)
         k += n
         J[iu] = J[iu[::-1]] = x[k:k + len(iu[0])] * jscale
         k += len(iu[0])
@@ -441,8 +447,8 @@ def fit_arm_model(mimo, dt, w_max_factor=2.5):
     kg0[[sum(range(n, n - i, -1)) for i in range(n)]] = [f['k_g'] / kscale for f in singles]
     x0 = np.r_[np.zeros(n), np.zeros(len(iu[0])), kg0, np.zeros(4 * n),
                np.mean([f['delay'] for f in singles]) / dt]
-    lb = np.r_[np.full(x0.size - 1, -8.0), 0.0]
-    ub = np.r_[np.full(x0.size - 1, 8.0), 20.0]
+    lb = np.r_[np.full(x0.size - 1, -float(log_bound)), 0.0]
+    ub = np.r_[np.full(x0.size - 1, float(log_bound)), 20.0]
     lb[n:n + len(iu[0])] = ub[n:n + len(iu[0])] = np.inf
     lb[n:n + len(iu[0])] *= -1
     res = None
@@ -455,7 +461,22 @@ def fit_arm_model(mimo, dt, w_max_factor=2.5):
     typical = x0.copy()       # friction a quarter of the low-frequency inertia per second
     typical[k_b:k_b + n] = np.log(0.25 * base['J_M'] / base['B_M'])
     typical[k_b + n:k_b + 2 * n] = np.log(0.25 * base['J_M'] / base['B'])
-    for start in (x0, even, typical):
+    def pack(q):
+        x = np.empty(x0.size)
+        Jq, Kq = np.asarray(q['J'], float), np.asarray(q['K_g'], float)
+        x[:n] = np.log(np.maximum(np.diag(Jq), 1e-12) / j_link)
+        k = n + len(iu[0])
+        x[n:k] = Jq[iu] / jscale
+        ti = np.triu_indices(n)
+        x[k:k + len(ti[0])] = Kq[ti] / kscale
+        k += len(ti[0])
+        for key in ('J_M', 'B_M', 'B', 'K_f'):
+            x[k:k + n] = np.log(np.maximum(np.asarray(q[key], float), 1e-12) / base[key])
+            k += n
+        x[k] = q['delay'] / dt
+        return x
+
+    for start in [x0, even, typical] + [pack(q) for q in starts]:
         r = optimize.least_squares(resid, np.clip(start, lb + 1e-9, ub - 1e-9), bounds=(lb, ub),
                                    x_scale='jac', max_nfev=3000)
         if res is None or r.cost < res.cost:

@@ -89,11 +89,9 @@ def estimate_frf(r, u, y, dt, period=None, min_rel_power=1e-3, label=''):
         nper = max(256, r.size // 8)
         kw = {'fs': fs, 'window': 'hann', 'nperseg': nper, 'noverlap': nper // 2,
               'detrend': 'constant'}
-    f, s_rr = signal.welch(r, **kw)
-    _, s_ry = signal.csd(r, y, **kw)
-    _, s_ru = signal.csd(r, u, **kw)
-    _, c_y = signal.coherence(r, y, **kw)
-    _, c_u = signal.coherence(r, u, **kw)
+    f, t_all, coh, s_rr = _ratio_to_reference(r, np.vstack([y, u]), kw)
+    s_ry, s_ru = t_all[0] * s_rr, t_all[1] * s_rr
+    c_y, c_u = coh[0], coh[1]
     keep = (f > 0) & (s_rr > min_rel_power * np.max(s_rr)) & (np.abs(s_ru) > 0)
     return FRF(w=2 * np.pi * f[keep], G=s_ry[keep] / s_ru[keep], coherence=c_y[keep],
                coherence_u=c_u[keep], label=label)
@@ -163,11 +161,18 @@ class MimoFRF:
 
 
 def _ratio_to_reference(r, x, kw):
-    """Return ``S_rx / S_rr`` (the response of ``x`` to the excitation) and the coherence."""
+    """Return ``S_rx / S_rr`` (responses to the excitation), the coherences and ``S_rr``.
+
+    ``x`` is ``(k, N)``: all outputs of a run in one :func:`scipy.signal.csd` and one
+    :func:`scipy.signal.welch` call (the coherence :math:`|S_{rx}|^2/(S_{rr} S_{xx})` from
+    the same spectra, as :func:`scipy.signal.coherence` computes it).
+    """
     f, s_rr = signal.welch(r, **kw)
-    _, s_rx = signal.csd(r, x, **kw)
-    _, coh = signal.coherence(r, x, **kw)
-    return f, s_rx / np.where(s_rr > 0, s_rr, 1.0), coh, s_rr
+    _, s_rx = signal.csd(r[None, :], x, **kw)
+    _, s_xx = signal.welch(x, **kw)
+    safe = np.where(s_rr > 0, s_rr, 1.0)
+    coh = np.abs(s_rx) ** 2 / safe / np.where(s_xx > 0, s_xx, 1.0)
+    return f, s_rx / safe, coh, s_rr
 
 
 def estimate_mimo_frf(recs, skip=None, period=None):
@@ -209,15 +214,11 @@ def estimate_mimo_frf(recs, skip=None, period=None):
         sl = slice(start, end)
         kw = {'fs': 1.0 / dt, 'window': 'boxcar', 'nperseg': nper, 'noverlap': 0,
               'detrend': False}
-        cu, cv, cq, ch = [], [], [], []
-        for i in range(n):
-            f, tu, _, s_rr = _ratio_to_reference(r[sl], rec.total_torque[sl, i], kw)
-            _, tv, c1, _ = _ratio_to_reference(r[sl], rec.motor_velocity[sl, i], kw)
-            _, tq, c2, _ = _ratio_to_reference(r[sl], rec.position[sl, i], kw)
-            cu.append(tu)
-            cv.append(tv)
-            cq.append(tq)
-            ch.append(np.minimum(c1, c2))
+        x = np.concatenate([rec.total_torque[sl].T, rec.motor_velocity[sl].T,
+                            rec.position[sl].T])                     # (3 n, N)
+        f, t_all, c_all, s_rr = _ratio_to_reference(r[sl], x, kw)
+        cu, cv, cq = t_all[:n], t_all[n:2 * n], t_all[2 * n:]
+        ch = np.minimum(c_all[n:2 * n], c_all[2 * n:])
         keep = (f > 0) & (s_rr > 1e-3 * np.max(s_rr))
         w = 2 * np.pi * f[keep]
         if w_ref is None:
