@@ -67,7 +67,7 @@ def main():
               f'({folder})', file=sys.stderr)
     params = _params_file(os.path.join(folder, 'controller.yaml'))
     _, paths, seconds = run(bags, params, os.path.join(folder, 'out'),
-                            PL.DEFAULT_EXCITATION['period'], quiet=True)
+                            PL.DEFAULT_EXCITATION['period'], quiet=True, study=False)
     print(f'conditions: {len(conds)}, bags: {len(bags)}, spec: {paths["spec"]}')
     print(f'time from bags to spec: {seconds:.2f} s (target < 10 s)')
     return 0

@@ -23,8 +23,11 @@ from dob_tools.identify.bags import excited_joint, read_recording
 __all__ = ['main', 'controller_from_params', 'group_conditions']
 
 
-def controller_from_params(path):
-    """Return ``(names, controller dict)`` from a ``dob_controller`` parameter YAML."""
+def controller_from_params(path, profile=None):
+    """Return ``(names, controller dict)`` from a ``dob_controller`` parameter YAML.
+
+    ``profile``: the profile the runs had active (default the file's ``active_profile``).
+    """
     with open(path, 'r', encoding='utf-8') as fh:
         raw = yaml.safe_load(fh)
     if not isinstance(raw, dict) or not raw:
@@ -34,7 +37,9 @@ def controller_from_params(path):
     if not isinstance(p, dict) or 'joints' not in p:
         raise ValueError(f'{path}: no ros__parameters with joints')
     names = list(p['joints'])
-    active = p.get('active_profile') or ''
+    active = (p.get('active_profile') or '') if profile is None else profile
+    if active and active not in (p.get('profiles') or []):
+        raise ValueError(f"{path}: profile {active!r} not among {p.get('profiles') or []}")
     ctrl = {'kp': [], 'kd': [], 'j_n': [], 'b_n': [], 'filters': [],
             'dob_enabled': bool(p.get('dob_enabled', True))}
     for j in names:
@@ -71,11 +76,54 @@ def group_conditions(recs):
     return groups
 
 
+def _save_frfs(path, idents, groups):
+    """Write the measured responses per condition and joint (``numpy.savez``) for the report."""
+    arrays = {}
+    for c, d in enumerate(idents):
+        for i, sis in enumerate(d['siso']):
+            for key in ('motor_velocity', 'link_angle'):
+                f = sis[key]
+                arrays[f'c{c}_j{i}_{key}_w'] = f.w
+                arrays[f'c{c}_j{i}_{key}_G'] = f.G
+                arrays[f'c{c}_j{i}_{key}_coherence'] = f.coherence
+    np.savez_compressed(path, **arrays)
+
+
+def _study(idents, ctrl, design, dt, payloads=None):
+    """Return the :mod:`.study` record: data bounds of (11), nominal sweep, deployed loop."""
+    from dob_tools.identify import study as S
+    out = {'joints': []}
+    for i, rec in enumerate(design['joints']):
+        kp, kd = float(ctrl['kp'][i]), float(ctrl['kd'][i])
+        jt = [f['J_total'] for f in rec['fits']]
+        row = {'name': rec['name'], 'J_n': rec['J_n'], 'B_n': rec['B_n'], 'kp': kp, 'kd': kd,
+               'bound_11': S.paper_bound(idents, i, rec['J_n'], rec['B_n'], kp, kd),
+               'nominal_sweep': [{'J_n': j, **b} for j, b in S.nominal_sweep(
+                   idents, i, kp, kd, rec['B_n'], [min(jt), rec['J_n'], float(np.median(jt)),
+                                                   max(jt)])],
+               'deployed_pd_only': S.deployed_certificate(idents, i, rec['J_n'], rec['B_n'],
+                                                          kp, kd),
+               'gain_scales': [{'scale': a, 'bound_11': b, 'deployed_pd_only': m}
+                               for a, b, m in S.gain_scale_sweep(
+                                   idents, i, rec['J_n'], rec['B_n'], kp, kd,
+                                   (1.0, 0.5, 0.3, 0.2, 0.15, 0.1, 0.05))]}
+        if payloads is not None:
+            row['payload_subsets'] = [{'payloads': list(k), **v} for k, v in S.subset_bounds(
+                idents, i, rec['J_n'], rec['B_n'], kp, kd, payloads).items()]
+        out['joints'].append(row)
+    return out
+
+
 def run(bags, params_path, out_dir, period, wu_order=4, wu_margin=0.1, structure=(3, 1, 2),
-        quiet=False):
-    """Identify from ``bags``; return ``(design, paths, seconds)``."""
+        quiet=False, profile=None, payloads=None, certify_scales=(), study=True):
+    """Identify from ``bags``; return ``(design, paths, seconds)``.
+
+    ``seconds`` is the time from bags to spec (reading, FRFs, fits, W_U, E, W_Q, writing the
+    spec and the record); the study and the search of ``certify_scales`` (PD gain scales at
+    which the designer certifies, :func:`.study.find_certifying_scale`) come after it.
+    """
     t0 = time.perf_counter()
-    names, ctrl = controller_from_params(params_path)
+    names, ctrl = controller_from_params(params_path, profile)
     recs = []
     for b in bags:
         rec = read_recording(b)
@@ -86,34 +134,78 @@ def run(bags, params_path, out_dir, period, wu_order=4, wu_margin=0.1, structure
         rec.meta['excitation'] = {rec.names[j]: {'type': 'multisine', 'period': period}}
         recs.append(rec)
     groups = group_conditions(recs)
+    if payloads is not None and len(payloads) != len(groups):
+        raise ValueError(f'--payloads lists {len(payloads)} values for {len(groups)} '
+                         'conditions')
     dt = recs[0].dt
     idents = PL.identify_conditions(groups, dt)
-    design = PL.build_design(idents, ctrl, dt, wu_order=wu_order, wu_margin=wu_margin,
-                             structure=structure,
-                             source=f'identify_joints from {len(bags)} bags, '
-                                    f'{len(groups)} conditions')
+
+    def build(idn, controller):
+        return PL.build_design(idn, controller, dt, wu_order=wu_order, wu_margin=wu_margin,
+                               structure=structure,
+                               source=f'identify_joints from {len(bags)} bags, '
+                                      f'{len(groups)} conditions')
+
+    design = build(idents, ctrl)
     os.makedirs(out_dir, exist_ok=True)
     paths = {'spec': os.path.join(out_dir, 'identified_design.yaml'),
-             'record': os.path.join(out_dir, 'identification.json')}
+             'record': os.path.join(out_dir, 'identification.json'),
+             'frfs': os.path.join(out_dir, 'frfs.npz')}
     with open(paths['spec'], 'w', encoding='utf-8') as fh:
         fh.write('# Design spec identified from data by identify_joints (dob_tools.identify)\n')
         yaml.safe_dump(design['spec'], fh, sort_keys=False)
     record = {'conditions': [[r.meta.get('bag') for r in g] for g in groups],
+              'payloads': payloads, 'dt': dt, 'controller': ctrl,
               'fits': [d['fit'] for d in idents],
               'joints': [{'name': r['name'], 'J_n': r['J_n'], 'B_n': r['B_n'],
                           'W_U': [np.asarray(r['W_U'][0]).tolist(),
                                   np.asarray(r['W_U'][1]).tolist()],
+                          'W_Q': [np.asarray(r['W_Q'][0]).tolist(),
+                                  np.asarray(r['W_Q'][1]).tolist()],
+                          'wu_order': wu_order, 'wu_margin': wu_margin,
                           'bound_measured': r['bound'], 'bound_models': r['bound_dense'],
                           'eq11_ok': r['eq11_ok'], 'notes': r['notes']}
                          for r in design['joints']]}
+    _save_frfs(paths['frfs'], idents, groups)
     with open(paths['record'], 'w', encoding='utf-8') as fh:
         json.dump(record, fh, indent=1)
     seconds = time.perf_counter() - t0
+    if study:
+        from dob_tools.identify.study import find_certifying_scale
+        record['study'] = _study(idents, ctrl, design, dt, payloads)
+        if certify_scales:
+            found = find_certifying_scale(idents, ctrl, dt, certify_scales, build, wu_margin)
+            record['study']['certify_search'] = {'scale': found['scale'],
+                                                 'tried': found['tried']}
+            if found['scale'] is not None:
+                paths['certified_spec'] = os.path.join(out_dir,
+                                                       'identified_design_scaled.yaml')
+                spec = dict(found['design']['spec'])
+                spec['source'] = (spec.get('source', '') + f"; PD gains x {found['scale']:g} "
+                                  "(no filter certifies at the gains of the runs)")
+                with open(paths['certified_spec'], 'w', encoding='utf-8') as fh:
+                    fh.write(f"# Identified spec at the PD gains x {found['scale']:g} of the "
+                             'runs: the largest tried scale at which design_qfilter '
+                             'certifies (identify_joints --certify-scales)\n')
+                    yaml.safe_dump(spec, fh, sort_keys=False)
+        with open(paths['record'], 'w', encoding='utf-8') as fh:
+            json.dump(record, fh, indent=1)
     if not quiet:
         for r in design['joints']:
             print(f"{r['name']}: J_n = {r['J_n']:.4g}, B_n = {r['B_n']:.4g}, W_U over-bound "
                   f"{r['bound']['ratio']:.4f} at {r['bound']['w']:.4g} rad/s"
                   + ('' if r['eq11_ok'] else ' - (11) fails: the designer will refuse'))
+        for row in record.get('study', {}).get('joints', []):
+            b = row['bound_11']
+            print(f"{row['name']}: data bound of (11) max |Delta T0| = {b['peak']:.4g} at "
+                  f"{b['w']:.4g} rad/s (condition {b['condition']})"
+                  + (' >= 1: no W_U bounding the data satisfies (11) at these gains'
+                     if b['peak'] >= 1.0 else ''))
+        search = record.get('study', {}).get('certify_search')
+        if search:
+            print('certified at PD gains x '
+                  + (f"{search['scale']:g}" if search['scale'] is not None else
+                     f"none of {list(certify_scales)}"))
         print('wrote: ' + ', '.join(paths.values()))
     return design, paths, seconds
 
@@ -131,8 +223,26 @@ def main(argv=None):
                     help='multisine period of the runs [s]')
     ap.add_argument('--wu-order', type=int, default=4)
     ap.add_argument('--wu-margin', type=float, default=0.1)
+    ap.add_argument('--profile', default=None,
+                    help='the profile active in the runs (default the file\'s active_profile)')
+    ap.add_argument('--payloads', default=None,
+                    help='payload of each condition, comma separated (for the study table)')
+    ap.add_argument('--certify-scales', default='',
+                    help='PD gain scales to try, comma separated, when no filter certifies at '
+                         'the gains of the runs (writes identified_design_scaled.yaml)')
     ap.add_argument('--quiet', action='store_true')
     args = ap.parse_args(argv)
+    try:
+        payloads = None if args.payloads is None else \
+            [float(v) for v in args.payloads.split(',')]
+        scales = [float(v) for v in args.certify_scales.split(',') if v.strip()]
+    except ValueError:
+        print('identify_joints: error: --payloads and --certify-scales take comma-separated '
+              'numbers', file=sys.stderr)
+        return 1
+    if any(not (np.isfinite(a) and 0 < a <= 1) for a in scales):
+        print('identify_joints: error: --certify-scales must lie in (0, 1]', file=sys.stderr)
+        return 1
     if not (np.isfinite(args.period) and args.period > 0) or args.wu_order < 1 or \
             not (np.isfinite(args.wu_margin) and args.wu_margin >= 0):
         print('identify_joints: error: --period must be > 0, --wu-order >= 1, '
@@ -140,7 +250,8 @@ def main(argv=None):
         return 1
     try:
         _, _, seconds = run(args.bags, args.controller_params, args.out, args.period,
-                            args.wu_order, args.wu_margin, quiet=args.quiet)
+                            args.wu_order, args.wu_margin, quiet=args.quiet,
+                            profile=args.profile, payloads=payloads, certify_scales=scales)
     except (ValueError, OSError, KeyError) as exc:
         print(f'identify_joints: error: {exc}', file=sys.stderr)
         return 1
