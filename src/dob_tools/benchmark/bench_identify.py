@@ -18,10 +18,9 @@ import sys
 import tempfile
 import time
 
-import dob_tools.identify  # noqa: F401  (first: one BLAS thread, see its docstring)
-from flexible_arm_sim.params import load_arm_params
 import yaml
 
+import dob_tools.identify  # noqa: F401  (before numpy: one BLAS thread, see its docstring)
 from dob_tools.identify import pipeline as PL
 from dob_tools.identify.accuracy import conditions, CONTROLLER, REALISTIC_SENSING
 from dob_tools.identify.bags import write_recording
@@ -55,6 +54,7 @@ def main():
     names = ['joint1', 'joint2']
     bags = [os.path.join(folder, f'c{ci}_{n}') for ci in range(len(conds)) for n in names]
     if not all(os.path.isdir(b) for b in bags):
+        from flexible_arm_sim.params import load_arm_params
         arm = load_arm_params()
         t0 = time.perf_counter()
         exps = PL.simulate_experiments(lambda m: ArmPlant(arm, payload=m), conds, CONTROLLER,

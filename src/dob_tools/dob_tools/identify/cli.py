@@ -182,7 +182,7 @@ def run(bags, params_path, out_dir, period, wu_order=4, wu_margin=0.1, structure
                                                        'identified_design_scaled.yaml')
                 spec = dict(found['design']['spec'])
                 spec['source'] = (spec.get('source', '') + f"; PD gains x {found['scale']:g} "
-                                  "(no filter certifies at the gains of the runs)")
+                                  '(no filter certifies at the gains of the runs)')
                 with open(paths['certified_spec'], 'w', encoding='utf-8') as fh:
                     fh.write(f"# Identified spec at the PD gains x {found['scale']:g} of the "
                              'runs: the largest tried scale at which design_qfilter '
@@ -205,7 +205,7 @@ def run(bags, params_path, out_dir, period, wu_order=4, wu_margin=0.1, structure
         if search:
             print('certified at PD gains x '
                   + (f"{search['scale']:g}" if search['scale'] is not None else
-                     f"none of {list(certify_scales)}"))
+                     f'none of {list(certify_scales)}'))
         print('wrote: ' + ', '.join(paths.values()))
     return design, paths, seconds
 
@@ -224,7 +224,7 @@ def main(argv=None):
     ap.add_argument('--wu-order', type=int, default=4)
     ap.add_argument('--wu-margin', type=float, default=0.1)
     ap.add_argument('--profile', default=None,
-                    help='the profile active in the runs (default the file\'s active_profile)')
+                    help="the profile active in the runs (default the file's active_profile)")
     ap.add_argument('--payloads', default=None,
                     help='payload of each condition, comma separated (for the study table)')
     ap.add_argument('--certify-scales', default='',

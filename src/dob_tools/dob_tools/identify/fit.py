@@ -461,6 +461,7 @@ def fit_arm_model(mimo, dt, w_max_factor=2.5, starts=(), log_bound=8.0):
     typical = x0.copy()       # friction a quarter of the low-frequency inertia per second
     typical[k_b:k_b + n] = np.log(0.25 * base['J_M'] / base['B_M'])
     typical[k_b + n:k_b + 2 * n] = np.log(0.25 * base['J_M'] / base['B'])
+
     def pack(q):
         x = np.empty(x0.size)
         Jq, Kq = np.asarray(q['J'], float), np.asarray(q['K_g'], float)

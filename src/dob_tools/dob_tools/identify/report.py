@@ -27,7 +27,6 @@ import numpy as np
 
 from dob_tools.design._lti import freqresp
 from dob_tools.design.plant import flexible_joint_tf, loop_tf
-from dob_tools.identify import fit as F
 from dob_tools.identify import study as S
 from dob_tools.identify.frf import FRF
 
@@ -236,7 +235,7 @@ def write_report(identified, out, design_dir=None, analysis=None, scaled_design_
     for i, name in enumerate(names):
         f = {}
         if i < 2:
-            f["paper optimal (25)/(26)"] = PAPER_FILTERS['optimal'][i]
+            f['paper optimal (25)/(26)'] = PAPER_FILTERS['optimal'][i]
             f['paper binomial'] = PAPER_FILTERS['binomial'][i]
         for k, v in dd.get(name, {}).items():
             f[f'data-driven {k}'] = v[:2]
@@ -258,7 +257,7 @@ def write_report(identified, out, design_dir=None, analysis=None, scaled_design_
                      f"{fit['cost']:.3g}{' (refit)' if fit.get('refit') else ''} |")
     L += ['', f"![Bode]({os.path.basename(figs['bode'])})", '',
           'Dots: measured (closed-loop-safe estimate with the excitation as reference, the '
-          'other joints in their loops); lines: eq. (20) of the condition (the simulated arm\'s '
+          "other joints in their loops); lines: eq. (20) of the condition (the simulated arm's "
           'link inertia, Table C-I shaft and friction, 1.5 ms for the measurement delay and '
           'the zero-order hold). Eq. (20) has neither the gravity stiffness nor the coupling '
           'of the other link, hence the differences at low frequency and near the modes.', '',
@@ -278,7 +277,7 @@ def write_report(identified, out, design_dir=None, analysis=None, scaled_design_
           'Any W_U that bounds the measured Delta has ||W_U T0|| >= max |Delta T0| (the last '
           'column, which depends only on the data, the nominal model and the PD gains): where '
           'it is >= 1, condition (11) fails for every such W_U - of any order, with any '
-          'margin - and neither the paper\'s design nor the designer can certify a filter.']
+          "margin - and neither the paper's design nor the designer can certify a filter."]
     for row in study.get('joints', []):
         sweep = ', '.join(f"J_n = {r['J_n']:.1f}: {r['peak']:.3f}" for r in row['nominal_sweep'])
         L.append(f"- {row['name']}: nominal sweep {sweep}.")
@@ -296,8 +295,8 @@ def write_report(identified, out, design_dir=None, analysis=None, scaled_design_
               + (f"**certified at x {search['scale']:g}**" if search['scale'] is not None
                  else '**none of the tried scales certifies**') + '.', '']
         for tr in search['tried']:
-            L.append(f"- x {tr['scale']:g}: data bounds {', '.join(f'{b:.3f}' for b in tr['bounds'])}"
-                     f" - {tr['verdict']}")
+            bounds = ', '.join(f'{b:.3f}' for b in tr['bounds'])
+            L.append(f"- x {tr['scale']:g}: data bounds {bounds} - {tr['verdict']}")
     L += ['', '## Designed filters and certificates', '']
     for title, dmap in (('at the gains of the runs', dd), ('at the scaled gains', dds)):
         if not dmap:
@@ -307,7 +306,7 @@ def write_report(identified, out, design_dir=None, analysis=None, scaled_design_
             for k, (num, den, cert) in fl.items():
                 bad = [kk for kk, c in cert['conditions'].items() if not c['holds']
                        and kk != 'family_closed_loop_paper']
-                L.append(f"- {name} {k}: Q = {_fmt_tf(num, den)}: "
+                L.append(f'- {name} {k}: Q = {_fmt_tf(num, den)}: '
                          f"{'CERTIFIED' if cert['certified'] else 'NOT certified'}"
                          f"{'' if cert['model_valid'] else ' (model check (4) fails)'}"
                          + (f" - failing: {', '.join(bad)}" if bad else ''))
@@ -320,7 +319,7 @@ def write_report(identified, out, design_dir=None, analysis=None, scaled_design_
         gains.append((float(ctrl['kp'][i]), float(ctrl['kd'][i]), jr['J_n'], jr['B_n']))
     rows = _data_certificates(record, idents, gains, filters)
     L += ['Data certificates on the measured lines of every condition (they hold on that grid '
-          'and those conditions only). Paper\'s loop: max |Delta T| with T = (L + Q)/(1 + L) of '
+          "and those conditions only). Paper's loop: max |Delta T| with T = (L + Q)/(1 + L) of "
           '(3); deployed loop (D and DOB on the motor velocity): max |M| of '
           ':mod:`dob_tools.identify.study`. < 1: certified on the data.', '',
           '| joint | filter | kp / kd | paper loop max abs(Delta T) | deployed loop max abs(M) |',
@@ -328,14 +327,14 @@ def write_report(identified, out, design_dir=None, analysis=None, scaled_design_
     for name, label, kp, kd, paper, dep in rows:
         if 'scaled' in label:
             continue
-        L.append(f"| {name} | {label} | {kp:g} / {kd:g} | {paper[0]:.3f} "
+        L.append(f'| {name} | {label} | {kp:g} / {kd:g} | {paper[0]:.3f} '
                  f"({'holds' if paper[0] < 1 else 'fails'}) | {dep['peak']:.3f} at "
                  f"{dep['w']:.4g} rad/s ({'holds' if dep['holds'] else 'fails'}) |")
     L += ['', f"![filters]({os.path.basename(figs['filters'])})", '']
     if analysis and os.path.isfile(analysis):
         with open(analysis, encoding='utf-8') as fh:
             res = json.load(fh)
-        L += ['## Figs. 10/11 with the data-driven filters beside the paper\'s', '',
+        L += ["## Figs. 10/11 with the data-driven filters beside the paper's", '',
               '| run | joint | metric | value [rad] |', '|---|---|---|---|']
         for name, e in sorted(res.get('experiments', {}).items()):
             for joint, m in (e.get('joints') or {}).items():
@@ -344,7 +343,7 @@ def write_report(identified, out, design_dir=None, analysis=None, scaled_design_
                 L.append(f'| {name} | {joint} | {key} | {v:.4g} |' if v is not None else
                          f'| {name} | {joint} | {key} | n/a |')
         L += ['', 'Disturbance responses: the figures of the analysis report beside '
-              f"`{analysis}` (report.md).", '']
+              f'`{analysis}` (report.md).', '']
     path = os.path.join(out, 'data_driven_report.md')
     with open(path, 'w', encoding='utf-8') as fh:
         fh.write('\n'.join(L) + '\n')

@@ -78,7 +78,7 @@ def _worst(values, w):
 
 
 def paper_bound(idents, i, J_n, B_n, kp, kd, conditions=None):
-    r"""Return :math:`\beta_{11} = \max |\Delta_c T_0|` (lower bound of any bounding W_U's (11))."""
+    r"""Return :math:`\beta_{11} = \max |\Delta_c T_0|`, below any bounding W_U's (11)."""
     w, d = measured_perturbations(idents, i, J_n, B_n, conditions)
     L = freqresp(*loop_tf(J_n, B_n, kp, kd), w)
     t0 = L / (1.0 + L)
@@ -110,7 +110,7 @@ def nominal_sweep(idents, i, kp, kd, B_n, j_values):
 
 
 def gain_scale_sweep(idents, i, J_n, B_n, kp, kd, scales):
-    """Return ``[(alpha, paper_bound, deployed PD-only max |M|)]`` for gains ``alpha (K_p, K_d)``."""
+    """Return ``[(alpha, paper_bound, deployed PD-only max |M|)]`` for ``alpha (K_p, K_d)``."""
     return [(float(a), paper_bound(idents, i, J_n, B_n, a * kp, a * kd),
              deployed_certificate(idents, i, J_n, B_n, a * kp, a * kd))
             for a in scales]

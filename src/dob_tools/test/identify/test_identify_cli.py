@@ -86,3 +86,100 @@ def test_bad_input_one_line(bag_setup, args, needle):
     assert proc.returncode == 1 and len(lines) == 1 and 'Traceback' not in proc.stderr, \
         proc.stderr
     assert needle in lines[0]
+
+
+def test_columns_decode_as_the_per_message_decoder(bag_setup):
+    """The columnar decoder gives bit-identical series to rosbags' message-by-message one."""
+    from dob_tools.identify import bags as B
+    _, _, bag, _ = bag_setup
+    store, msgtype, raws = B._raw_messages(bag, B.CONTROLLER_STATE_TOPIC)
+    fast = B._rows_as_columns(bag, '', store, msgtype, raws)
+    slow = B._rows_one_by_one(bag, '', store, msgtype, raws)
+    assert fast[0] == slow[0]
+    np.testing.assert_array_equal(fast[1], slow[1])
+    np.testing.assert_array_equal(fast[2], slow[2])
+
+
+def test_columns_irregular_layouts():
+    """Strings after the wanted fields may vary; a varying joint list is refused (fallback)."""
+    from dob_msgs.msg import ControllerState, JointControlState
+    from rclpy.serialization import serialize_message
+    from rosbags.typesys import get_typestore, Stores
+
+    from dob_tools.identify.bags import _types_of
+    from dob_tools.identify.columns import decode_columns, Irregular
+    import dob_msgs
+    share = os.path.join(os.path.dirname(dob_msgs.__file__), '..', '..', '..', '..', 'share',
+                         'dob_msgs', 'msg')
+    text = open(os.path.join(share, 'ControllerState.msg')).read() + '\n' + '=' * 80 + \
+        '\nMSG: dob_msgs/JointControlState\n' + \
+        open(os.path.join(share, 'JointControlState.msg')).read()
+    store = get_typestore(Stores.ROS2_JAZZY)
+    store.register(_types_of(text, 'dob_msgs/msg/ControllerState'))
+
+    def raw(k, names, refusal):
+        m = ControllerState()
+        m.header.stamp.sec = k
+        m.active_profile = 'binomial' if k % 2 else 'optimal'      # varies before the joints
+        m.joints = [JointControlState(name=n, position=0.5 * k + i, excitation=-1.0 * k)
+                    for i, n in enumerate(names)]
+        m.last_refusal = refusal
+        m.staged_filters = ['x'] * k
+        return serialize_message(m)
+
+    raws = [raw(k, ['a', 'b'], 'r' * k) for k in range(5)]
+    cols = decode_columns(raws, store, 'dob_msgs/msg/ControllerState',
+                          ['header.stamp.sec', 'joints', 'joints.1.name', 'joints.1.position',
+                           'joints.0.excitation'])
+    assert cols['joints'] == 2 and cols['joints.1.name'] == 'b'
+    np.testing.assert_array_equal(cols['header.stamp.sec'], np.arange(5))
+    np.testing.assert_array_equal(cols['joints.1.position'], 0.5 * np.arange(5) + 1)
+    np.testing.assert_array_equal(cols['joints.0.excitation'], -1.0 * np.arange(5))
+    with pytest.raises(Irregular):
+        decode_columns(raws + [raw(9, ['a'], '')], store, 'dob_msgs/msg/ControllerState',
+                       ['joints', 'joints.0.position'])
+    with pytest.raises(Irregular):
+        decode_columns(raws + [raw(9, ['a', 'c'], '')], store, 'dob_msgs/msg/ControllerState',
+                       ['joints', 'joints.1.name'])
+
+
+def test_study_record_and_report(bag_setup):
+    """identify_joints writes the study and the FRFs; the report writes Markdown and PNGs."""
+    from dob_tools.identify.report import write_report
+    d, _, bag, ppath = bag_setup
+    out = d / 'out_study'
+    assert main([bag, '--controller-params', ppath, '--out', str(out), '--quiet',
+                 '--payloads', '0', '--certify-scales', '0.1']) == 0
+    import json
+    rec = json.load(open(out / 'identification.json'))
+    row = rec['study']['joints'][0]
+    assert row['name'] == 'shoulder' and row['bound_11']['peak'] > 0
+    assert [g['scale'] for g in row['gain_scales']][0] == 1.0
+    assert rec['study']['certify_search']['tried'][0]['scale'] == 0.1
+    path = write_report(str(out), str(d / 'report'))
+    text = open(path).read()
+    assert 'data bound of (11)' in text and 'shoulder' in text
+    for png in ('bode.png', 'delta.png', 'filters.png'):
+        assert (d / 'report' / png).stat().st_size > 1000
+
+
+@pytest.mark.parametrize('extra, needle', [
+    (['--profile', 'nope'], "profile 'nope'"),
+    (['--certify-scales', '0,x'], '--certify-scales'),
+    (['--certify-scales', '1.5'], '(0, 1]'),
+    (['--payloads', '0,10'], '--payloads lists 2'),
+], ids=['unknown profile', 'bad scales', 'scale > 1', 'payload count'])
+def test_bad_options_one_line(bag_setup, extra, needle):
+    """Bad new options: status 1, one line, nothing written."""
+    d, _, bag, ppath = bag_setup
+    code = 'import sys; from dob_tools.identify.cli import main; sys.exit(main(sys.argv[1:]))'
+    env = {**os.environ, 'PYTHONPATH': os.pathsep.join(sys.path)}
+    out = d / f'bad_{abs(hash(needle))}'
+    proc = subprocess.run([sys.executable, '-c', code, bag, '--controller-params', ppath,
+                           *extra, '--out', str(out), '--quiet'], capture_output=True,
+                          text=True, timeout=300, env=env)
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert proc.returncode == 1 and len(lines) == 1 and 'Traceback' not in proc.stderr, \
+        proc.stderr
+    assert needle in lines[0]
+    assert not (out / 'identified_design.yaml').exists()
