@@ -12,10 +12,13 @@
 #              ATTEMPTS (of a run whose bag misses samples, default 3),
 #              SCALES (PD gain scales tried when no filter certifies at the gains of the runs,
 #              comma separated; default 0.5,...,0.025; empty: no search),
-#              DOB_DOMAIN_BASE (ROS domain of the first run, default $ROS_DOMAIN_ID, else 100).
+#              DOB_DOMAIN_BASE (ROS domain of the first run, default $ROS_DOMAIN_ID, else 100),
+#              REUSE_BAGS=1 (keep the identification bags of an earlier call in OUT_DIR and
+#              start from step 3).
 # Exit status: 0 when a certified data-driven filter was designed, deployed and run; 1 when a
 # step failed (its reason is printed); 3 when the loop ran through but no filter certifies for
-# the measured family (the report says why, with the numbers) - nothing is deployed then.
+# the measured family (the report says why, with the numbers) - the runs labelled "data" then
+# use the identified nominal model with the paper's filters (not certified).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/.." && pwd)"
@@ -45,7 +48,12 @@ runs_file="$share/config/experiments/data_driven.yaml"
 params="$ctrl_share/config/paper_dob.yaml"
 id_bags="$out/identification_bags"; identified="$out/identified"; design="$out/design"
 scaled="$out/design_scaled"; fig_bags="$out/bags"; report="$out/report"
-rm -rf "$id_bags" "$identified" "$design" "$scaled" "$fig_bags" "$report"
+nominal="$out/nominal_only"
+if [ "${REUSE_BAGS:-0}" = 1 ]; then
+  rm -rf "$identified" "$design" "$scaled" "$nominal" "$fig_bags" "$report"
+else
+  rm -rf "$id_bags" "$identified" "$design" "$scaled" "$nominal" "$fig_bags" "$report"
+fi
 mkdir -p "$id_bags" "$identified" "$report"
 
 # conditions (index in identification.yaml) and their payloads
@@ -59,8 +67,13 @@ done
 payload_list=$(IFS=,; echo "${payloads[*]}")
 
 echo "== 2/7 identification runs: ${#bags[@]} runs of $id_file (${#conds[@]} conditions)"
-"$here/ros_run.sh" dob_tools run_experiments "$id_file" "${only[@]}" --out "$id_bags" \
-  "${opts[@]}" || fail "an identification run failed (reasons above, logs in $id_bags/logs)"
+if [ "${REUSE_BAGS:-0}" = 1 ]; then
+  for b in "${bags[@]}"; do [ -d "$b" ] || fail "REUSE_BAGS=1: no bag $b"; done
+  echo "   reusing $id_bags"
+else
+  "$here/ros_run.sh" dob_tools run_experiments "$id_file" "${only[@]}" --out "$id_bags" \
+    "${opts[@]}" || fail "an identification run failed (reasons above, logs in $id_bags/logs)"
+fi
 
 echo "== 3/7 identification: FRFs, fits, W_U, E, W_Q -> design spec"
 "$here/ros_run.sh" dob_tools identify_joints "${bags[@]}" --controller-params "$params" \
@@ -104,27 +117,31 @@ if [ "${QUICK:-0}" = 1 ]; then sides=(motor); else sides=(motor link); fi
 for side in "${sides[@]}"; do
   for f in binomial optimal; do
     for fig in fig10 fig11; do
-      only+=(--only "${fig}_${side}_paper_$f")
-      [ -n "$deployed" ] && only+=(--only "${fig}_${side}_data_$f")
+      only+=(--only "${fig}_${side}_paper_$f" --only "${fig}_${side}_data_$f")
     done
   done
 done
 if [ -n "$deployed" ]; then
   echo "   $deployed/dob_params.yaml (profiles binomial, optimal; gains and nominal model of the spec)"
 else
-  echo "   nothing to deploy: no certified data-driven filter; the Fig. 10/11 runs use the paper's filters only"
+  mkdir -p "$nominal"
+  python -m dob_tools.identify.deploy "$identified/identified_design.yaml" \
+    "$nominal/dob_params.yaml" || fail "could not write the identified nominal model"
+  echo "   no certified data-driven filter: the 'data' runs use the identified nominal model"
+  echo "   with the paper's filters, NOT certified: $nominal/dob_params.yaml"
 fi
 
 echo "== 6/7 Figs. 10/11: $runs_file"
 runs_ok=1
 "$here/ros_run.sh" dob_tools run_experiments "$runs_file" "${only[@]}" --out "$fig_bags" \
-  --set "dd_dir=${deployed:-$out/none}" "${opts[@]}" || runs_ok=0
+  --set "dd_dir=${deployed:-$nominal}" "${opts[@]}" || runs_ok=0
 analysis_ok=1
 "$here/ros_run.sh" dob_tools analyse_experiments "$fig_bags" --out "$report/analysis" \
   > "$out/analysis.log" 2>&1 || analysis_ok=0
 
 echo "== 7/7 report"
 rep=(--identified "$identified" --out "$report" --analysis "$report/analysis/results.json")
+[ -z "$deployed" ] && rep+=(--nominal-only "$nominal/dob_params.yaml")
 [ "$deployed" = "$design" ] && [ -n "$deployed" ] && rep+=(--design "$design")
 [ "$deployed" = "$scaled" ] && [ -n "$deployed" ] && rep+=(--scaled-design "$scaled")
 python -m dob_tools.identify.report "${rep[@]}" > "$out/report.log" 2>&1 \
@@ -137,6 +154,7 @@ if [ "$runs_ok" = 0 ] || [ "$analysis_ok" = 0 ]; then
   exit 1
 fi
 if [ -z "$deployed" ]; then
-  echo "no certified data-driven filter exists for the measured family at the tried gains (exit 3; why: the report)" >&2
+  echo "no certified data-driven filter exists for the measured family at the tried gains;" \
+       "the 'data' runs used the identified nominal model, not certified (exit 3; why: the report)" >&2
   exit 3
 fi

@@ -222,7 +222,31 @@ def _fmt_tf(num, den):
     return (f"[{', '.join(f'{v:.6g}' for v in num)}] / [{', '.join(f'{v:.6g}' for v in den)}]")
 
 
-def write_report(identified, out, design_dir=None, analysis=None, scaled_design_dir=None):
+def _fig_table(res, nominal_only):
+    """Rows ``| figure | side | filter | joint | paper | data-driven | data/paper |``."""
+    exps = res.get('experiments', {})
+    rows = ['| figure | side | filter | joint | metric | paper [rad] | '
+            + ('identified nominal, paper filter' if nominal_only else 'data-driven')
+            + ' [rad] | ratio data/paper |', '|---|---|---|---|---|---|---|---|']
+    for name, e in sorted(exps.items()):
+        if '_paper_' not in name:
+            continue
+        twin = exps.get(name.replace('_paper_', '_data_'))
+        for joint, m in sorted((e.get('joints') or {}).items()):
+            key = e.get('metric')
+            v = m.get(key) if key in m else m.get('max_abs')
+            w = None
+            if twin:
+                tm = (twin.get('joints') or {}).get(joint, {})
+                w = tm.get(key) if key in tm else tm.get('max_abs')
+            tail = f'{w:.4g} | {w / v:.3f} |' if (w is not None and v) else 'n/a | n/a |'
+            rows.append(f"| {e.get('figure')} | {e.get('side')} | {e.get('filter')} | {joint} "
+                        f'| {key} | {v:.4g} | ' + tail)
+    return rows
+
+
+def write_report(identified, out, design_dir=None, analysis=None, scaled_design_dir=None,
+                 nominal_only=None):
     """Write ``out/data_driven_report.md`` and its figures; return its path."""
     os.makedirs(out, exist_ok=True)
     record, idents = load_identification(identified)
@@ -334,16 +358,17 @@ def write_report(identified, out, design_dir=None, analysis=None, scaled_design_
     if analysis and os.path.isfile(analysis):
         with open(analysis, encoding='utf-8') as fh:
             res = json.load(fh)
-        L += ["## Figs. 10/11 with the data-driven filters beside the paper's", '',
-              '| run | joint | metric | value [rad] |', '|---|---|---|---|']
-        for name, e in sorted(res.get('experiments', {}).items()):
-            for joint, m in (e.get('joints') or {}).items():
-                key = e.get('metric')
-                v = m.get('amplitude', m.get('max_deviation', m.get('max_abs')))
-                L.append(f'| {name} | {joint} | {key} | {v:.4g} |' if v is not None else
-                         f'| {name} | {joint} | {key} | n/a |')
-        L += ['', 'Disturbance responses: the figures of the analysis report beside '
-              f'`{analysis}` (report.md).', '']
+        L += ["## Figs. 10/11 with the data-driven profile beside the paper's filters", '']
+        if nominal_only:
+            L += ['No data-driven filter certifies (above), so the runs named `*_data_*` used '
+                  f'the identified nominal model (`{nominal_only}`: J_n, B_n of the table '
+                  "above) with the paper's filters - **not a certified design**; they show "
+                  'what the identified nominal model alone changes.', '']
+        L += _fig_table(res, nominal_only)
+        L += ['', 'Metrics: amplitude of the link-angle error at the disturbance frequency '
+              '(Fig. 10), largest deviation after the step (Fig. 11), from '
+              f'`{analysis}`; the disturbance responses are the figures of the analysis '
+              'report beside it (report.md).', '']
     path = os.path.join(out, 'data_driven_report.md')
     with open(path, 'w', encoding='utf-8') as fh:
         fh.write('\n'.join(L) + '\n')
@@ -358,11 +383,14 @@ def main(argv=None):
     ap.add_argument('--scaled-design', default=None,
                     help='design_qfilter output of the scaled-gain spec')
     ap.add_argument('--analysis', default=None, help='results.json of analyse_experiments')
+    ap.add_argument('--nominal-only', default=None,
+                    help='the nominal-model parameter file the data runs used (no certified '
+                         'filter)')
     ap.add_argument('--out', required=True)
     args = ap.parse_args(argv)
     try:
         path = write_report(args.identified, args.out, args.design, args.analysis,
-                            args.scaled_design)
+                            args.scaled_design, args.nominal_only)
     except (OSError, KeyError, ValueError) as exc:
         print(f'report: error: {exc}', file=sys.stderr)
         return 1
