@@ -75,3 +75,23 @@ def test_script_parses_and_names_existing_runs():
     assert {f'id_c{c}_{j}' for c in range(9) for j in ('joint1', 'joint2')} <= ident
     assert {f'{f}_{s}_{src}_{q}' for f in ('fig10', 'fig11') for s in ('motor', 'link')
             for src in ('paper', 'data') for q in ('binomial', 'optimal')} == figs
+
+
+def test_nominal_deployment(tmp_path):
+    """The identified nominal model as a parameter file the controller's loader accepts."""
+    import sys
+    import yaml
+    from dob_tools.identify.deploy import main
+    spec = {'joints': {'joint1': {'nominal': {'J_n': 207.9, 'B_n': 81.1}},
+                       'joint2': {'nominal': {'J_n': 131.7, 'B_n': 80.2}}}}
+    (tmp_path / 's.yaml').write_text(yaml.safe_dump(spec))
+    assert main([str(tmp_path / 's.yaml'), str(tmp_path / 'p.yaml')]) == 0
+    p = yaml.safe_load((tmp_path / 'p.yaml').read_text())['/**']['ros__parameters']
+    assert p == {'joint1.nominal_inertia': 207.9, 'joint1.nominal_damping': 81.1,
+                 'joint2.nominal_inertia': 131.7, 'joint2.nominal_damping': 80.2}
+    (tmp_path / 'bad.yaml').write_text(yaml.safe_dump({'joints': {'joint1': {}}}))
+    proc = subprocess.run([sys.executable, '-m', 'dob_tools.identify.deploy',
+                           str(tmp_path / 'bad.yaml'), str(tmp_path / 'q.yaml')],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1 and proc.stderr.count('\n') == 1 and 'joint1' in proc.stderr
+    assert not (tmp_path / 'q.yaml').exists()
