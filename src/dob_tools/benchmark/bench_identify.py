@@ -6,7 +6,9 @@ Simulates the runs once in the lockstep harness (``dob_tools.identify``; q2 in {
 payload 0 / 10 / 20 kg, each joint excited in turn, realistic sensing) and writes them as
 MCAP bags of ``~/controller_state`` into ``--bags`` (reused when present), then times the
 command's work from bags to spec: reading the bags, the FRFs, the fits, W_U, E, W_Q, writing
-the spec. The time is printed last (target: under 10 s on the 2-core machine).
+the spec. The time is printed last (target: under 10 s on the 2-core machine), with the CPU time
+of the process and the load average beside it: on the shared machine the wall time follows the
+load.
 
 Usage: ``python src/dob_tools/benchmark/bench_identify.py [--quick] [--bags DIR]``
 (``--quick``: 4 conditions instead of 9).
@@ -66,10 +68,14 @@ def main():
         print(f'simulated and wrote {len(bags)} bags in {time.perf_counter() - t0:.1f} s '
               f'({folder})', file=sys.stderr)
     params = _params_file(os.path.join(folder, 'controller.yaml'))
+    cpu0 = time.process_time()
     _, paths, seconds = run(bags, params, os.path.join(folder, 'out'),
                             PL.DEFAULT_EXCITATION['period'], quiet=True, study=False)
     print(f'conditions: {len(conds)}, bags: {len(bags)}, spec: {paths["spec"]}')
-    print(f'time from bags to spec: {seconds:.2f} s (target < 10 s)')
+    cpu = time.process_time() - cpu0
+    load = os.getloadavg()[0] if hasattr(os, 'getloadavg') else float('nan')
+    print(f'time from bags to spec: {seconds:.2f} s wall, {cpu:.2f} s CPU of this process, '
+          f'load average {load:.1f} on {os.cpu_count()} cores (target < 10 s)')
     return 0
 
 

@@ -6,6 +6,8 @@ measured link angle, motor angle and rates, the total torque and the identificat
 excitation (``JointControlState.excitation``), i.e. all the estimator needs.
 """
 
+import struct
+
 import numpy as np
 
 from dob_tools.analysis import CONTROLLER_STATE_TOPIC, find_mcap
@@ -40,19 +42,85 @@ def _types_of(msgdef, msgtype):
     return types
 
 
-def _raw_messages(bag_dir, topic):
-    """Return ``(store, msgtype, [raw CDR bytes])`` of ``topic`` read with rosbags.
+def _chunk_messages(data, channel_id):
+    """Return the payloads of ``channel_id``'s Message records in one decompressed chunk.
 
-    ``store`` is a typestore with the bag's own schema registered; ``None`` when the bag has
-    no such topic.
+    MCAP record: opcode (1 byte), length (uint64), body; a Message body is channel id
+    (uint16), sequence (uint32), log and publish time (uint64 each), data. When every record
+    of the chunk is a Message of one length (a recording of one topic), all are cut out at
+    once as rows of a byte array; otherwise the records are walked one by one.
+    """
+    a = np.frombuffer(data, dtype=np.uint8)
+    if a.size >= 9:
+        rec_len = 9 + int(a[1:9].view('<u8')[0])
+        if a[0] == 0x05 and rec_len > 31 and a.size % rec_len == 0:
+            rows = a.reshape(-1, rec_len)
+            if np.all(rows[:, 0] == 0x05) and np.all(rows[:, 1:9] == rows[0, 1:9]):
+                cid = np.ascontiguousarray(rows[:, 9:11]).view('<u2').ravel()
+                return [r.tobytes() for r in rows[cid == channel_id, 31:]]
+    out, pos, n = [], 0, len(data)
+    while pos + 9 <= n:
+        op = data[pos]
+        (length,) = struct.unpack_from('<Q', data, pos + 1)
+        if op == 0x05 and struct.unpack_from('<H', data, pos + 9)[0] == channel_id:
+            out.append(bytes(data[pos + 31:pos + 9 + length]))
+        pos += 9 + length
+    return out
+
+
+def _raw_messages_mcap(path, topic):
+    """Return ``(schema name, schema text, [raw CDR])`` of ``topic`` with the mcap library.
+
+    The file's records come from :class:`mcap.stream_reader.StreamReader` (chunks not broken
+    up) and each chunk's data from :func:`mcap.stream_reader.get_chunk_data_stream`; the
+    Message records of the topic are cut out of the chunk by :func:`_chunk_messages`.
+    ``None`` when the file's summary does not name the topic's channel and schema.
+    """
+    from mcap.records import Channel, Chunk, Message, Schema
+    from mcap.stream_reader import get_chunk_data_stream, StreamReader
+    chunks, loose, channels, schemas = [], [], {}, {}
+    with open(path, 'rb') as fh:
+        for rec in StreamReader(fh, emit_chunks=True).records:
+            if isinstance(rec, Chunk):
+                chunks.append(rec)
+            elif isinstance(rec, Message):
+                loose.append(rec)
+            elif isinstance(rec, Channel):
+                channels[rec.id] = rec
+            elif isinstance(rec, Schema):
+                schemas[rec.id] = rec
+    chan = [c for c in channels.values() if c.topic == topic]
+    if not chan or chan[0].schema_id not in schemas:
+        return None
+    cid, schema = chan[0].id, schemas[chan[0].schema_id]
+    raws = []
+    for ch in chunks:
+        stream, size = get_chunk_data_stream(ch)
+        raws += _chunk_messages(stream.read(size), cid)
+    raws += [m.data for m in loose if m.channel_id == cid]
+    return schema.name, schema.data.decode('utf-8'), raws
+
+
+def _raw_messages(bag_dir, topic):
+    """Return ``(store, msgtype, [raw CDR bytes])`` of ``topic``.
+
+    ``store`` is a rosbags typestore with the bag's own schema registered; ``None`` (and no
+    messages) when the bag has no such topic. Read with the mcap library
+    (:func:`_raw_messages_mcap`, ~3x faster than rosbags' reader for one topic); rosbags'
+    reader when the file's summary does not name the topic.
     """
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import get_typestore, Stores
+    got = _raw_messages_mcap(find_mcap(bag_dir), topic)
+    store = get_typestore(Stores.ROS2_JAZZY)
+    if got is not None:
+        msgtype, text, raws = got
+        store.register(_types_of(text, msgtype))
+        return store, msgtype, raws
     with Reader(bag_dir) as reader:
         conns = [c for c in reader.connections if c.topic == topic]
         if not conns:
             return None, None, []
-        store = get_typestore(Stores.ROS2_JAZZY)
         store.register(_types_of(conns[0].msgdef.data, conns[0].msgtype))
         return store, conns[0].msgtype, [raw for _, _, raw in
                                          reader.messages(connections=conns)]

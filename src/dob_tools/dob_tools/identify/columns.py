@@ -52,6 +52,10 @@ class _Walk:
     def _take(self, size):
         if np.any(self.off + size > self.lengths):
             raise Irregular('a message ends before its fields do (truncated)')
+        o = int(self.off[0])
+        if np.all(self.off == o):       # the usual case: the same layout in every message
+            self.off = self.off + size
+            return self.buf[:, o:o + size]
         idx = self.off[:, None] + np.arange(size)
         self.off = self.off + size
         return np.take_along_axis(self.buf, idx, axis=1)

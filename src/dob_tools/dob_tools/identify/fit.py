@@ -370,7 +370,7 @@ def arm_model_response(p, w):
     return np.moveaxis(s * X[:, n:], 0, -1), np.moveaxis(X[:, :n], 0, -1)
 
 
-def fit_arm_model(mimo, dt, w_max_factor=2.5, starts=(), log_bound=8.0):
+def fit_arm_model(mimo, dt, w_max_factor=2.5, starts=(), log_bound=8.0, own_starts=True):
     r"""Fit the linearised eq. (19) of all joints to the open-loop matrices of :class:`MimoFRF`.
 
     Unknowns: the symmetric link inertia ``J(q0)`` and gravity stiffness ``dG/dq``, per joint
@@ -384,7 +384,8 @@ def fit_arm_model(mimo, dt, w_max_factor=2.5, starts=(), log_bound=8.0):
     ``log_bound``: bound of the logarithms of the unknowns relative to the single fits'
     values (a single fit can lose a link inertia by e^15: on the simulated paper arm at
     10 kg, q2 = 0, J = 1e-5 for a true 32.5; the start points of other conditions need a
-    wider bound to stay reachable, see :func:`.pipeline.identify_conditions`).
+    wider bound to stay reachable, see :func:`.pipeline.identify_conditions`);
+    ``own_starts=False``: only ``starts`` (not the three starts from the single fits).
 
     Returns
     -------
@@ -477,7 +478,7 @@ def fit_arm_model(mimo, dt, w_max_factor=2.5, starts=(), log_bound=8.0):
         x[k] = q['delay'] / dt
         return x
 
-    for start in [x0, even, typical] + [pack(q) for q in starts]:
+    for start in ([x0, even, typical] if own_starts else []) + [pack(q) for q in starts]:
         r = optimize.least_squares(resid, np.clip(start, lb + 1e-9, ub - 1e-9), bounds=(lb, ub),
                                    x_scale='jac', max_nfev=3000)
         if res is None or r.cost < res.cost:

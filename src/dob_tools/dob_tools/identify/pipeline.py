@@ -124,23 +124,26 @@ def identify_condition(runs, dt):
 
 
 def identify_conditions(groups, dt, refit_ratio=30.0):
-    """Return :func:`identify_condition` of every condition, poor fits refitted from the others.
+    """Return :func:`identify_condition` of every condition, poor fits refitted from others.
 
     A condition whose arm fit ends with a cost above ``refit_ratio`` times the median cost of
     all conditions is fitted again with the other conditions' results as further start points
-    (the motor, shaft and friction parameters do not depend on posture or payload) and a
-    wider bound on the unknowns; the better of the two is kept and the refit is noted in
-    ``fit['refit']``. On the simulated paper arm the 10 kg, q2 = 0 condition ended in a local
-    minimum without this (cost 122 against 0.01 - 0.8 for the others; J_M + J_11 = 1378 for
-    a true 290 kg m^2: its single-joint start had lost the link inertia of joint 2).
+    (the three best: the motor, shaft and friction parameters do not depend on posture or
+    payload) and a wider bound on the unknowns; the better of the two is kept and the refit
+    is noted in ``fit['refit']``. On the simulated paper arm the 10 kg, q2 = 0 condition
+    ended in a local minimum without this (cost 122 against 0.01 - 1.8 for the others;
+    J_M + J_11 = 1378 for a true 290 kg m^2: its single-joint start had lost the link inertia
+    of joint 2).
     """
     idents = [identify_condition(g, dt) for g in groups]
     costs = np.array([d['fit']['cost'] for d in idents])
     med = float(np.median(costs))
     for c, d in enumerate(idents):
         if len(idents) > 1 and d['fit']['cost'] > refit_ratio * max(med, 1e-12):
-            others = [e['fit'] for k, e in enumerate(idents) if k != c]
-            new = F.fit_arm_model(d['mimo'], dt, starts=others, log_bound=18.0)
+            others = sorted((e['fit'] for k, e in enumerate(idents) if k != c),
+                            key=lambda f: f['cost'])[:3]
+            new = F.fit_arm_model(d['mimo'], dt, starts=others, log_bound=18.0,
+                                  own_starts=False)
             new['refit'] = {'cost_before': d['fit']['cost'], 'median_cost': med}
             if new['cost'] < d['fit']['cost']:
                 d['fit'] = new
