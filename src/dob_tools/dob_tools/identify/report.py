@@ -134,8 +134,9 @@ def _plots(out, record, idents, conds, filters):
                 ax[0, i].loglog(wd, np.abs(g), '-', lw=0.8, color=line.get_color())
                 ax[1, i].semilogx(wd, np.degrees(np.unwrap(np.angle(g))), '-', lw=0.8,
                                   color=line.get_color())
-        ax[0, i].set_title(f'{names[i]}: torque -> link angle (dots: measured; lines: eq. (20)'
-                           + (', 1.5 ms delay)' if eq20 is not None else ')'))
+        ax[0, i].set_title(f'{names[i]}: torque -> link angle' + (
+            ' (dots: measured, lines: eq. (20))' if eq20 is not None else ' (measured)'),
+            fontsize=9)
         ax[0, i].set_ylabel('|q/tau| [rad/(N m)]')
         ax[1, i].set_ylabel('phase [deg]')
         ax[1, i].set_xlabel('w [rad/s]')
