@@ -71,33 +71,37 @@ def _chunk_messages(data, channel_id):
 def _raw_messages_mcap(path, topic):
     """Return ``(schema name, schema text, [raw CDR])`` of ``topic`` with the mcap library.
 
-    The file's records come from :class:`mcap.stream_reader.StreamReader` (chunks not broken
-    up) and each chunk's data from :func:`mcap.stream_reader.get_chunk_data_stream`; the
-    Message records of the topic are cut out of the chunk by :func:`_chunk_messages`.
-    ``None`` when the file's summary does not name the topic's channel and schema.
+    The summary (channels, schemas, chunk indexes) from :func:`mcap.reader.make_reader`, then
+    each chunk that holds the topic's channel read alone (:class:`mcap.stream_reader.
+    StreamReader` at its offset; the per-message indexes are not parsed) and decompressed by
+    :func:`mcap.stream_reader.get_chunk_data_stream`; the Message records of the topic are
+    cut out of the chunk by :func:`_chunk_messages`. ``None`` without a summary naming the
+    topic's channel and schema, or with messages outside chunks.
     """
-    from mcap.records import Channel, Chunk, Message, Schema
+    from mcap.reader import make_reader
+    from mcap.records import Chunk
     from mcap.stream_reader import get_chunk_data_stream, StreamReader
-    chunks, loose, channels, schemas = [], [], {}, {}
     with open(path, 'rb') as fh:
-        for rec in StreamReader(fh, emit_chunks=True).records:
-            if isinstance(rec, Chunk):
-                chunks.append(rec)
-            elif isinstance(rec, Message):
-                loose.append(rec)
-            elif isinstance(rec, Channel):
-                channels[rec.id] = rec
-            elif isinstance(rec, Schema):
-                schemas[rec.id] = rec
-    chan = [c for c in channels.values() if c.topic == topic]
-    if not chan or chan[0].schema_id not in schemas:
-        return None
-    cid, schema = chan[0].id, schemas[chan[0].schema_id]
-    raws = []
-    for ch in chunks:
-        stream, size = get_chunk_data_stream(ch)
-        raws += _chunk_messages(stream.read(size), cid)
-    raws += [m.data for m in loose if m.channel_id == cid]
+        summary = make_reader(fh).get_summary()
+        if summary is None or not summary.chunk_indexes:
+            return None
+        chan = [c for c in summary.channels.values() if c.topic == topic]
+        if not chan or chan[0].schema_id not in summary.schemas:
+            return None
+        cid, schema = chan[0].id, summary.schemas[chan[0].schema_id]
+        stats = summary.statistics
+        raws = []
+        for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+            if cid not in ci.message_index_offsets:
+                continue
+            fh.seek(ci.chunk_start_offset)
+            rec = next(iter(StreamReader(fh, skip_magic=True, emit_chunks=True).records))
+            if not isinstance(rec, Chunk):
+                return None
+            stream, size = get_chunk_data_stream(rec)
+            raws += _chunk_messages(stream.read(size), cid)
+    if stats is None or len(raws) != stats.channel_message_counts.get(cid, -1):
+        return None          # no statistics, or messages outside chunks: rosbags reads them
     return schema.name, schema.data.decode('utf-8'), raws
 
 
