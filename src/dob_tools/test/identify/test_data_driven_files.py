@@ -4,7 +4,7 @@ The identification file holds, per condition of the paper arm, one run per joint
 joint's multisine and the condition's posture, payload and realistic sensing, in the order
 ``identify_joints`` groups them; the Fig. 10/11 file pairs every data-driven run with the
 paper's; the script parses (``bash -n``) and names only runs that exist. The whole loop runs
-ROS processes for tens of minutes (one identification run takes 2-4 min of wall time on the
+ROS processes for tens of minutes (one identification run takes 1-4 min of wall time on the
 shared 2-core machine), so it is not run here: its pieces are (this file, ``test_study.py``,
 ``test_identify_cli.py``, ``test_identify.py``).
 """
