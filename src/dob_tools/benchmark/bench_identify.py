@@ -6,7 +6,9 @@ Simulates the runs once in the lockstep harness (``dob_tools.identify``; q2 in {
 payload 0 / 10 / 20 kg, each joint excited in turn, realistic sensing) and writes them as
 MCAP bags of ``~/controller_state`` into ``--bags`` (reused when present), then times the
 command's work from bags to spec: reading the bags, the FRFs, the fits, W_U, E, W_Q, writing
-the spec. The time is printed last (target: under 10 s on the 2-core machine).
+the spec. The time is printed last (target: under 10 s on the 2-core machine), with the CPU time
+of the process and the load average beside it: on the shared machine the wall time follows the
+load.
 
 Usage: ``python src/dob_tools/benchmark/bench_identify.py [--quick] [--bags DIR]``
 (``--quick``: 4 conditions instead of 9).
@@ -18,9 +20,9 @@ import sys
 import tempfile
 import time
 
-from flexible_arm_sim.params import load_arm_params
 import yaml
 
+import dob_tools.identify  # noqa: F401  (before numpy: one BLAS thread, see its docstring)
 from dob_tools.identify import pipeline as PL
 from dob_tools.identify.accuracy import conditions, CONTROLLER, REALISTIC_SENSING
 from dob_tools.identify.bags import write_recording
@@ -54,6 +56,7 @@ def main():
     names = ['joint1', 'joint2']
     bags = [os.path.join(folder, f'c{ci}_{n}') for ci in range(len(conds)) for n in names]
     if not all(os.path.isdir(b) for b in bags):
+        from flexible_arm_sim.params import load_arm_params
         arm = load_arm_params()
         t0 = time.perf_counter()
         exps = PL.simulate_experiments(lambda m: ArmPlant(arm, payload=m), conds, CONTROLLER,
@@ -65,10 +68,14 @@ def main():
         print(f'simulated and wrote {len(bags)} bags in {time.perf_counter() - t0:.1f} s '
               f'({folder})', file=sys.stderr)
     params = _params_file(os.path.join(folder, 'controller.yaml'))
+    cpu0 = time.process_time()
     _, paths, seconds = run(bags, params, os.path.join(folder, 'out'),
-                            PL.DEFAULT_EXCITATION['period'], quiet=True)
+                            PL.DEFAULT_EXCITATION['period'], quiet=True, study=False)
     print(f'conditions: {len(conds)}, bags: {len(bags)}, spec: {paths["spec"]}')
-    print(f'time from bags to spec: {seconds:.2f} s (target < 10 s)')
+    cpu = time.process_time() - cpu0
+    load = os.getloadavg()[0] if hasattr(os, 'getloadavg') else float('nan')
+    print(f'time from bags to spec: {seconds:.2f} s wall, {cpu:.2f} s CPU of this process, '
+          f'load average {load:.1f} on {os.cpu_count()} cores (target < 10 s)')
     return 0
 
 

@@ -6,9 +6,12 @@ measured link angle, motor angle and rates, the total torque and the identificat
 excitation (``JointControlState.excitation``), i.e. all the estimator needs.
 """
 
+import struct
+
 import numpy as np
 
 from dob_tools.analysis import CONTROLLER_STATE_TOPIC, find_mcap
+from dob_tools.identify.columns import decode_columns, Irregular
 from dob_tools.identify.harness import Recording
 
 __all__ = ['read_recording', 'write_recording', 'excited_joint']
@@ -39,42 +42,99 @@ def _types_of(msgdef, msgtype):
     return types
 
 
-def _messages(bag_dir, topic):
-    """Yield the decoded messages of ``topic`` (rosbags; mcap_ros2 when rosbags cannot)."""
-    try:
-        from rosbags.rosbag2 import Reader
-        from rosbags.typesys import get_typestore, Stores
-    except ImportError:      # pragma: no cover - rosbags is pinned
-        Reader = None
-    if Reader is not None:
-        with Reader(bag_dir) as reader:
-            conns = [c for c in reader.connections if c.topic == topic]
-            if conns:
-                store = get_typestore(Stores.ROS2_JAZZY)
-                store.register(_types_of(conns[0].msgdef.data, conns[0].msgtype))
-                for conn, _, raw in reader.messages(connections=conns):
-                    yield store.deserialize_cdr(raw, conn.msgtype)
-            return
-    from mcap_ros2.reader import read_ros2_messages
-    for item in read_ros2_messages(find_mcap(bag_dir), topics=[topic]):
-        yield item.ros_msg
+def _chunk_messages(data, channel_id):
+    """Return the payloads of ``channel_id``'s Message records in one decompressed chunk.
 
-
-def read_recording(bag_dir, topic=CONTROLLER_STATE_TOPIC):
-    """Return the :class:`Recording` of one bag (stamps from the message headers).
-
-    Read with :mod:`rosbags` (its generated CDR decoder, about 6x faster than
-    ``mcap_ros2`` here), the message types taken from the bag's own schema.
-
-    Raises
-    ------
-    ValueError
-        No message on ``topic``, messages without the ``excitation`` field (a controller
-        older than the identification support), or joints missing from a message.
+    MCAP record: opcode (1 byte), length (uint64), body; a Message body is channel id
+    (uint16), sequence (uint32), log and publish time (uint64 each), data. When every record
+    of the chunk is a Message of one length (a recording of one topic), all are cut out at
+    once as rows of a byte array; otherwise the records are walked one by one.
     """
-    find_mcap(bag_dir)       # FileNotFoundError (one line) for a folder without a bag
+    a = np.frombuffer(data, dtype=np.uint8)
+    if a.size >= 9:
+        rec_len = 9 + int(a[1:9].view('<u8')[0])
+        if a[0] == 0x05 and rec_len > 31 and a.size % rec_len == 0:
+            rows = a.reshape(-1, rec_len)
+            if np.all(rows[:, 0] == 0x05) and np.all(rows[:, 1:9] == rows[0, 1:9]):
+                cid = np.ascontiguousarray(rows[:, 9:11]).view('<u2').ravel()
+                return [r.tobytes() for r in rows[cid == channel_id, 31:]]
+    out, pos, n = [], 0, len(data)
+    while pos + 9 <= n:
+        op = data[pos]
+        (length,) = struct.unpack_from('<Q', data, pos + 1)
+        if op == 0x05 and struct.unpack_from('<H', data, pos + 9)[0] == channel_id:
+            out.append(bytes(data[pos + 31:pos + 9 + length]))
+        pos += 9 + length
+    return out
+
+
+def _raw_messages_mcap(path, topic):
+    """Return ``(schema name, schema text, [raw CDR])`` of ``topic`` with the mcap library.
+
+    The summary (channels, schemas, chunk indexes) from :func:`mcap.reader.make_reader`, then
+    each chunk that holds the topic's channel read alone (:class:`mcap.stream_reader.
+    StreamReader` at its offset; the per-message indexes are not parsed) and decompressed by
+    :func:`mcap.stream_reader.get_chunk_data_stream`; the Message records of the topic are
+    cut out of the chunk by :func:`_chunk_messages`. ``None`` without a summary naming the
+    topic's channel and schema, or with messages outside chunks.
+    """
+    from mcap.reader import make_reader
+    from mcap.records import Chunk
+    from mcap.stream_reader import get_chunk_data_stream, StreamReader
+    with open(path, 'rb') as fh:
+        summary = make_reader(fh).get_summary()
+        if summary is None or not summary.chunk_indexes:
+            return None
+        chan = [c for c in summary.channels.values() if c.topic == topic]
+        if not chan or chan[0].schema_id not in summary.schemas:
+            return None
+        cid, schema = chan[0].id, summary.schemas[chan[0].schema_id]
+        stats = summary.statistics
+        raws = []
+        for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+            if cid not in ci.message_index_offsets:
+                continue
+            fh.seek(ci.chunk_start_offset)
+            rec = next(iter(StreamReader(fh, skip_magic=True, emit_chunks=True).records))
+            if not isinstance(rec, Chunk):
+                return None
+            stream, size = get_chunk_data_stream(rec)
+            raws += _chunk_messages(stream.read(size), cid)
+    if stats is None or len(raws) != stats.channel_message_counts.get(cid, -1):
+        return None          # no statistics, or messages outside chunks: rosbags reads them
+    return schema.name, schema.data.decode('utf-8'), raws
+
+
+def _raw_messages(bag_dir, topic):
+    """Return ``(store, msgtype, [raw CDR bytes])`` of ``topic``.
+
+    ``store`` is a rosbags typestore with the bag's own schema registered; ``None`` (and no
+    messages) when the bag has no such topic. Read with the mcap library
+    (:func:`_raw_messages_mcap`, ~3x faster than rosbags' reader for one topic); rosbags'
+    reader when the file's summary does not name the topic.
+    """
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import get_typestore, Stores
+    got = _raw_messages_mcap(find_mcap(bag_dir), topic)
+    store = get_typestore(Stores.ROS2_JAZZY)
+    if got is not None:
+        msgtype, text, raws = got
+        store.register(_types_of(text, msgtype))
+        return store, msgtype, raws
+    with Reader(bag_dir) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        if not conns:
+            return None, None, []
+        store.register(_types_of(conns[0].msgdef.data, conns[0].msgtype))
+        return store, conns[0].msgtype, [raw for _, _, raw in
+                                         reader.messages(connections=conns)]
+
+
+def _rows_one_by_one(bag_dir, topic, store, msgtype, raws):
+    """Decode message by message (any layout): ``(names, stamps, rows)``."""
     stamps, rows, names = [], [], None
-    for msg in _messages(bag_dir, topic):
+    for raw in raws:
+        msg = store.deserialize_cdr(raw, msgtype)
         if names is None:
             names = [j.name for j in msg.joints]
             if msg.joints and not hasattr(msg.joints[0], 'excitation'):
@@ -85,11 +145,52 @@ def read_recording(bag_dir, topic=CONTROLLER_STATE_TOPIC):
             raise ValueError(f'{bag_dir}: a {topic} message lacks joints of {names}')
         stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
         rows.append([[float(getattr(by_name[n], f)) for f in _FIELDS] for n in names])
-    if not stamps:
+    return names, np.asarray(stamps), np.asarray(rows, dtype=float).reshape(
+        len(rows), len(names or []), len(_FIELDS))
+
+
+def _rows_as_columns(bag_dir, topic, store, msgtype, raws):
+    """Decode all messages at once (:mod:`.columns`); :class:`Irregular` when it cannot."""
+    first = store.deserialize_cdr(raws[0], msgtype)
+    n = len(first.joints)
+    if n and not hasattr(first.joints[0], 'excitation'):
+        raise ValueError(f'{bag_dir}: {topic} has no excitation field (recorded by a '
+                         'controller without identification support)')
+    wanted = ['header.stamp.sec', 'header.stamp.nanosec', 'joints'] + \
+        [f'joints.{i}.{f}' for i in range(n) for f in ('name',) + _FIELDS]
+    cols = decode_columns(raws, store, msgtype, wanted)
+    names = [cols[f'joints.{i}.name'] for i in range(n)]
+    stamps = cols['header.stamp.sec'].astype(float) + 1e-9 * cols['header.stamp.nanosec']
+    rows = np.stack([np.stack([cols[f'joints.{i}.{f}'] for f in _FIELDS], axis=-1)
+                     for i in range(n)], axis=1) if n else np.zeros((len(raws), 0, 6))
+    return names, stamps, rows
+
+
+def read_recording(bag_dir, topic=CONTROLLER_STATE_TOPIC):
+    """Return the :class:`Recording` of one bag (stamps from the message headers).
+
+    The raw messages are read with :mod:`rosbags` and decoded all at once as columns
+    (:mod:`.columns`, the types from the bag's own schema); a topic whose layout varies
+    between messages (e.g. the joint list changes) is decoded message by message with the
+    rosbags CDR decoder instead - same result, about 30x slower.
+
+    Raises
+    ------
+    ValueError
+        No message on ``topic``, messages without the ``excitation`` field (a controller
+        older than the identification support), or joints missing from a message.
+    """
+    find_mcap(bag_dir)       # FileNotFoundError (one line) for a folder without a bag
+    store, msgtype, raws = _raw_messages(bag_dir, topic)
+    if not raws:
         raise ValueError(f'{bag_dir}: no message on {topic}')
-    order = np.argsort(np.asarray(stamps), kind='stable')
-    data = np.asarray(rows, dtype=float)[order]
-    t = np.asarray(stamps)[order]
+    try:
+        names, stamps, data = _rows_as_columns(bag_dir, topic, store, msgtype, raws)
+    except Irregular:
+        names, stamps, data = _rows_one_by_one(bag_dir, topic, store, msgtype, raws)
+    order = np.argsort(stamps, kind='stable')
+    data = data[order]
+    t = stamps[order]
     return Recording(tuple(names), t - t[0], *(data[:, :, k].copy() for k in range(6)),
                      meta={'bag': str(bag_dir)})
 

@@ -178,12 +178,44 @@ def wu_tf(x, order):
     return num, den
 
 
+def _wu_logmag(x, order, w):
+    r"""Return :math:`\log|W_U(j\omega)|` of :func:`wu_tf` and its Jacobian in ``x``.
+
+    Per section ``p = s^2 + 2 z w_0 s + w_0^2`` (``w_0 = e^a``, ``z = e^b``):
+    :math:`\partial_a \log|p| = \mathrm{Re}((2 z w_0 s + 2 w_0^2)/p)`,
+    :math:`\partial_b \log|p| = \mathrm{Re}(2 z w_0 s/p)`; first order ``s + w_0``:
+    :math:`\partial_a \log|p| = \mathrm{Re}(w_0/p)`. Exact, so SLSQP needs no finite
+    differences (the fit was the slowest step from bags to spec with them).
+    """
+    s = 1j * np.asarray(w, dtype=float)
+    x = np.clip(np.asarray(x, dtype=float), -50.0, 50.0)     # exp stays finite
+    val = np.full(s.shape, x[0])
+    jac = np.zeros((s.size, x.size))
+    jac[:, 0] = 1.0
+    k = 1
+    for _ in range(order // 2):
+        for sign, (a, b) in ((1.0, (k, k + 1)), (-1.0, (k + 2, k + 3))):
+            w0, z = np.exp(x[a]), np.exp(x[b])
+            p = s * s + 2 * z * w0 * s + w0 * w0
+            val += sign * np.log(np.abs(p))
+            jac[:, a] = sign * np.real((2 * z * w0 * s + 2 * w0 * w0) / p)
+            jac[:, b] = sign * np.real(2 * z * w0 * s / p)
+        k += 4
+    if order % 2:
+        for sign, a in ((1.0, k), (-1.0, k + 1)):
+            w0 = np.exp(x[a])
+            p = s + w0
+            val += sign * np.log(np.abs(p))
+            jac[:, a] = sign * np.real(w0 / p)
+    return val, jac
+
+
 def fit_wu(w, envelope, order=4, margin=0.1, x0=None):
     r"""Fit a stable, minimum-phase ``W_U`` of ``order`` above ``envelope`` with a margin.
 
     Minimises the mean log excess :math:`\log|W_U| - \log(\mathrm{env} (1 + m))` subject to
-    it being >= 0 at every frequency (SLSQP), then raises the gain so the bound holds on the
-    grid exactly.
+    it being >= 0 at every frequency (SLSQP with the exact gradients of
+    :func:`_wu_logmag`), then raises the gain so the bound holds on the grid exactly.
 
     Parameters
     ----------
@@ -214,15 +246,19 @@ def fit_wu(w, envelope, order=4, margin=0.1, x0=None):
         x0 = np.array(x)
 
     def logmag(x):
-        num, den = wu_tf(x, order)
-        return np.log(np.abs(freqresp(num, den, w)))
+        return _wu_logmag(x, order, w)[0]
 
+    def objective(x):
+        v, j = _wu_logmag(x, order, w)
+        return float(np.mean(v - lt)), j.mean(axis=0)
+
+    cons = [{'type': 'ineq', 'fun': lambda x: logmag(x) - lt,
+             'jac': lambda x: _wu_logmag(x, order, w)[1]}]
     best = None
     for start in (x0, x0 + 0.3, x0 - 0.3):
-        res = optimize.minimize(lambda x: np.mean(logmag(x) - lt), start, method='SLSQP',
-                                constraints=[{'type': 'ineq', 'fun': lambda x: logmag(x) - lt}],
+        res = optimize.minimize(objective, start, jac=True, method='SLSQP', constraints=cons,
                                 options={'maxiter': 400})
-        x = res.x.copy()
+        x = np.clip(res.x, -50.0, 50.0)
         x[0] += max(0.0, float(np.max(lt - logmag(x))))
         score = float(np.mean(logmag(x) - lt))
         if best is None or score < best[0]:
@@ -334,7 +370,7 @@ def arm_model_response(p, w):
     return np.moveaxis(s * X[:, n:], 0, -1), np.moveaxis(X[:, :n], 0, -1)
 
 
-def fit_arm_model(mimo, dt, w_max_factor=2.5):
+def fit_arm_model(mimo, dt, w_max_factor=2.5, starts=(), log_bound=8.0, own_starts=True):
     r"""Fit the linearised eq. (19) of all joints to the open-loop matrices of :class:`MimoFRF`.
 
     Unknowns: the symmetric link inertia ``J(q0)`` and gravity stiffness ``dG/dq``, per joint
@@ -343,7 +379,13 @@ def fit_arm_model(mimo, dt, w_max_factor=2.5):
     Starts from the single-joint fits of the diagonal (:func:`fit_joint_model`). Residuals:
     model minus measurement of every element, relative to :math:`\sqrt{|P_{ii} P_{jj}|}`,
     weighted by the coherence, on the lines up to ``w_max_factor`` times the highest
-    resonance.
+    resonance. ``starts``: further start points, earlier results of this function (e.g. the
+    fits of the arm's other conditions: ``J_M, B_M, B, K_f`` do not depend on the posture);
+    ``log_bound``: bound of the logarithms of the unknowns relative to the single fits'
+    values (a single fit can lose a link inertia by e^15: on the simulated paper arm at
+    10 kg, q2 = 0, J = 1e-5 for a true 32.5; the start points of other conditions need a
+    wider bound to stay reachable, see :func:`.pipeline.identify_conditions`);
+    ``own_starts=False``: only ``starts`` (not the three starts from the single fits).
 
     Returns
     -------
@@ -370,7 +412,8 @@ def fit_arm_model(mimo, dt, w_max_factor=2.5):
     nv = np.sqrt(np.abs(np.einsum('iik->ik', pv)[:, None] * np.einsum('iik->ik', pv)[None]))
     nq = np.sqrt(np.abs(np.einsum('iik->ik', pq)[:, None] * np.einsum('iik->ik', pq)[None]))
     iu = np.triu_indices(n, 1)
-    jscale = np.mean([f['J'] for f in singles])
+    j_link = np.array([f['J'] for f in singles])
+    jscale = np.mean(j_link)
     kscale = np.mean([f['J_M'] + f['J'] for f in singles])
     base = {k: np.array([f[k] for f in singles]) for k in ('J_M', 'B_M', 'B', 'K_f')}
     for key in ('B_M', 'B'):     # a friction the single fit lost still needs a scale
@@ -378,7 +421,7 @@ def fit_arm_model(mimo, dt, w_max_factor=2.5):
 
     def unpack(x):
         k = 0
-        J = np.diag(np.exp(x[k:k + n]) * np.array([f['J'] for f in singles]))
+        J = np.diag(np.exp(x[k:k + n]) * j_link)
         k += n
         J[iu] = J[iu[::-1]] = x[k:k + len(iu[0])] * jscale
         k += len(iu[0])
@@ -405,8 +448,8 @@ def fit_arm_model(mimo, dt, w_max_factor=2.5):
     kg0[[sum(range(n, n - i, -1)) for i in range(n)]] = [f['k_g'] / kscale for f in singles]
     x0 = np.r_[np.zeros(n), np.zeros(len(iu[0])), kg0, np.zeros(4 * n),
                np.mean([f['delay'] for f in singles]) / dt]
-    lb = np.r_[np.full(x0.size - 1, -8.0), 0.0]
-    ub = np.r_[np.full(x0.size - 1, 8.0), 20.0]
+    lb = np.r_[np.full(x0.size - 1, -float(log_bound)), 0.0]
+    ub = np.r_[np.full(x0.size - 1, float(log_bound)), 20.0]
     lb[n:n + len(iu[0])] = ub[n:n + len(iu[0])] = np.inf
     lb[n:n + len(iu[0])] *= -1
     res = None
@@ -419,7 +462,23 @@ def fit_arm_model(mimo, dt, w_max_factor=2.5):
     typical = x0.copy()       # friction a quarter of the low-frequency inertia per second
     typical[k_b:k_b + n] = np.log(0.25 * base['J_M'] / base['B_M'])
     typical[k_b + n:k_b + 2 * n] = np.log(0.25 * base['J_M'] / base['B'])
-    for start in (x0, even, typical):
+
+    def pack(q):
+        x = np.empty(x0.size)
+        Jq, Kq = np.asarray(q['J'], float), np.asarray(q['K_g'], float)
+        x[:n] = np.log(np.maximum(np.diag(Jq), 1e-12) / j_link)
+        k = n + len(iu[0])
+        x[n:k] = Jq[iu] / jscale
+        ti = np.triu_indices(n)
+        x[k:k + len(ti[0])] = Kq[ti] / kscale
+        k += len(ti[0])
+        for key in ('J_M', 'B_M', 'B', 'K_f'):
+            x[k:k + n] = np.log(np.maximum(np.asarray(q[key], float), 1e-12) / base[key])
+            k += n
+        x[k] = q['delay'] / dt
+        return x
+
+    for start in ([x0, even, typical] if own_starts else []) + [pack(q) for q in starts]:
         r = optimize.least_squares(resid, np.clip(start, lb + 1e-9, ub - 1e-9), bounds=(lb, ub),
                                    x_scale='jac', max_nfev=3000)
         if res is None or r.cost < res.cost:
