@@ -61,8 +61,11 @@ CATEGORIES = (
     ('logging', ('rcutils_logger', 'logging')),
     ('writing (MCAP)', ('mcap', 'dob_tools/bag/')),
     ('timers', ('timer.py', 'clock.py')),
-    ('callbacks (our code)', ('dob_controller/', 'flexible_arm_sim/', 'dob_tools/')),
-    ('executor', ('rclpy/', 'executors', 'events_executor')),
+    # the executor's own (C++) time - taking, deserialising, dispatching - shows as the line of
+    # run_node that called spin: it goes to 'executor' (listed first), not to our code
+    ('executor', ('rclpy/', 'executors', 'events_executor', 'dob_common/spinning.py')),
+    ('callbacks (our code)', ('dob_controller/', 'flexible_arm_sim/', 'dob_tools/',
+                              'dob_common/')),
 )
 OTHER = 'other'
 

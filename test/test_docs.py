@@ -55,7 +55,7 @@ def test_doctests(module):
 
 
 #: Names of files the tools write (examples in the docs, not files of the repository).
-GENERATED = {'report.md'}
+GENERATED = {'report.md', 'data_driven_report.md'}
 _REF = re.compile(r'(?<![\w<>{}*$./~-])((?:[\w.-]+/)*[\w-]+\.(?:md|py|yaml|sh|txt|cfg|ini))\b')
 _ROOTS = ('src/', 'scripts/', 'test/', 'tests/', 'benchmarks/', 'requirements/', 'config/')
 #: Absolute paths that belong to one machine (a normal ROS install's /opt/ros is fine).

@@ -4,10 +4,10 @@ Checked against independent computations on a family of eq. (20) flexible joints
 responses are known in closed form: the bound of (11) is below ``||W_U T0||`` of a fitted
 weight that bounds the family, the deployed-loop quantity ``M`` reduces to ``Delta T`` of (5)
 for a rigid plant, and where the certificate holds the closed loop as deployed
-(:func:`dob_controller.loop_analysis.closed_loop_matrix`) is stable.
+(:func:`dob_tools.loop_analysis.closed_loop_matrix`) is stable.
 """
 
-from dob_controller.loop_analysis import closed_loop_matrix, two_mass_ss
+from dob_tools.loop_analysis import closed_loop_matrix, two_mass_ss
 from dob_controller.qfilter import QFilter
 import numpy as np
 
