@@ -21,9 +21,10 @@ numpy included), executor (wait sets, dispatch, rclpy internals) and other. Each
 share of the samples times the process's measured CPU per cycle gives its ms per cycle.
 
 Then, unless ``--no-latency``, the real-time latency: the simulator in real-time mode at
-``--rate``, answered first by ``command_echo`` (the raw round trip), then by the controller
-with the recorder running; a third process (the probe of ``bench_param_changes.py``) takes the
-state-to-command latency of every cycle; the controller's p99 over the raw p99 (target 1.5).
+``--rate``, answered first by ``command_echo`` (the raw round trip), then by the controller,
+the recorder recording every topic in both; the state-to-command latency of every cycle is
+taken from the bag (reception times at the recorder); the controller's p99 over the raw p99
+(target 1.5).
 
 Ends with one line ``loop cost: total X ms/cycle, RTF Y (recorded), floor Z``.
 
@@ -242,26 +243,28 @@ def floor_run(rate, seconds):
     return steps / rate / wall, cpu, 1e3 * wall / steps
 
 
-def latency_run(rate, seconds, answer, record):
-    """Return state-to-command latencies [s] at ``rate`` real time, seen by a third process.
+def latency_run(rate, seconds, answer):
+    """Return state-to-command latencies [s] at ``rate`` real time, from a recorded bag.
 
     The simulator runs in real-time mode; ``answer`` is ``'echo'`` (command_echo: the raw
-    round trip of a bare rclpy node answering the same messages) or ``'controller'``; with
-    ``record`` the recorder records every topic meanwhile. The probe (the one of
-    ``bench_param_changes.py``) keeps, by stamp, the time each ``joint_states`` and each
-    answering ``effort_command`` arrived; latencies are taken over a window of ``seconds``.
+    round trip of a bare rclpy node answering the same messages) or ``'controller'``; the
+    recorder records every topic in both. A latency is the reception time of the
+    ``effort_command`` that answers a ``joint_states`` message minus the reception time of that
+    message, both at the recorder (the middleware's ``received_timestamp``, the bag's log time:
+    taken by the DDS receive thread, so the recorder's own scheduling does not enter), over the
+    ``seconds`` after a warm-up of 2 s. No probe process: a third Python subscriber at 1 kHz
+    loaded the 2 cores enough to set the p99 itself.
     """
-    import rclpy
-    from bench_param_changes import Probe
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    from dob_tools.bag import open_bag
     next_domain()
     procs = []
-    bag_dir = tempfile.mkdtemp(prefix='dob-loopcost-bag-') if record else None
+    bag_dir = tempfile.mkdtemp(prefix='dob-loopcost-bag-')
+    bag = os.path.join(bag_dir, 'bag')
     try:
-        if record:
-            procs.append(NodeProcess([installed_executable('dob_tools', 'recorder_node'),
-                                      '--ros-args', '-p',
-                                      f'output:={os.path.join(bag_dir, "bag")}'],
-                                     'loopcost-rt-recorder'))
+        rec = NodeProcess([installed_executable('dob_tools', 'recorder_node'), '--ros-args',
+                           '-p', f'output:={bag}'], 'loopcost-rt-recorder')
         if answer == 'echo':
             procs.append(NodeProcess([installed_executable('flexible_arm_sim', 'command_echo')],
                                      'loopcost-rt-echo'))
@@ -269,31 +272,46 @@ def latency_run(rate, seconds, answer, record):
             procs.append(NodeProcess([installed_executable('dob_controller', 'controller_node'),
                                       '--ros-args', '--params-file', PARAMS,
                                       '-p', f'rate_hz:={rate}'], 'loopcost-rt-controller'))
-        time.sleep(2.0 if record else 1.0)
+        time.sleep(2.0)
         procs.append(NodeProcess([installed_executable('flexible_arm_sim', 'sim_node'),
                                   '--ros-args', '-p', 'timing_mode:=realtime',
                                   '-p', f'rate_hz:={rate}'], 'loopcost-rt-sim'))
-        ctx = rclpy.context.Context()
-        rclpy.init(context=ctx, domain_id=domain_id())
-        probe = Probe(ctx)
-        try:
-            probe.spin_while(lambda: len(probe.cmd_rx) < 2 * rate, 60.0)
-            if len(probe.cmd_rx) < 2 * rate:
-                raise RuntimeError(f'real-time loop ({answer}) does not run; logs: ' +
-                                   ', '.join(p.log_path for p in procs))
-            start = time.time()
-            probe.spin_while(lambda: time.time() < start + seconds, seconds + 5.0)
-            end = time.time()
-            probe.spin_while(lambda: True, 0.3)       # answers of the last states
-            return probe.latencies(start, end)
-        finally:
-            probe.node.destroy_node()
-            rclpy.try_shutdown(context=ctx)
-    finally:
+        time.sleep(seconds + 4.0)                  # start-up, warm-up 2 s, window, margin
         for proc in reversed(procs):
             proc.close()
-        if bag_dir:
-            shutil.rmtree(bag_dir, ignore_errors=True)
+        if rec.stop() != 0:
+            raise RuntimeError(f'recorder failed; log: {rec.log_path}')
+        rx = {'/joint_states': {}, '/effort_command': {}}
+        for topic, log_ns, _, data in open_bag(bag).messages(list(rx)):
+            st = deserialize_message(data, JointState).header.stamp
+            rx[topic].setdefault(st.sec * 10**9 + st.nanosec, log_ns)
+        states, cmds = rx['/joint_states'], rx['/effort_command']
+        if len(cmds) < rate:
+            raise RuntimeError(f'real-time loop ({answer}) did not run; logs: ' +
+                               ', '.join(p.log_path for p in procs + [rec]))
+        t0 = min(states.values()) + 2 * 10**9
+        return [1e-9 * (cmds[k] - t) for k, t in states.items()
+                if t0 <= t <= t0 + seconds * 1e9 and k in cmds]
+    finally:
+        for proc in procs:
+            proc.close()
+        shutil.rmtree(bag_dir, ignore_errors=True)
+
+
+def latency_table(args):
+    """Run both real-time latency runs and print their table and the p99 ratio."""
+    from bench_param_changes import pct
+    raw = latency_run(args.rate, args.seconds, 'echo')
+    ctl = latency_run(args.rate, args.seconds, 'controller')
+    print()
+    print(f'state -> command latency at {args.rate:g} Hz real time, recorder running, from '
+          f'the reception times in the bag ({args.seconds:g} s each):')
+    print('| answered by | n | median | p99 | max |')
+    print('|---|---|---|---|---|')
+    for label, v in (('command_echo (raw round trip)', raw), ('controller', ctl)):
+        print(f'| {label} | {len(v)} | {1e3 * pct(v, 50):.3f} ms | {1e3 * pct(v, 99):.3f} ms'
+              f' | {1e3 * max(v):.3f} ms |')
+    print(f'controller p99 / raw p99: {pct(ctl, 99) / pct(raw, 99):.2f} (target <= 1.5)')
 
 
 def breakdown(path):
@@ -323,10 +341,15 @@ def main():
     ap.add_argument('--no-profile', action='store_true', help='skip the py-spy breakdown')
     ap.add_argument('--no-latency', action='store_true',
                     help='skip the real-time state-to-command latency runs')
+    ap.add_argument('--latency-only', action='store_true',
+                    help='only the real-time state-to-command latency runs')
     ap.add_argument('--pinger', action='store_true', help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.pinger:
         pinger(args.rate, args.seconds)
+        return
+    if args.latency_only:
+        latency_table(args)
         return
     print(f'loop cost benchmark: lockstep {args.rate:g} Hz, {args.seconds:g} s windows, '
           f'ROS_DOMAIN_ID from {domain_id()}, executor {os.environ.get("DOB_EXECUTOR", "events")}'
@@ -391,19 +414,7 @@ def main():
         shutil.rmtree(prof_dir, ignore_errors=True)
 
     if not args.no_latency:
-        from bench_param_changes import pct
-        raw = latency_run(args.rate, args.seconds, 'echo', False)
-        ctl = latency_run(args.rate, args.seconds, 'controller', True)
-        print()
-        print(f'state -> command latency at {args.rate:g} Hz real time, seen by a third process '
-              f'({args.seconds:g} s each):')
-        print('| answered by | n | median | p99 | max |')
-        print('|---|---|---|---|---|')
-        for label, v in (('command_echo (raw round trip)', raw),
-                         ('controller, recorder running', ctl)):
-            print(f'| {label} | {len(v)} | {1e3 * pct(v, 50):.3f} ms | {1e3 * pct(v, 99):.3f} ms'
-                  f' | {1e3 * max(v):.3f} ms |')
-        print(f'controller p99 / raw p99: {pct(ctl, 99) / pct(raw, 99):.2f} (target <= 1.5)')
+        latency_table(args)
 
     rtf_rec, cpu_rec = results[True]
     print()
