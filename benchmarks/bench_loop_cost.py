@@ -255,9 +255,7 @@ def latency_run(rate, seconds, answer):
     ``seconds`` after a warm-up of 2 s. No probe process: a third Python subscriber at 1 kHz
     loaded the 2 cores enough to set the p99 itself.
     """
-    from rclpy.serialization import deserialize_message
-    from sensor_msgs.msg import JointState
-    from dob_tools.bag import open_bag
+    from bench_param_changes import bag_receptions, window_latencies
     next_domain()
     procs = []
     bag_dir = tempfile.mkdtemp(prefix='dob-loopcost-bag-')
@@ -281,17 +279,12 @@ def latency_run(rate, seconds, answer):
             proc.close()
         if rec.stop() != 0:
             raise RuntimeError(f'recorder failed; log: {rec.log_path}')
-        rx = {'/joint_states': {}, '/effort_command': {}}
-        for topic, log_ns, _, data in open_bag(bag).messages(list(rx)):
-            st = deserialize_message(data, JointState).header.stamp
-            rx[topic].setdefault(st.sec * 10**9 + st.nanosec, log_ns)
-        states, cmds = rx['/joint_states'], rx['/effort_command']
+        states, cmds = bag_receptions(bag)
         if len(cmds) < rate:
             raise RuntimeError(f'real-time loop ({answer}) did not run; logs: ' +
                                ', '.join(p.log_path for p in procs + [rec]))
-        t0 = min(states.values()) + 2 * 10**9
-        return [1e-9 * (cmds[k] - t) for k, t in states.items()
-                if t0 <= t <= t0 + seconds * 1e9 and k in cmds]
+        t0 = min(states.values()) + 2.0
+        return window_latencies(states, cmds, t0, t0 + seconds)[0]
     finally:
         for proc in procs:
             proc.close()

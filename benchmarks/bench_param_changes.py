@@ -9,10 +9,12 @@ and measures, side by side in one run, alternating windows of 1 s:
   asynchronously, as a user's tool would);
 - **quiet**: the same process, sending nothing for the same time.
 
-Figures: the controller's state-to-command latency, seen by this process (time at which the
-``effort_command`` answering a state arrived minus the time at which that ``joint_states``
-message arrived here - both over DDS from the other two processes), median and p99 per kind
-of window; the simulator's command timeouts (zero-torque episodes: its ``no valid command``
+Figures: the controller's state-to-command latency, from a bag that ``recorder_node`` records
+of every topic meanwhile: the reception time, at the recorder, of the ``effort_command``
+answering a state minus that of the ``joint_states`` message (the bag's log times: the
+middleware's ``received_timestamp``, taken by the DDS receive thread). A probe process
+subscribing at 1 kHz, as before, loaded the 2 cores enough to set the p99 itself. Median and p99
+per kind of window; the simulator's command timeouts (zero-torque episodes: its ``no valid command``
 warnings) during each kind; the swaps accepted. Targets: 0 command timeouts with swaps, p99
 with swaps at most 1.2 x p99 without.
 
@@ -21,6 +23,7 @@ Run with the workspace sourced: ``python benchmarks/bench_param_changes.py [--ro
 
 import argparse
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -35,12 +38,10 @@ os.environ.setdefault('DOB_TEST_DOMAIN_ID', str(os.getpid() % 100 + 1))
 
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from ros_harness import domain_id, installed_executable, next_domain, NodeProcess  # noqa: E402
 from ros_harness import ros_env, WORKSPACE  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 PARAMS = os.path.join(WORKSPACE, 'src', 'dob_controller', 'config', 'paper_dob.yaml')
 ZERO_TORQUE = 'motors get zero torque'
 
@@ -87,49 +88,38 @@ def swapper(count, seconds):
     return 0
 
 
-class Probe:
-    """Receive states and commands; keep receive times by stamp."""
+def bag_receptions(bag):
+    """Return ``(states, commands)``: {stamp ns: reception time [s]} of a recorded loop.
 
-    def __init__(self, context):
-        self.node = rclpy.create_node('bench_probe', context=context)
-        self.state_rx = {}
-        self.cmd_rx = {}
-        self.node.create_subscription(JointState, 'joint_states', self.on_state, QOS)
-        self.node.create_subscription(JointState, 'effort_command', self.on_cmd, QOS)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-
-    def on_state(self, msg):
-        self.state_rx[msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec] = time.time()
-
-    def on_cmd(self, msg):
-        self.cmd_rx.setdefault(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec,
-                               time.time())
-
-    def spin_while(self, predicate, timeout):
-        deadline = time.monotonic() + timeout
-        while predicate() and time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.01)
-
-    def latencies(self, start, end):
-        """Return state-to-command latencies [s] of the states received in [start, end]."""
-        return [self.cmd_rx[k] - t for k, t in self.state_rx.items()
-                if start <= t <= end and k in self.cmd_rx]
-
-    def unanswered(self, start, end):
-        return sum(1 for k, t in self.state_rx.items() if start <= t <= end - 0.05
-                   and k not in self.cmd_rx)
+    The reception times are the bag's log times: the middleware's ``received_timestamp`` at
+    the recorder, taken by the DDS receive thread (wall clock).
+    """
+    from rclpy.serialization import deserialize_message
+    from dob_tools.bag import open_bag
+    rx = {'/joint_states': {}, '/effort_command': {}}
+    for topic, log_ns, _, data in open_bag(bag).messages(list(rx)):
+        st = deserialize_message(data, JointState).header.stamp
+        rx[topic].setdefault(st.sec * 10**9 + st.nanosec, 1e-9 * log_ns)
+    return rx['/joint_states'], rx['/effort_command']
 
 
-def run_window(probe, count, seconds):
+def window_latencies(states, cmds, start, end):
+    """Return (latencies [s], unanswered count) of the states received in [start, end]."""
+    lat = [cmds[k] - t for k, t in states.items() if start <= t <= end and k in cmds]
+    lost = sum(1 for k, t in states.items() if start <= t <= end - 0.05 and k not in cmds)
+    return lat, lost
+
+
+def run_window(count, seconds):
     """Run one swapper window; return ``(start, end, accepted)``."""
     with tempfile.TemporaryFile('w+') as out:
         proc = subprocess.Popen([sys.executable, os.path.abspath(__file__), '--swapper',
                                  str(count), '--window', str(seconds)], stdout=out,
                                 stderr=subprocess.STDOUT, env=ros_env(),
                                 start_new_session=True)
-        probe.spin_while(lambda: proc.poll() is None, 90.0)
-        if proc.poll() is None:
+        try:
+            proc.wait(90.0)
+        except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
         out.seek(0)
@@ -154,35 +144,50 @@ def main():
         return swapper(args.swapper, args.window)
     next_domain()
     print(f'parameter-change benchmark: {args.rate:g} Hz real time, {args.rounds} x '
-          f'({args.swaps} swaps in {args.window:g} s | quiet {args.window:g} s), '
-          f'ROS_DOMAIN_ID={domain_id()}, executor {os.environ.get("DOB_EXECUTOR", "events")}')
-    sim = NodeProcess([installed_executable('flexible_arm_sim', 'sim_node'), '--ros-args',
-                       '-p', 'timing_mode:=realtime', '-p', f'rate_hz:={args.rate}'],
-                      'bench_sim')
+          f'({args.swaps} swaps in {args.window:g} s | quiet {args.window:g} s), recorder '
+          f'running, ROS_DOMAIN_ID={domain_id()}, '
+          f'executor {os.environ.get("DOB_EXECUTOR", "events")}')
+    bag_dir = tempfile.mkdtemp(prefix='dob-bench-param-')
+    bag = os.path.join(bag_dir, 'bag')
+    rec = NodeProcess([installed_executable('dob_tools', 'recorder_node'), '--ros-args',
+                       '-p', f'output:={bag}'], 'bench_recorder')
     ctl = NodeProcess([installed_executable('dob_controller', 'controller_node'),
                        '--ros-args', '--params-file', PARAMS, '-p', f'rate_hz:={args.rate}'],
                       'bench_controller')
-    ctx = rclpy.context.Context()
-    rclpy.init(context=ctx, domain_id=domain_id())
-    probe = Probe(ctx)
+    time.sleep(2.0)
+    sim = NodeProcess([installed_executable('flexible_arm_sim', 'sim_node'), '--ros-args',
+                       '-p', 'timing_mode:=realtime', '-p', f'rate_hz:={args.rate}'],
+                      'bench_sim')
     try:
-        probe.spin_while(lambda: len(probe.cmd_rx) < 2000, 60.0)
-        if len(probe.cmd_rx) < 2000:
-            raise RuntimeError('the loop does not run:\n' + ctl.log() + sim.log())
-        lat = {'quiet': [], 'swaps': []}
+        deadline = time.monotonic() + 60.0
+        while 'simulation of' not in sim.log() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        time.sleep(2.0)                                     # the loop runs: warm-up
+        windows = []
         timeouts = {'quiet': 0, 'swaps': 0}
-        lost = {'quiet': 0, 'swaps': 0}
         accepted = 0
         for _ in range(args.rounds):
             for kind, count in (('quiet', 0), ('swaps', args.swaps)):
                 before = sim.log().count(ZERO_TORQUE)
-                start, end, ok = run_window(probe, count, args.window)
-                probe.spin_while(lambda: True, 0.3)            # answers of the last states
+                start, end, ok = run_window(count, args.window)
+                time.sleep(0.3)                             # answers of the last states
                 timeouts[kind] += sim.log().count(ZERO_TORQUE) - before
-                lat[kind] += probe.latencies(start, end)
-                lost[kind] += probe.unanswered(start, end)
+                windows.append((kind, start, end))
                 accepted += ok
-        print('state -> command latency seen by a third process (median, p99, max):')
+        sim.close()
+        ctl.close()
+        if rec.stop() != 0:
+            raise RuntimeError('recorder failed:\n' + rec.log())
+        states, cmds = bag_receptions(bag)
+        if len(cmds) < 2000:
+            raise RuntimeError('the loop does not run:\n' + ctl.log() + sim.log())
+        lat = {'quiet': [], 'swaps': []}
+        lost = {'quiet': 0, 'swaps': 0}
+        for kind, start, end in windows:
+            v, n = window_latencies(states, cmds, start, end)
+            lat[kind] += v
+            lost[kind] += n
+        print('state -> command latency from the reception times in the bag (median, p99, max):')
         for kind in ('quiet', 'swaps'):
             v = lat[kind]
             print(f'  {kind:<6} n={len(v):5d}  median {1e3 * statistics.median(v):6.3f} ms  '
@@ -193,10 +198,9 @@ def main():
         print(f'  p99 with swaps / p99 without: {ratio:.3f} (target <= 1.20); '
               f'command timeouts with swaps: {timeouts["swaps"]} (target 0)')
     finally:
-        probe.node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
-        ctl.close()
-        sim.close()
+        for proc in (sim, ctl, rec):
+            proc.close()
+        shutil.rmtree(bag_dir, ignore_errors=True)
     return 0
 
 
