@@ -15,8 +15,8 @@ answering a state minus that of the ``joint_states`` message (the bag's log time
 middleware's ``received_timestamp``, taken by the DDS receive thread). A probe process
 subscribing at 1 kHz, as before, loaded the 2 cores enough to set the p99 itself. Median and
 p99 per kind of window; the simulator's command timeouts (zero-torque episodes: its ``no valid
-command`` warnings) during each kind; the swaps accepted. Targets: 0 command timeouts with swaps, p99
-with swaps at most 1.2 x p99 without.
+command`` warnings) during each kind; the swaps accepted. Targets: 0 command timeouts with
+swaps, p99 with swaps at most 1.2 x p99 without.
 
 Run with the workspace sourced: ``python benchmarks/bench_param_changes.py [--rounds 3]``.
 """
