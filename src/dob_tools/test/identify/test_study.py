@@ -7,7 +7,6 @@ for a rigid plant, and where the certificate holds the closed loop as deployed
 (:func:`dob_tools.loop_analysis.closed_loop_matrix`) is stable.
 """
 
-from dob_tools.loop_analysis import closed_loop_matrix, two_mass_ss
 from dob_controller.qfilter import QFilter
 import numpy as np
 
@@ -16,6 +15,7 @@ from dob_tools.design.plant import flexible_joint_tf, loop_tf
 from dob_tools.identify import fit as F
 from dob_tools.identify import study as S
 from dob_tools.identify.frf import FRF
+from dob_tools.loop_analysis import closed_loop_matrix, two_mass_ss
 
 W = np.arange(0.5, 150.0, 1.0)           # odd-harmonic lines of the default multisine
 JOINT = {'K_f': 12000.0, 'B': 40.0, 'B_M': 40.0, 'J_M': 100.0}
