@@ -312,6 +312,11 @@ class ControllerNode(Node):
         active = values.get('active_profile') or 'custom'
         if staged:
             self.get_logger().warning(f'filters staged (incomplete, not live): {staged}')
+        before = self._pending.active if self._pending is not None else self.active_name
+        if active != before:
+            # logged here, not where the cycle takes the update: an rclpy log call costs about
+            # 0.3 ms (it inspects the caller's frame), half of a swap on the control thread
+            self.get_logger().info(f'filters now: profile {active!r} (from the next cycle)')
         self._pending = _Update(P._joint_array(values, 'kp'), P._joint_array(values, 'kd'),
                                 P.reference_from_params(values), tuple(filters), j_n, b_n,
                                 bool(values['dob_enabled']), active, staged,
@@ -329,8 +334,6 @@ class ControllerNode(Node):
             self.diag.filter_swaps += 1
         if upd.dob_enabled != law.dob_enabled:
             law.set_dob_enabled(upd.dob_enabled)
-        if upd.active != self.active_name:
-            self.get_logger().info(f'filters now: profile {upd.active!r}')
         self.active_name = upd.active
         self.diag.staged_filters = upd.staged
         self._applied = upd
