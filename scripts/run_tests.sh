@@ -16,7 +16,7 @@ echo "[test] ROS_DOMAIN_ID=$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUT
 
 rm -rf build/_workspace_tests
 # stale results of an earlier run must not count; on a fresh clone there is no build/ to search
-find build -name 'pytest.xml' -path 'build/*' -delete 2>/dev/null || true
+if [ -d build ]; then find build -name 'pytest.xml' -delete; fi
 
 status=0
 echo "[test] colcon test (package tests) ..."

@@ -86,7 +86,9 @@ else
     sed -n 's/^\([^#[:space:]][^[:space:]]*\)[[:space:]]*#[[:space:]]*all.*/\1/p' "$pins" > "$req"
     # keep the numpy the system ROS was built against (a system without numpy leaves the
     # constraints file empty on purpose: pip then installs the pinned one)
-    "$DOB_VENV/bin/python" -c 'import numpy; print("numpy==" + numpy.__version__)' > "$con" 2>/dev/null || true
+    if "$DOB_VENV/bin/python" -c 'import numpy' 2>/dev/null; then
+      "$DOB_VENV/bin/python" -c 'import numpy; print("numpy==" + numpy.__version__)' > "$con"
+    fi
   fi
   echo "[setup] installing $(wc -l < "$req") pinned packages (pip, quiet) ..."
   "$DOB_VENV/bin/python" -m pip install --quiet --disable-pip-version-check --upgrade pip
@@ -95,14 +97,21 @@ else
   if [ "$mode" = "wheels" ]; then
     # Quirk of the ros-jazzy wheels: their CMake exports hard-code the wheel build machine's
     # Python paths (/opt/python/cp3XX-cp3XX/...). Point them at this venv's interpreter.
-    # (`|| true`: wheels without such paths leave nothing to patch; a real problem shows up as
-    # the colcon build of dob_msgs failing below, with its log.)
+    # Wheels without such paths leave nothing to patch (grep status 1); a grep error fails.
     pyinc=$("$DOB_VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')
     npinc=$("$DOB_VENV/bin/python" -c 'import numpy; print(numpy.get_include())')
-    grep -rlE '/opt/python/cp3[0-9]+-cp3[0-9]+' --include='*.cmake' "$DOB_VENV/share" 2>/dev/null \
-      | xargs -r sed -i -E \
+    rc=0
+    cmakes=$(grep -rlE '/opt/python/cp3[0-9]+-cp3[0-9]+' --include='*.cmake' "$DOB_VENV/share") \
+      || rc=$?
+    if [ "$rc" -gt 1 ]; then
+      echo "[setup] FAILED: could not search $DOB_VENV/share for the wheels' CMake exports" >&2
+      exit 1
+    fi
+    if [ -n "$cmakes" ]; then
+      echo "$cmakes" | xargs -d "\n" sed -i -E \
         -e "s#/opt/python/cp3[0-9]+-cp3[0-9]+/lib/python3\.[0-9]+/site-packages/numpy/_core/include#${npinc}#g" \
-        -e "s#/opt/python/cp3[0-9]+-cp3[0-9]+/include/python3\.[0-9]+#${pyinc}#g" || true
+        -e "s#/opt/python/cp3[0-9]+-cp3[0-9]+/include/python3\.[0-9]+#${pyinc}#g"
+    fi
     echo "[setup] patched the wheels' CMake exports to $pyinc"
   fi
   rm -f "$DOB_VENV"/.dob-setup-*

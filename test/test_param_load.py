@@ -106,6 +106,11 @@ def test_param_load_of_the_designers_yaml_into_a_running_loop(rig, designed, des
             assert ok, (name, reason, lines)
     filters, active = live(r)
     assert filters == profile(content, 'optimal') and active == 'optimal'
+    # the states received lag the loop (a loaded test process drains a deep queue), so the
+    # last one here may predate the request: wait for the swap itself, then 1 s of simulated
+    # time more, so that a second swap (a half-updated filter made live) would show
+    assert r.spin(60.0, lambda: r.states[-1].filter_swaps > swaps), \
+        (r.states[-1].filter_swaps, swaps, r.ctl.log())
     t = r.states[-1].header.stamp.sec
     assert r.spin(60.0, lambda: r.states[-1].header.stamp.sec >= t + 1)
     state = r.states[-1]
