@@ -9,9 +9,11 @@ each test with ``-s``).
 
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 from rclpy.parameter import Parameter
@@ -135,6 +137,32 @@ def test_staged_half_filter_is_not_live_and_completes(rig):
     assert r.set_atomically([P('active_profile', 'optimal')]).successful
     state = r.last_state()
     assert state.filter_swaps == swaps + 2 and list(state.staged_filters) == []
+    assert r.ctl.stop() == 0
+
+
+def test_a_swap_burst_is_logged_once_a_second_and_the_last_profile_is_live(rig):
+    """40 profile swaps as fast as a tool sends them: at most a line a second, none lost."""
+    r = rig()
+    r.wait_ready()
+    assert r.send_good()
+    t0 = time.monotonic()
+    names = ('binomial', 'optimal')
+    for i in range(40):                             # each one a change of profile
+        res = r.set_atomically([P('active_profile', names[i % 2])])
+        assert res.successful, res.reason
+    r.spin(1.1)
+    res = r.set_atomically([P('active_profile', 'binomial')])     # change 41
+    assert res.successful, res.reason
+    elapsed = time.monotonic() - t0
+    state = r.last_state()
+    assert state.active_profile == 'binomial' and list(state.staged_filters) == []
+    lines = [ln for ln in r.ctl.log().splitlines() if 'filters now' in ln]
+    assert 2 <= len(lines) <= elapsed + 2, lines
+    unsaid = [int(re.search(r'; (\d+) more change', ln).group(1)) if 'more change' in ln else 0
+              for ln in lines]
+    # every change is a line or counted in the next one; the last line names the last profile
+    assert len(lines) + sum(unsaid) == 41, lines
+    assert "profile 'binomial'" in lines[-1] and unsaid[-1] > 0, lines
     assert r.ctl.stop() == 0
 
 

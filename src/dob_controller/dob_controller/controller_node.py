@@ -127,6 +127,7 @@ class ControllerNode(Node):
         self._depth = 0                         # nesting of parameter requests
         self._dirty = False
         self._asked_active = None
+        self._profile_log = [-float('inf'), 0]  # last 'filters now' line [s steady], unsaid
         self.add_pre_set_parameters_callback(self.on_pre_set)
         self.add_on_set_parameters_callback(self.on_set)
         self.add_post_set_parameters_callback(self.on_post_set)
@@ -314,13 +315,28 @@ class ControllerNode(Node):
             self.get_logger().warning(f'filters staged (incomplete, not live): {staged}')
         before = self._pending.active if self._pending is not None else self.active_name
         if active != before:
-            # logged here, not where the cycle takes the update: an rclpy log call costs about
-            # 0.3 ms (it inspects the caller's frame), half of a swap on the control thread
-            self.get_logger().info(f'filters now: profile {active!r} (from the next cycle)')
+            self._log_profile(active)
         self._pending = _Update(P._joint_array(values, 'kp'), P._joint_array(values, 'kd'),
                                 P.reference_from_params(values), tuple(filters), j_n, b_n,
                                 bool(values['dob_enabled']), active, staged,
                                 P.excitation_from_params(values))
+
+    def _log_profile(self, active):
+        """Say which profile is live: at most one line a second, with the changes unsaid.
+
+        Logged here (parameter thread), not where the cycle takes the update, and throttled
+        before rclpy is called: an rclpy log call costs 0.3-0.6 ms (it inspects the caller's
+        frame), as much as the rest of a swap, and a tool swapping 100 times a second would
+        otherwise write 100 lines a second.
+        """
+        now = time.monotonic()
+        last, unsaid = self._profile_log
+        if now - last < 1.0:
+            self._profile_log[1] = unsaid + 1
+            return
+        more = f'; {unsaid} more change(s) since the last such line' if unsaid else ''
+        self.get_logger().info(f'filters now: profile {active!r} (from the next cycle){more}')
+        self._profile_log[:] = [now, 0]
 
     def _apply_update(self, upd):
         """Take a new :class:`_Update` at a cycle boundary (control thread)."""
