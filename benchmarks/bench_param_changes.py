@@ -138,6 +138,8 @@ def main():
     ap.add_argument('--swaps', type=int, default=100, help='swaps per window')
     ap.add_argument('--window', type=float, default=1.0, help='[s]')
     ap.add_argument('--rate', type=float, default=1000.0, help='[Hz]')
+    ap.add_argument('--realtime-priority', type=int, default=0,
+                    help="the controller's realtime_priority parameter (0: default scheduler)")
     ap.add_argument('--swapper', type=int, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.swapper is not None:
@@ -146,13 +148,15 @@ def main():
     print(f'parameter-change benchmark: {args.rate:g} Hz real time, {args.rounds} x '
           f'({args.swaps} swaps in {args.window:g} s | quiet {args.window:g} s), recorder '
           f'running, ROS_DOMAIN_ID={domain_id()}, '
-          f'executor {os.environ.get("DOB_EXECUTOR", "events")}')
+          f'executor {os.environ.get("DOB_EXECUTOR", "events")}, controller realtime_priority '
+          f'{args.realtime_priority}')
     bag_dir = tempfile.mkdtemp(prefix='dob-bench-param-')
     bag = os.path.join(bag_dir, 'bag')
     rec = NodeProcess([installed_executable('dob_tools', 'recorder_node'), '--ros-args',
                        '-p', f'output:={bag}'], 'bench_recorder')
     ctl = NodeProcess([installed_executable('dob_controller', 'controller_node'),
-                       '--ros-args', '--params-file', PARAMS, '-p', f'rate_hz:={args.rate}'],
+                       '--ros-args', '--params-file', PARAMS, '-p', f'rate_hz:={args.rate}',
+                       '-p', f'realtime_priority:={args.realtime_priority}'],
                       'bench_controller')
     time.sleep(2.0)
     sim = NodeProcess([installed_executable('flexible_arm_sim', 'sim_node'), '--ros-args',

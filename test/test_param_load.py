@@ -21,7 +21,7 @@ from ros_harness import installed_executable, NodeProcess, ros_env, WORKSPACE
 DESIGN_SPEC = os.path.join(WORKSPACE, 'src', 'dob_tools', 'config', 'design',
                            'paper_design.yaml')
 NODE = '/dob_controller'
-READ_ONLY = {'joints', 'profiles', 'rate_hz', 'start_from_measured_torque',
+READ_ONLY = {'joints', 'profiles', 'rate_hz', 'start_from_measured_torque', 'realtime_priority',
              'start_type_description_service',
              'joint1.torque_limit', 'joint2.torque_limit', 'joint1.disturbance_limit',
              'joint2.disturbance_limit'}

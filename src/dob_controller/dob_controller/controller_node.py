@@ -24,6 +24,7 @@ import time
 import typing
 
 from dob_common import params as common
+from dob_common.scheduling import make_realtime
 from dob_msgs.msg import ControllerState, JointControlState
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -170,6 +171,21 @@ class ControllerNode(Node):
         self.get_logger().info(
             f'PD + DOB on {n} joints {self.joints}, active profile {self.active_name!r}, '
             f'filters {structures}')
+        self._make_realtime(int(values['realtime_priority']))
+
+    def _make_realtime(self, priority):
+        """Apply ``realtime_priority`` (after every thread of the node exists)."""
+        if priority <= 0:
+            return
+        below = [self._server.thread_id] if self._server is not None else []
+        count, why = make_realtime(priority, below=below)
+        if why:
+            self.get_logger().warning(f'realtime_priority {priority} refused by the system: '
+                                      f'{why}; running on the default scheduler')
+        else:
+            self.get_logger().info(f'realtime: SCHED_FIFO priority {priority} on {count} '
+                                   'threads (control and middleware), the parameter services '
+                                   f'one below ({max(1, priority - 1)})')
 
     def destroy_node(self):
         """Stop the parameter thread, then destroy the node."""

@@ -7,6 +7,7 @@ the first line of ``controller_node``: a signal during the seconds of importing 
 ends the node cleanly with status 0.
 """
 
+import os
 import sys
 
 from dob_common.spinning import install_signal_handlers, run_node
@@ -17,6 +18,9 @@ __all__ = ['controller_node']
 def controller_node(args=None):
     """Run the controller node until SIGINT/SIGTERM."""
     install_signal_handlers()
+    # one BLAS thread (before numpy is imported): the controller's matrices are 2n x 2n at most,
+    # and idle OpenBLAS workers spin - with realtime_priority they would spin on SCHED_FIFO
+    os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
     # the parameter services run in a thread of their own; a short GIL switch interval keeps a
     # validation there from holding a state's callback for the default 5 ms
     sys.setswitchinterval(2e-4)

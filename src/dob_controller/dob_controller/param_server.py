@@ -68,6 +68,11 @@ class ParameterServer:
                                         daemon=True)
         self._thread.start()
 
+    @property
+    def thread_id(self):
+        """Native id of the thread that answers the services."""
+        return self._thread.native_id
+
     def _spin(self):
         while not self._stop.is_set() and self._node.context.ok():
             try:

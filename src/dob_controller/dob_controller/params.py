@@ -36,6 +36,7 @@ __all__ = [
 ]
 
 BOOL, DOUBLE, STRING = common.BOOL, common.DOUBLE, common.STRING
+INTEGER = common.INTEGER
 STRING_ARRAY, DOUBLE_ARRAY = common.STRING_ARRAY, common.DOUBLE_ARRAY
 #: One parameter row (:class:`dob_common.params.Spec`: name, type, default, description,
 #: read_only, lo, hi); ``default=None``: the value must come from a params file. Ranges are
@@ -87,6 +88,11 @@ SCHEMA = (
          'stream [s]', lo=1.0e-3, hi=60.0),
     Spec('reference_timeout', DOUBLE, 0.5, 'the ~/reference topic overrides the parameter '
          'reference for this long after each message [s]', lo=1.0e-3, hi=3600.0),
+    Spec('realtime_priority', INTEGER, 0, 'SCHED_FIFO priority 1..99 of the control thread '
+         'and of the middleware threads that deliver its messages (the parameter services '
+         'one below); 0: the default scheduler. Needs an rtprio limit (ulimit -r) or '
+         'CAP_SYS_NICE: refused by the system, the node says so and runs on the default '
+         'scheduler', read_only=True, lo=0, hi=99),
     Spec('start_from_measured_torque', BOOL, True, 'on the first state (and on resumption) '
          'start each observer at the measured joint torque (JointState effort), as if that '
          'torque had been holding the arm still; false or no effort: start at zero',
