@@ -29,6 +29,8 @@ import time
 
 from dob_common.spinning import run_tool
 
+from dob_tools.param_file import node_sections, ParamFileError
+
 __all__ = ['main']
 
 
@@ -67,7 +69,7 @@ def _wait_clock(node, t_target, timeout):
 
 
 def file_parameters(path, node_name):
-    """Return the parameters of ``path`` for ``node_name`` in file order (``/**`` first).
+    """Return the parameters of ``path`` for ``node_name`` (:mod:`dob_tools.param_file`).
 
     Returns
     -------
@@ -78,30 +80,15 @@ def file_parameters(path, node_name):
     _Fail
         Unreadable file, not YAML, not a ROS parameter file, no section for the node.
     """
-    import yaml
     try:
-        with open(path, encoding='utf-8') as f:
-            data = yaml.safe_load(f)
-    except OSError as err:
-        raise _Fail(f'set_profile: cannot read {path}: {err.strerror}') from None
-    except yaml.YAMLError as err:
-        raise _Fail(f'set_profile: {path} is not YAML: {str(err).splitlines()[0]}') from None
-    if not isinstance(data, dict):
-        raise _Fail(f'set_profile: {path} is not a ROS parameter file (no node keys)')
-    full = node_name if node_name.startswith('/') else '/' + node_name
-    keys = [k for k in ('/**', full.lstrip('/'), full) if k in data]
-    if not keys:
-        raise _Fail(f'set_profile: {path} has no parameters for {full} (keys: '
-                    f'{", ".join(map(str, data))})')
+        sections = node_sections(path, node_name)
+    except ParamFileError as err:
+        raise _Fail(f'set_profile: {err}') from None
     from rclpy.parameter import _unpack_parameter_dict    # what parameter_dict_from_yaml_file
     merged = {}                                              # does with each node section
-    for key in keys:
-        section = data[key]
-        if not isinstance(section, dict) or not isinstance(section.get('ros__parameters'),
-                                                           dict):
-            raise _Fail(f'set_profile: {path}: key {key!r} has no ros__parameters mapping')
+    for key, params in sections:
         try:
-            merged.update(_unpack_parameter_dict('', section['ros__parameters']))
+            merged.update(_unpack_parameter_dict('', params))
         except Exception as err:  # noqa: B902 - rclpy re-parses each value with yaml
             raise _Fail(f'set_profile: {path}: unusable value under {key!r}: {err}') from None
     return list(merged.values())

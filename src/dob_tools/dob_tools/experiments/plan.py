@@ -10,6 +10,8 @@ import os
 
 import yaml
 
+from dob_tools.param_file import ParamFileError, read_parameters
+
 __all__ = ['PlanError', 'controller_args', 'controller_joints', 'format_value', 'load_params',
            'recorder_args', 'simulator_args', 'simulator_joints']
 
@@ -50,15 +52,6 @@ def format_value(value):
     return text
 
 
-def _flatten(prefix, tree, out):
-    for key, val in tree.items():
-        name = f'{prefix}{key}'
-        if isinstance(val, dict):
-            _flatten(name + '.', val, out)
-        else:
-            out[name] = val
-
-
 def load_params(paths, node=CONTROLLER_NODE):
     """Parameters of ``node`` from layered ``--params-file`` files (later files win).
 
@@ -67,7 +60,7 @@ def load_params(paths, node=CONTROLLER_NODE):
     paths : list of str
         Files, in the order given to the node.
     node : str
-        Node name; the keys ``/**``, ``/<node>`` and ``<node>`` apply to it.
+        Node name; the keys ``/**``, ``/<node>`` and ``<node>`` apply to it (``/**`` first).
 
     Returns
     -------
@@ -77,30 +70,12 @@ def load_params(paths, node=CONTROLLER_NODE):
     Raises
     ------
     PlanError
-        If a file is missing or not a parameter file.
+        If a file is missing or not a parameter file (:mod:`dob_tools.param_file`).
     """
-    out = {}
-    for path in paths:
-        try:
-            with open(path, encoding='utf-8') as f:
-                doc = yaml.safe_load(f)
-        except OSError as err:
-            raise PlanError(f'{path}: cannot read: {err.strerror}') from None
-        except yaml.YAMLError as err:
-            raise PlanError(f'{path}: not valid YAML: {err}') from None
-        if not isinstance(doc, dict):
-            raise PlanError(f'{path}: not a ROS parameter file (no <node>: ros__parameters:)')
-        found = False
-        for key, val in doc.items():
-            if str(key).strip('/') not in ('**', node) or not isinstance(val, dict):
-                continue
-            params = val.get('ros__parameters')
-            if isinstance(params, dict):
-                found = True
-                _flatten('', params, out)
-        if not found:
-            raise PlanError(f'{path}: no ros__parameters for /** or /{node}')
-    return out
+    try:
+        return read_parameters(paths, node)
+    except ParamFileError as err:
+        raise PlanError(str(err)) from None
 
 
 def controller_joints(run):
