@@ -43,3 +43,21 @@ def rclpy_context():
     rclpy.init(context=ctx, domain_id=domain_id())
     yield ctx
     rclpy.try_shutdown(context=ctx)
+
+
+@pytest.fixture
+def rig(rclpy_context):
+    """Return a maker of controller rigs (:class:`helpers.controller_rig.Rig`), closed after.
+
+    ``rig(**kwargs)`` starts a controller process with ``Rig(rclpy_context, **kwargs)``; every
+    rig made in the test is closed (its process stopped by PID) when the test ends.
+    """
+    from helpers.controller_rig import Rig
+    made = []
+
+    def make(**kwargs):
+        made.append(Rig(rclpy_context, **kwargs))
+        return made[-1]
+    yield make
+    for r in made:
+        r.close()

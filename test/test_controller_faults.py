@@ -20,22 +20,10 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
-from helpers.controller_rig import controller_argv, NAMES, PAPER_PARAMS, Rig, stamp
+from helpers.controller_rig import controller_argv, NAMES, PAPER_PARAMS, stamp
 from ros_harness import installed_executable, NodeProcess, ros_env
 
 TALLY = {'tried': 0, 'refused': 0, 'crashes': 0}
-
-
-@pytest.fixture
-def rig(rclpy_context):
-    made = []
-
-    def make(**kwargs):
-        made.append(Rig(rclpy_context, **kwargs))
-        return made[-1]
-    yield make
-    for r in made:
-        r.close()
 
 
 def P(name, value):

@@ -15,7 +15,7 @@ from rclpy.parameter import Parameter
 import yaml
 
 from helpers import ros2param_mimic as ros2param
-from helpers.controller_rig import PAPER_PARAMS, Rig
+from helpers.controller_rig import PAPER_PARAMS
 from ros_harness import installed_executable, NodeProcess, ros_env, WORKSPACE
 
 DESIGN_SPEC = os.path.join(WORKSPACE, 'src', 'dob_tools', 'config', 'design',
@@ -47,18 +47,6 @@ def designed_for_node(tmp_path_factory):
     """The designer's file written for the node (``--node /dob_controller``)."""
     path = _design(tmp_path_factory.mktemp('design_node'), '--node', NODE)
     return str(path), yaml.safe_load(path.read_text())[NODE]['ros__parameters']
-
-
-@pytest.fixture
-def rig(rclpy_context):
-    made = []
-
-    def make(**kwargs):
-        made.append(Rig(rclpy_context, **kwargs))
-        return made[-1]
-    yield make
-    for r in made:
-        r.close()
 
 
 def live(r):
