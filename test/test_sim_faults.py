@@ -20,29 +20,14 @@ from dob_msgs.msg import SimulatorStatus
 import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from helpers.sim_rig import HOLD, QOS, SimProbe, start_sim, stamp_ns as ns
 from ros_harness import installed_executable, NodeProcess, ros_env
 
-QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-HOLD = [1029.0, 245.0]          # G(q = 0) of the paper arm [N m]: holds it at rest at q = 0
 NAMES = ['joint1', 'joint2']
 NODE = '/flexible_arm_sim'
-
-
-def start_sim(*params):
-    args = [installed_executable('flexible_arm_sim', 'sim_node'), '--ros-args']
-    for p in params:
-        args += ['-p', p]
-    return NodeProcess(args, name='sim')
-
-
-def ns(msg):
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 def value_msg(value):
@@ -79,17 +64,13 @@ def plain(v):
             ParameterType.PARAMETER_DOUBLE_ARRAY: lambda: list(v.double_array_value)}[v.type]()
 
 
-class Probe:
+class Probe(SimProbe):
     """In-process peer: states and status in, commands, disturbances, parameter requests out."""
 
     def __init__(self, context):
-        self.node = rclpy.create_node('fault_probe', context=context)
-        self.joint, self.motor, self.status = [], [], []
-        self.on_state = None
-        self.node.create_subscription(JointState, 'joint_states', self._joint, QOS)
-        self.node.create_subscription(JointState, 'motor_states', self.motor.append, QOS)
+        super().__init__(context, 'fault_probe')
+        self.status = []
         self.node.create_subscription(SimulatorStatus, NODE + '/status', self.status.append, 100)
-        self.cmd = self.node.create_publisher(JointState, 'effort_command', QOS)
         self.arr = self.node.create_publisher(Float64MultiArray, 'effort_controller/commands',
                                               QOS)
         self.dist = self.node.create_publisher(JointState, 'disturbance_torque', QOS)
@@ -97,22 +78,6 @@ class Probe:
         self.atomic_cli = self.node.create_client(SetParametersAtomically,
                                                   NODE + '/set_parameters_atomically')
         self.get_cli = self.node.create_client(GetParameters, NODE + '/get_parameters')
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-
-    def _joint(self, msg):
-        self.joint.append(msg)
-        if self.on_state is not None:
-            self.on_state(msg)
-
-    def spin_until(self, predicate, timeout):
-        deadline = time.monotonic() + timeout
-        while not predicate() and time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.01)
-        return predicate()
-
-    def spin_for(self, seconds):
-        self.spin_until(lambda: False, seconds)
 
     def call(self, client, request, timeout=30.0):
         assert client.wait_for_service(timeout_sec=timeout), 'parameter service not found'
@@ -146,9 +111,6 @@ class Probe:
         assert self.spin_until(lambda: len(self.status) > n and predicate(self.status[-1]),
                                timeout), self.status[-1:] or 'no status'
         return self.status[-1]
-
-    def close(self):
-        self.node.destroy_node()
 
 
 @pytest.fixture

@@ -5,65 +5,28 @@ import time
 
 from dob_msgs.msg import SimulatorStatus
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from ros_harness import installed_executable, NodeProcess
-
-QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-HOLD = [1029.0, 245.0]     # G(q=0) of the paper arm [N m]: keeps it at rest at q = 0
+from helpers.sim_rig import HOLD, QOS, SimProbe, stamp_ns, start_sim
 
 
-def start_sim(*params):
-    args = [installed_executable('flexible_arm_sim', 'sim_node'), '--ros-args']
-    for p in params:
-        args += ['-p', p]
-    return NodeProcess(args, name='sim')
-
-
-def stamp_ns(msg):
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
-
-class Probe:
+class Probe(SimProbe):
     """In-process node collecting joint/motor states and status, sending commands."""
 
     def __init__(self, context):
-        self.node = rclpy.create_node('sim_probe', context=context)
-        self.joint, self.motor, self.status = [], [], []
-        self.on_state = None
-        self.node.create_subscription(JointState, 'joint_states', self._joint, QOS)
-        self.node.create_subscription(JointState, 'motor_states', self.motor.append, QOS)
+        super().__init__(context, 'sim_probe')
+        self.status = []
         self.node.create_subscription(SimulatorStatus, '/flexible_arm_sim/status',
                                       self.status.append, 10)
-        self.cmd = self.node.create_publisher(JointState, 'effort_command', QOS)
         self.arr = self.node.create_publisher(Float64MultiArray, 'effort_controller/commands',
                                               QOS)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-
-    def _joint(self, msg):
-        self.joint.append(msg)
-        if self.on_state is not None:
-            self.on_state(msg)
-
-    def spin_until(self, predicate, timeout):
-        deadline = time.monotonic() + timeout
-        while not predicate() and time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.01)
-        return predicate()
 
     def command(self, names, efforts, stamp_msg=None):
         msg = JointState(name=list(names), effort=list(efforts))
         if stamp_msg is not None:
             msg.header.stamp = stamp_msg.header.stamp
         self.cmd.publish(msg)
-
-    def close(self):
-        self.node.destroy_node()
 
 
 @pytest.fixture

@@ -6,15 +6,14 @@ and the controller configured for that one joint closes the loop over DDS.
 """
 
 import math
-import time
 
 from dob_msgs.msg import ControllerState
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
+from helpers import sim_rig
+from helpers.sim_rig import SimProbe
 from ros_harness import installed_executable, NodeProcess
 
 QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
@@ -51,26 +50,14 @@ def stamp_s(stamp):
     return stamp.sec + 1e-9 * stamp.nanosec
 
 
-class Probe:
+class Probe(SimProbe):
+    """In-process node: the arm's states and the controller's state in, commands out."""
+
     def __init__(self, context):
-        self.node = rclpy.create_node('other_arm_probe', context=context)
-        self.joint, self.motor, self.ctl = [], [], []
-        self.node.create_subscription(JointState, 'joint_states', self.joint.append, QOS)
-        self.node.create_subscription(JointState, 'motor_states', self.motor.append, QOS)
+        super().__init__(context, 'other_arm_probe', qos=QOS)
+        self.ctl = []
         self.node.create_subscription(ControllerState, '/dob_controller/controller_state',
                                       self.ctl.append, QOS)
-        self.cmd = self.node.create_publisher(JointState, 'effort_command', QOS)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-
-    def spin_until(self, predicate, timeout):
-        deadline = time.monotonic() + timeout
-        while not predicate() and time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.01)
-        return predicate()
-
-    def close(self):
-        self.node.destroy_node()
 
 
 @pytest.fixture
@@ -81,12 +68,8 @@ def probe(rclpy_context):
 
 
 def start_sim(arm_file, *params):
-    args = [installed_executable('flexible_arm_sim', 'sim_node'), '--ros-args',
-            '-p', f'arm_config:={arm_file}', '-p', 'timing_mode:=lockstep',
-            '-p', f'rate_hz:={RATE}', '-p', 'lockstep_timeout:=10.0']
-    for p in params:
-        args += ['-p', p]
-    return NodeProcess(args, name='sim')
+    return sim_rig.start_sim(f'arm_config:={arm_file}', 'timing_mode:=lockstep',
+                             f'rate_hz:={RATE}', 'lockstep_timeout:=10.0', *params)
 
 
 def test_one_link_arm_is_published_and_held_in_gravity_equilibrium(probe, tmp_path):
