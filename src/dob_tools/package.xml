@@ -16,6 +16,7 @@
   <exec_depend>dob_common</exec_depend>
   <exec_depend>dob_msgs</exec_depend>
   <exec_depend>dob_controller</exec_depend>
+  <exec_depend>flexible_arm_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-control</exec_depend>

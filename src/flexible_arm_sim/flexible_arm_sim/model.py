@@ -74,6 +74,7 @@ __all__ = [
     'total_energy',
     'equilibrium_for_posture',
     'equilibrium_for_torque',
+    'central_difference_jacobian',
     'linearise',
 ]
 
@@ -377,10 +378,47 @@ def equilibrium_for_torque(arm, tau_M, q_guess=None, tau_link=None, tau_motor=No
     return pack_state(sol.x, q_M=sol.x + shaft / m.K_f)
 
 
+def central_difference_jacobian(f, x0, u0, eps=1e-6):
+    """Return ``(A, B)``: central-difference Jacobians of ``dx/dt = f(x, u)`` at ``(x0, u0)``.
+
+    ``A[:, k] = (f(x0 + eps e_k, u0) - f(x0 - eps e_k, u0)) / (2 eps)``, ``B`` likewise in
+    ``u``: the linearisation of :func:`linearise`, and of any right-hand side of the same form
+    (``dob_tools.identify.truth`` for its plants).
+
+    Parameters
+    ----------
+    f : callable
+        ``f(x, u) -> dx/dt``, arrays of the shapes of ``x0``.
+    x0, u0 : numpy.ndarray, shape (nx,), (nu,)
+        Operating point.
+    eps : float > 0
+        Perturbation of each state and input.
+
+    Returns
+    -------
+    A : numpy.ndarray, shape (nx, nx)
+    B : numpy.ndarray, shape (nx, nu)
+
+    """
+    nx, nu = x0.shape[0], u0.shape[0]
+    A = np.empty((nx, nx))
+    B = np.empty((nx, nu))
+    for k in range(nx):
+        dx = np.zeros(nx)
+        dx[k] = eps
+        A[:, k] = (f(x0 + dx, u0) - f(x0 - dx, u0)) / (2 * eps)
+    for k in range(nu):
+        du = np.zeros(nu)
+        du[k] = eps
+        B[:, k] = (f(x0, u0 + du) - f(x0, u0 - du)) / (2 * eps)
+    return A, B
+
+
 def linearise(arm, q0, eps=1e-6):
     """Linearise eq. (19) about the gravity equilibrium at posture ``q0``.
 
-    Central-difference Jacobian of :func:`dynamics` about ``(x0, tau_M0)`` from
+    Central-difference Jacobian (:func:`central_difference_jacobian`) of :func:`dynamics` about
+    ``(x0, tau_M0)`` from
     :func:`equilibrium_for_posture`. Offline helper: imports python-control when called.
 
     Parameters
@@ -404,15 +442,6 @@ def linearise(arm, q0, eps=1e-6):
     m = arm_model(arm)
     tau0, x0 = equilibrium_for_posture(m, q0)
     nx, n = x0.shape[0], tau0.shape[0]
-    A = np.empty((nx, nx))
-    Bm = np.empty((nx, n))
-    for k in range(nx):
-        dx = np.zeros(nx)
-        dx[k] = eps
-        A[:, k] = (m.derivative(x0 + dx, tau0) - m.derivative(x0 - dx, tau0)) / (2 * eps)
-    for k in range(n):
-        du = np.zeros(n)
-        du[k] = eps
-        Bm[:, k] = (m.derivative(x0, tau0 + du) - m.derivative(x0, tau0 - du)) / (2 * eps)
+    A, Bm = central_difference_jacobian(m.derivative, x0, tau0, eps)
     C = np.hstack([np.eye(n), np.zeros((n, nx - n))])
     return control.ss(A, Bm, C, np.zeros((n, n)))

@@ -27,6 +27,7 @@ says how far the truth is from it.
 """
 
 from dob_controller.qfilter import discretise
+from flexible_arm_sim.model import central_difference_jacobian
 import numpy as np
 from scipy import optimize, signal
 
@@ -39,17 +40,7 @@ __all__ = ['jacobian', 'joint_controller_response', 'closed_loop_truth', 'truth_
 def jacobian(plant, q0, eps=1e-6):
     """Return ``(A, B, tau0, x0)``: central-difference Jacobian of ``plant.dynamics`` at rest."""
     tau0, x0 = plant.equilibrium(np.asarray(q0, dtype=float))
-    nx, n = x0.size, tau0.size
-    A = np.empty((nx, nx))
-    B = np.empty((nx, n))
-    for k in range(nx):
-        d = np.zeros(nx)
-        d[k] = eps
-        A[:, k] = (plant.dynamics(x0 + d, tau0) - plant.dynamics(x0 - d, tau0)) / (2 * eps)
-    for k in range(n):
-        d = np.zeros(n)
-        d[k] = eps
-        B[:, k] = (plant.dynamics(x0, tau0 + d) - plant.dynamics(x0, tau0 - d)) / (2 * eps)
+    A, B = central_difference_jacobian(plant.dynamics, x0, tau0, eps)
     return A, B, tau0, x0
 
 
