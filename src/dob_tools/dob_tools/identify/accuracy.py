@@ -14,6 +14,7 @@ import os
 import sys
 import time
 
+from dob_controller import paper
 from flexible_arm_sim.params import load_arm_params
 import numpy as np
 import yaml
@@ -26,18 +27,21 @@ from dob_tools.identify.truth import (closed_loop_truth, eq20_difference, locked
 __all__ = ['main', 'PAPER_BINOMIAL', 'PAPER_OPTIMAL', 'REALISTIC_SENSING', 'conditions']
 
 #: Binomial profile of config/paper_dob.yaml (the controller holding the arm in the runs:
-#: the paper's optimal filters (25)/(26) let the 20 kg, q2 = 0 arm oscillate, see README).
-PAPER_BINOMIAL = [([8.2, 22.413333333333334, 20.421037037037038],
-                   [1.0, 8.2, 22.413333333333334, 20.421037037037038]),
-                  ([6.2, 12.813333333333333, 8.826962962962963],
-                   [1.0, 6.2, 12.813333333333333, 8.826962962962963])]
-PAPER_OPTIMAL = [([8.2, 28.8476, 48.2734], [1.0, 8.2, 28.8476, 48.2734]),
-                 ([6.2, 16.6408, 21.2412], [1.0, 6.2, 16.6408, 21.2412])]
+#: the paper's optimal filters (25)/(26) let the 20 kg, q2 = 0 arm oscillate, see README):
+#: the (n, k, q) binomial filters of the optimal filters' bandwidth, per joint.
+PAPER_BINOMIAL = [paper.binomial_filter(**paper.STRUCTURE, wc=paper.BINOMIAL_CUTOFF[j])
+                  for j in paper.JOINTS]
+#: The paper's optimal filters, eqs. (25), (26).
+PAPER_OPTIMAL = [tuple(list(c) for c in paper.Q_OPT[j]) for j in paper.JOINTS]
 REALISTIC_SENSING = {'link_resolution': 2 * np.pi / 2 ** 19,
                      'motor_resolution': 2 * np.pi / 2 ** 14 / 100.0,
                      'velocity_noise_std': 2e-3, 'delay_samples': 1, 'seed': 1}
-CONTROLLER = {'kp': [1200.0, 1800.0], 'kd': [1000.0, 900.0], 'j_n': [200.0, 130.0],
-              'b_n': [80.0, 80.0], 'filters': PAPER_BINOMIAL, 'dob_enabled': True}
+#: The controller of the runs: Table B-I gains, Table C-I nominal inertias, B_n = B + B_M.
+CONTROLLER = {'kp': [paper.TABLE_B1[j]['kp'] for j in paper.JOINTS],
+              'kd': [paper.TABLE_B1[j]['kd'] for j in paper.JOINTS],
+              'j_n': [paper.TABLE_C1[j]['J_n'] for j in paper.JOINTS],
+              'b_n': [paper.NOMINAL_DAMPING[j] for j in paper.JOINTS],
+              'filters': PAPER_BINOMIAL, 'dob_enabled': True}
 
 
 def conditions(quick=False):
