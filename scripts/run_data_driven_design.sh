@@ -82,33 +82,34 @@ echo "== 3/7 identification: FRFs, fits, W_U, E, W_Q -> design spec"
   || fail "identify_joints failed (see $out/identify.log):" "$out/identify.log"
 sed -e 's/^/   /' "$out/identify.log"
 
+# design_strict SPEC DIR LOG NAME WHERE: design_qfilter --strict on SPEC into DIR (output in
+# LOG). Status 0: certified; 2: the designer refused (DIR removed, "refused WHERE: <its last
+# line>" printed); any other status of the designer ends the script with its log (fail).
+design_strict() {
+  local rc=0
+  "$here/ros_run.sh" dob_tools design_qfilter "$1" --out-dir "$2" --strict --quiet \
+    > "$3" 2>&1 || rc=$?
+  [ "$rc" = 0 ] && return 0
+  [ "$rc" = 2 ] || fail "design_qfilter failed on the $4 spec (see $3):" "$3"
+  rm -rf "$2" || fail "cannot remove $2"
+  echo "   refused $5: $(tail -n 1 "$3" | cut -c1-240)"
+  return 2
+}
+
 echo "== 4/7 Q-filter design on the identified spec (certificate on the fitted weights)"
 deployed=""
-if "$here/ros_run.sh" dob_tools design_qfilter "$identified/identified_design.yaml" \
-    --out-dir "$design" --strict --quiet > "$out/design.log" 2>&1; then
+if design_strict "$identified/identified_design.yaml" "$design" "$out/design.log" \
+    identified "at the gains of the runs"; then
   deployed="$design"
   echo "   certified at the gains of the runs: $design/certificate.txt"
-else
-  rc=$?
-  [ "$rc" = 2 ] || fail "design_qfilter failed on the identified spec (see $out/design.log):" \
-    "$out/design.log"
-  rm -rf "$design"
-  echo "   refused at the gains of the runs: $(tail -n 1 "$out/design.log" | cut -c1-240)"
-  if [ -f "$identified/identified_design_scaled.yaml" ]; then
-    if "$here/ros_run.sh" dob_tools design_qfilter "$identified/identified_design_scaled.yaml" \
-        --out-dir "$scaled" --strict --quiet > "$out/design_scaled.log" 2>&1; then
-      deployed="$scaled"
-      echo "   certified at scaled PD gains (labelled 'scaled gains'): $scaled/certificate.txt"
-    else
-      rc=$?
-      [ "$rc" = 2 ] || fail "design_qfilter failed on the scaled spec (see $out/design_scaled.log):" \
-        "$out/design_scaled.log"
-      rm -rf "$scaled"
-      echo "   refused at the scaled gains too: $(tail -n 1 "$out/design_scaled.log" | cut -c1-240)"
-    fi
-  else
-    echo "   no PD gain scale of [$scales] certifies (identification.json: study.certify_search)"
+elif [ -f "$identified/identified_design_scaled.yaml" ]; then
+  if design_strict "$identified/identified_design_scaled.yaml" "$scaled" \
+      "$out/design_scaled.log" scaled "at the scaled gains too"; then
+    deployed="$scaled"
+    echo "   certified at scaled PD gains (labelled 'scaled gains'): $scaled/certificate.txt"
   fi
+else
+  echo "   no PD gain scale of [$scales] certifies (identification.json: study.certify_search)"
 fi
 
 echo "== 5/7 deploy the data-driven profile"
