@@ -7,7 +7,7 @@ import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from ros_harness import domain_id, next_domain, NodeProcess  # noqa: E402
+from ros_harness import closed_after, domain_id, next_domain, NodeProcess  # noqa: E402
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_LOCALHOST_ONLY', None)
@@ -53,11 +53,4 @@ def rig(rclpy_context):
     rig made in the test is closed (its process stopped by PID) when the test ends.
     """
     from helpers.controller_rig import Rig
-    made = []
-
-    def make(**kwargs):
-        made.append(Rig(rclpy_context, **kwargs))
-        return made[-1]
-    yield make
-    for r in made:
-        r.close()
+    yield from closed_after(lambda **kwargs: Rig(rclpy_context, **kwargs))

@@ -13,8 +13,8 @@ import sys
 import tempfile
 import time
 
-__all__ = ['WORKSPACE', 'domain_id', 'next_domain', 'ros_env', 'NodeProcess', 'installed_executable',
-           'wait_for']
+__all__ = ['WORKSPACE', 'domain_id', 'next_domain', 'ros_env', 'NodeProcess',
+           'installed_executable', 'wait_for', 'closed_after']
 
 WORKSPACE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -73,6 +73,22 @@ def wait_for(predicate, timeout, period=0.02):
         time.sleep(period)
         value = predicate()
     return value
+
+
+def closed_after(factory):
+    """Yield a maker ``make(**kwargs) -> factory(**kwargs)``; then close all it made.
+
+    The body of a fixture that hands a test as many rigs as it asks for: ``yield from
+    closed_after(lambda **kw: Rig(context, **kw))``.
+    """
+    made = []
+
+    def make(**kwargs):
+        made.append(factory(**kwargs))
+        return made[-1]
+    yield make
+    for obj in made:
+        obj.close()
 
 
 class NodeProcess:

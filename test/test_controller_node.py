@@ -14,7 +14,7 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from ros_harness import installed_executable, NodeProcess, WORKSPACE
+from ros_harness import closed_after, installed_executable, NodeProcess, WORKSPACE
 
 QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 PAPER_PARAMS = os.path.join(WORKSPACE, 'src', 'dob_controller', 'config', 'paper_dob.yaml')
@@ -73,14 +73,7 @@ class Loop:
 
 @pytest.fixture
 def loop_factory(rclpy_context):
-    loops = []
-
-    def make(**kwargs):
-        loops.append(Loop(rclpy_context, **kwargs))
-        return loops[-1]
-    yield make
-    for lp in loops:
-        lp.close()
+    yield from closed_after(lambda **kwargs: Loop(rclpy_context, **kwargs))
 
 
 def test_tracks_fig9_reference_and_swaps_bumplessly(loop_factory):
