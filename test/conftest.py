@@ -7,7 +7,7 @@ import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from ros_harness import domain_id, next_domain, NodeProcess  # noqa: E402
+from ros_harness import closed_after, domain_id, next_domain, NodeProcess  # noqa: E402
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_LOCALHOST_ONLY', None)
@@ -43,3 +43,14 @@ def rclpy_context():
     rclpy.init(context=ctx, domain_id=domain_id())
     yield ctx
     rclpy.try_shutdown(context=ctx)
+
+
+@pytest.fixture
+def rig(rclpy_context):
+    """Return a maker of controller rigs (:class:`helpers.controller_rig.Rig`), closed after.
+
+    ``rig(**kwargs)`` starts a controller process with ``Rig(rclpy_context, **kwargs)``; every
+    rig made in the test is closed (its process stopped by PID) when the test ends.
+    """
+    from helpers.controller_rig import Rig
+    yield from closed_after(lambda **kwargs: Rig(rclpy_context, **kwargs))
