@@ -275,6 +275,8 @@ def test_future_stamp_burst_does_not_latch(rig):
       'joint1.q_den:=[1.0, 1.0e9]'], 'faster than the control rate'),
     (['-p', 'joints:=[joint1, joint1]'], 'unique'),
     (['-p', 'active_profile:=nonexistent'], 'not in profiles'),
+    (['-p', 'realtime_priority:=100'], 'realtime_priority'),
+    (['-p', 'realtime_priority:=-1'], 'realtime_priority'),
 ])
 def test_startup_refusals_are_one_clear_error(args, words):
     TALLY['tried'] += 1
