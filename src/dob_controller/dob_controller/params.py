@@ -26,7 +26,7 @@ from dob_controller.reference import JointReference, Reference, REFERENCE_TYPES
 from dob_controller.reference import validate_reference
 
 __all__ = [
-    'BOOL', 'DOUBLE', 'STRING', 'STRING_ARRAY', 'DOUBLE_ARRAY', 'Spec', 'SCHEMA',
+    'BOOL', 'DOUBLE', 'INTEGER', 'STRING', 'STRING_ARRAY', 'DOUBLE_ARRAY', 'Spec', 'SCHEMA',
     'PROFILE_SCHEMA', 'expand_schema', 'defaults', 'schema_markdown', 'validate_joints',
     'validate_types', 'validate_joint', 'validate_profile', 'validate_params', 'filter_stems',
     'MAX_FILTER_ORDER', 'COEFF_LIMIT', 'POLE_FRACTION', 'STATE_POSITION_LIMIT',
@@ -40,7 +40,7 @@ INTEGER = common.INTEGER
 STRING_ARRAY, DOUBLE_ARRAY = common.STRING_ARRAY, common.DOUBLE_ARRAY
 #: One parameter row (:class:`dob_common.params.Spec`: name, type, default, description,
 #: read_only, lo, hi); ``default=None``: the value must come from a params file. Ranges are
-#: inclusive and only on scalar doubles (the descriptor's ``floating_point_range``).
+#: inclusive and only on scalars (the descriptor's ``floating_point_range``/``integer_range``).
 Spec = common.Spec
 
 _JOINT_NAME = re.compile(r'^[A-Za-z_][A-Za-z0-9_]*$')

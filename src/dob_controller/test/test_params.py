@@ -11,7 +11,7 @@ import yaml
 from dob_controller.dob import ControlLaw
 from dob_controller.params import (apply_params, complete_request, control_law_from_params,
                                    DOUBLE, DOUBLE_ARRAY, expand_schema, filters_from_params,
-                                   SCHEMA, schema_markdown, validate_params)
+                                   INTEGER, SCHEMA, schema_markdown, validate_params)
 
 PKG = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 YAML_PATH = os.path.join(PKG, 'config', 'paper_dob.yaml')
@@ -57,13 +57,13 @@ class TestSchema:
     def test_structure_is_read_only_and_gains_live(self):
         ro = {s.name for s in expand_schema(['a'], ['p']) if s.read_only}
         assert ro == {'joints', 'rate_hz', 'profiles', 'a.torque_limit', 'a.disturbance_limit',
-                      'start_from_measured_torque'}
+                      'start_from_measured_torque', 'realtime_priority'}
 
-    def test_ranges_only_on_scalar_doubles(self):
+    def test_ranges_only_on_scalars(self):
         for s in SCHEMA:
             if s.lo is not None:
-                assert s.type == DOUBLE and s.lo <= (s.default if s.default is not None
-                                                     else s.lo) <= s.hi
+                assert s.type in (DOUBLE, INTEGER) and s.lo <= (
+                    s.default if s.default is not None else s.lo) <= s.hi
             if s.type == DOUBLE_ARRAY:
                 assert s.lo is None and s.default is None
 
