@@ -39,10 +39,8 @@ echo "== 1/7 set-up"
 # shellcheck source=lib/ros_env.sh
 . "$here/lib/ros_env.sh"
 dob_activate
-share=$(python -c 'from ament_index_python.packages import get_package_share_directory as g
-print(g("dob_tools"))')
-ctrl_share=$(python -c 'from ament_index_python.packages import get_package_share_directory as g
-print(g("dob_controller"))')
+share=$(dob_share dob_tools)
+ctrl_share=$(dob_share dob_controller)
 id_file="$share/config/experiments/identification.yaml"
 runs_file="$share/config/experiments/data_driven.yaml"
 params="$ctrl_share/config/paper_dob.yaml"

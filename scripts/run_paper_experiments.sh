@@ -31,8 +31,7 @@ echo "== 1/5 set-up"
 # shellcheck source=lib/ros_env.sh
 . "$here/lib/ros_env.sh"
 dob_activate
-share=$(python -c 'from ament_index_python.packages import get_package_share_directory as g
-print(g("dob_tools"))')
+share=$(dob_share dob_tools)
 spec="$share/config/design/paper_design.yaml"
 experiments="$share/config/experiments/paper.yaml"
 design="$out/design"

@@ -5,6 +5,7 @@
 #                      "sourced <why>" | "system <setup.bash> <why>" | "wheels <why>"
 #   dob_activate       put the chosen ROS, the project venv and the built workspace on the
 #                      environment of the calling shell (after scripts/setup_env.sh has run)
+#   dob_share PKG      print the installed share directory of package PKG (after dob_activate)
 #   dob_ros_isolation  LOCALHOST discovery and a ROS_DOMAIN_ID of this process unless one is
 #                      set: for tests and benchmarks only (run_tests.sh); the experiment runner
 #                      sets its own per run. dob_activate leaves both variables as they are, so
@@ -46,6 +47,15 @@ dob_ros_isolation() {
     # a domain per test run (1..100) so concurrent test runs on one machine do not see each other
     export ROS_DOMAIN_ID=$(( ($$ % 100) + 1 ))
   fi
+}
+
+dob_share() {
+  python -c 'import sys
+from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
+try:
+    print(get_package_share_directory(sys.argv[1]))
+except PackageNotFoundError as err:
+    sys.exit(f"error: {err} (is the workspace built? scripts/setup_env.sh)")' "$1"
 }
 
 _dob_source() {

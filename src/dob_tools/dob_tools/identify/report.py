@@ -113,6 +113,16 @@ def _label(cond, c):
     return f"{cond['payload']:g} kg, q2 = {cond['posture'][-1]:.2f}"
 
 
+def _save(fig, out, name):
+    """Lay out, write ``out/name`` (PNG, 110 dpi) and close ``fig``; return the path."""
+    import matplotlib.pyplot as plt     # imported by _plots, after choosing the Agg backend
+    fig.tight_layout()
+    path = os.path.join(out, name)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _plots(out, record, idents, conds, filters):
     import matplotlib
     matplotlib.use('Agg')
@@ -141,10 +151,7 @@ def _plots(out, record, idents, conds, filters):
         ax[1, i].set_ylabel('phase [deg]')
         ax[1, i].set_xlabel('w [rad/s]')
         ax[0, i].legend(fontsize=6)
-    fig.tight_layout()
-    paths['bode'] = os.path.join(out, 'bode.png')
-    fig.savefig(paths['bode'], dpi=110)
-    plt.close(fig)
+    paths['bode'] = _save(fig, out, 'bode.png')
 
     fig, ax = plt.subplots(1, n, figsize=(6 * n, 4.5), squeeze=False)
     for i, jr in enumerate(record['joints']):
@@ -161,10 +168,7 @@ def _plots(out, record, idents, conds, filters):
                            f"B_n = {jr['B_n']:.1f}, gravity stiffness out)")
         ax[0, i].set_xlabel('w [rad/s]')
         ax[0, i].legend(fontsize=6)
-    fig.tight_layout()
-    paths['delta'] = os.path.join(out, 'delta.png')
-    fig.savefig(paths['delta'], dpi=110)
-    plt.close(fig)
+    paths['delta'] = _save(fig, out, 'delta.png')
 
     fig, ax = plt.subplots(1, n, figsize=(6 * n, 4.5), squeeze=False)
     wd = np.geomspace(1e-2, 1e3, 1500)
@@ -178,10 +182,7 @@ def _plots(out, record, idents, conds, filters):
         ax[0, i].set_xlabel('w [rad/s]')
         ax[0, i].set_ylim(1e-6, 3)
         ax[0, i].legend(fontsize=6)
-    fig.tight_layout()
-    paths['filters'] = os.path.join(out, 'filters.png')
-    fig.savefig(paths['filters'], dpi=110)
-    plt.close(fig)
+    paths['filters'] = _save(fig, out, 'filters.png')
     return paths
 
 
