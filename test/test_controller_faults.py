@@ -68,6 +68,9 @@ BAD_REQUESTS = [
     ('undeclared parameter, SetParameters', [P('bogus', 1.0)], False, 'bogus'),
     ('read-only rate_hz', [P('rate_hz', 100.0)], True, 'read-only'),
     ('read-only torque_limit', [P('joint1.torque_limit', 1.0)], False, 'read-only'),
+    ('read-only realtime_priority', [P('realtime_priority', 50)], False, 'read-only'),
+    ('string realtime_priority (read-only is checked first)', [P('realtime_priority', 'high')],
+     True, 'read-only'),
     ('unknown profile', [P('active_profile', 'nonexistent')], True, 'not in profiles'),
     ('integer active_profile', [P('active_profile', 5)], True, 'type'),
     ('string dob_enabled', [P('dob_enabled', 'yes')], True, 'type'),
@@ -277,6 +280,9 @@ def test_future_stamp_burst_does_not_latch(rig):
     (['-p', 'active_profile:=nonexistent'], 'not in profiles'),
     (['-p', 'realtime_priority:=100'], 'realtime_priority'),
     (['-p', 'realtime_priority:=-1'], 'realtime_priority'),
+    (['-p', 'realtime_priority:=high'], 'realtime_priority'),
+    (['-p', 'realtime_priority:=2.5'], 'realtime_priority'),
+    (['-p', 'realtime_priority:=.nan'], 'realtime_priority'),
 ])
 def test_startup_refusals_are_one_clear_error(args, words):
     TALLY['tried'] += 1
