@@ -14,11 +14,30 @@ mappings into the dotted names of the parameters. Any problem is a :class:`Param
 one line naming the file and the reason.
 """
 
+import re
+
 import yaml
 
 __all__ = ['ParamFileError', 'flatten', 'node_sections', 'read_parameters']
 
 WILDCARD = '/**'
+
+
+class _Loader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that reads numbers as rcl's parameter parser does.
+
+    PyYAML follows YAML 1.1, where ``1e3`` and ``1.0e300`` (no dot, or no exponent sign) are
+    strings; rcl (``strtod``) reads them as doubles, so a file that a node loads fine would
+    otherwise send a string to it.
+    """
+
+
+_Loader.add_implicit_resolver('tag:yaml.org,2002:float', re.compile(r"""^(?:
+     [-+]?[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    |[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
+    |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+    |[-+]?\.(?:inf|Inf|INF)
+    |\.(?:nan|NaN|NAN))$""", re.X), list('-+0123456789.'))
 
 
 class ParamFileError(ValueError):
@@ -59,7 +78,7 @@ def node_sections(path, node):
     """
     try:
         with open(path, encoding='utf-8') as f:
-            doc = yaml.safe_load(f)
+            doc = yaml.load(f, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
     except OSError as err:
         raise ParamFileError(f'{path}: cannot read: {err.strerror or err}') from None
     except UnicodeDecodeError:
