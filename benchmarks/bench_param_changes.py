@@ -18,7 +18,15 @@ p99 per kind of window; the simulator's command timeouts (zero-torque episodes: 
 command`` warnings) during each kind; the swaps accepted. Targets: 0 command timeouts with
 swaps, p99 with swaps at most 1.2 x p99 without.
 
-Run with the workspace sourced: ``python benchmarks/bench_param_changes.py [--rounds 3]``.
+The recorder is the instrument: on the default scheduler its receive thread waits behind the
+other processes when the swaps load the cores, and the timestamps it takes then say as much
+about the recorder as about the controller. ``--recorder-priority 40`` puts it on SCHED_FIFO
+below a ``--realtime-priority 50`` controller (it never delays the controller, nothing else
+delays it). The controller's rclpy (Jazzy's EventsExecutor) gives callbacks no message info,
+so the controller cannot time the states itself.
+
+Run with the workspace sourced: ``python benchmarks/bench_param_changes.py [--rounds 3]
+[--realtime-priority 50 --recorder-priority 40] [--parameter-services thread]``.
 """
 
 import argparse
@@ -140,24 +148,41 @@ def main():
     ap.add_argument('--rate', type=float, default=1000.0, help='[Hz]')
     ap.add_argument('--realtime-priority', type=int, default=0,
                     help="the controller's realtime_priority parameter (0: default scheduler)")
+    ap.add_argument('--parameter-services', choices=('process', 'thread'), default='process',
+                    help="the controller's parameter_services parameter")
+    ap.add_argument('--recorder-priority', type=int, default=0,
+                    help='SCHED_FIFO priority of the recorder, the instrument (0: default '
+                    'scheduler); above the controller it timestamps each message as it '
+                    'arrives, whatever else loads the cores')
     ap.add_argument('--swapper', type=int, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.swapper is not None:
         return swapper(args.swapper, args.window)
     next_domain()
+    recorder = (f'SCHED_FIFO {args.recorder_priority}' if args.recorder_priority
+                else 'default scheduler')
     print(f'parameter-change benchmark: {args.rate:g} Hz real time, {args.rounds} x '
           f'({args.swaps} swaps in {args.window:g} s | quiet {args.window:g} s), recorder '
           f'running, ROS_DOMAIN_ID={domain_id()}, '
           f'executor {os.environ.get("DOB_EXECUTOR", "events")}, controller realtime_priority '
-          f'{args.realtime_priority}')
+          f'{args.realtime_priority}, parameter_services {args.parameter_services}, recorder '
+          f'{recorder}')
     bag_dir = tempfile.mkdtemp(prefix='dob-bench-param-')
     bag = os.path.join(bag_dir, 'bag')
     rec = NodeProcess([installed_executable('dob_tools', 'recorder_node'), '--ros-args',
                        '-p', f'output:={bag}'], 'bench_recorder')
     ctl = NodeProcess([installed_executable('dob_controller', 'controller_node'),
                        '--ros-args', '--params-file', PARAMS, '-p', f'rate_hz:={args.rate}',
-                       '-p', f'realtime_priority:={args.realtime_priority}'],
+                       '-p', f'realtime_priority:={args.realtime_priority}',
+                       '-p', f'parameter_services:={args.parameter_services}'],
                       'bench_controller')
+    if args.recorder_priority:
+        try:
+            for tid in os.listdir(f'/proc/{rec.pid}/task'):
+                os.sched_setscheduler(int(tid), os.SCHED_FIFO,
+                                      os.sched_param(args.recorder_priority))
+        except OSError as err:
+            raise SystemExit(f'bench_param_changes: --recorder-priority refused: {err}')
     time.sleep(2.0)
     sim = NodeProcess([installed_executable('flexible_arm_sim', 'sim_node'), '--ros-args',
                        '-p', 'timing_mode:=realtime', '-p', f'rate_hz:={args.rate}'],

@@ -71,6 +71,7 @@ BAD_REQUESTS = [
     ('read-only realtime_priority', [P('realtime_priority', 50)], False, 'read-only'),
     ('string realtime_priority (read-only is checked first)', [P('realtime_priority', 'high')],
      True, 'read-only'),
+    ('read-only parameter_services', [P('parameter_services', 'thread')], False, 'read-only'),
     ('unknown profile', [P('active_profile', 'nonexistent')], True, 'not in profiles'),
     ('integer active_profile', [P('active_profile', 5)], True, 'type'),
     ('string dob_enabled', [P('dob_enabled', 'yes')], True, 'type'),
@@ -283,6 +284,8 @@ def test_future_stamp_burst_does_not_latch(rig):
     (['-p', 'realtime_priority:=high'], 'realtime_priority'),
     (['-p', 'realtime_priority:=2.5'], 'realtime_priority'),
     (['-p', 'realtime_priority:=.nan'], 'realtime_priority'),
+    (['-p', 'parameter_services:=fork'], 'parameter_services'),
+    (['-p', 'parameter_services:=1'], 'parameter_services'),
 ])
 def test_startup_refusals_are_one_clear_error(args, words):
     TALLY['tried'] += 1

@@ -17,6 +17,7 @@ import pytest
 from rclpy.parameter import Parameter
 
 from helpers.controller_rig import controller_argv, PAPER_PARAMS
+from helpers.proc_tree import parameter_process
 from ros_harness import NodeProcess
 
 pytestmark = pytest.mark.skipif(not hasattr(os, 'sched_setscheduler'),
@@ -48,9 +49,13 @@ def test_realtime_priority_puts_the_loop_on_fifo_and_the_services_one_below(rig)
     assert policies[r.ctl.pid] == (os.SCHED_FIFO, PRIORITY), policies     # the control thread
     assert all(p == os.SCHED_FIFO for p, _ in policies.values()), policies
     below = [t for t, (_, prio) in policies.items() if prio == PRIORITY - 1]
-    assert len(below) == 1, policies                   # the parameter services, one below
+    assert len(below) == 1, policies        # the thread taking accepted changes, one below
     assert sorted({prio for _, prio in policies.values()}) == [PRIORITY - 1, PRIORITY]
-    # the services still answer from their thread: a swap is accepted and goes live
+    # the parameter process stays on the default scheduler: its work never preempts the loop
+    child = parameter_process(r.ctl.pid)
+    assert len(child) == 1 and all(p == os.SCHED_OTHER for p, _ in
+                                   thread_policies(child[0]).values()), child
+    # the services still answer: a swap is accepted and goes live
     res = r.set_atomically([Parameter('active_profile', value='binomial')])
     assert res.successful, res.reason
     assert r.last_state().active_profile == 'binomial'

@@ -22,6 +22,7 @@ DESIGN_SPEC = os.path.join(WORKSPACE, 'src', 'dob_tools', 'config', 'design',
                            'paper_design.yaml')
 NODE = '/dob_controller'
 READ_ONLY = {'joints', 'profiles', 'rate_hz', 'start_from_measured_torque', 'realtime_priority',
+             'parameter_services',
              'start_type_description_service',
              'joint1.torque_limit', 'joint2.torque_limit', 'joint1.disturbance_limit',
              'joint2.disturbance_limit'}

@@ -12,8 +12,9 @@ as soon as they are runnable, as ros2_control's ``thread_priority`` does for its
 inherit its policy); those named in ``below`` (a parameter-service thread) get one priority
 less: the loop's threads preempt them, but no ordinary process does - on the default scheduler
 such a thread was preempted while it held the GIL, and the control thread waited for it (p99
-with 100 swaps a second 2.0-2.8 ms, against 1.4-1.7 ms one below). Linux only; needs an rtprio
-limit (``ulimit -r``, ``/etc/security/limits.conf``) or ``CAP_SYS_NICE``. No rclpy here.
+with 100 swaps a second 2.0-2.8 ms, against 1.4-1.7 ms one below; the controller's is the
+thread that takes what its parameter process accepted). Linux only; needs an rtprio limit
+(``ulimit -r``, ``/etc/security/limits.conf``) or ``CAP_SYS_NICE``. No rclpy here.
 """
 
 import os

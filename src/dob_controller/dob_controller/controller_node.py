@@ -18,6 +18,9 @@ filter ``<joint>.q_num/q_den``, profiles ``profile.<name>.<joint>.q_*``, ``activ
 ``dob_enabled``, limits, reference) plus ``state_timeout``. Every change through the parameter
 services is completed (a profile switch pulls in its filters), validated as a whole and either
 applied atomically - filters swapped bumplessly at the next cycle - or refused with the reasons.
+The services are answered by a child process (:mod:`dob_controller.param_process`) that runs
+this class's callbacks on a mirror of the parameters and hands the controller the ready
+update: no request shares the interpreter with the loop.
 """
 
 import time
@@ -36,7 +39,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from dob_controller import params as P
-from dob_controller.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY, prepare
+from dob_controller.dob import adopt, CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY, prepare
+from dob_controller.param_process import ParameterProcess
 from dob_controller.param_server import ParameterServer
 from dob_controller.qfilter import filter_structure, QFilter
 
@@ -74,13 +78,29 @@ class _Update(typing.NamedTuple):
 
 
 class ControllerNode(Node):
-    """The DOB controller node; topics and parameters in the module docstring."""
+    """The DOB controller node; topics and parameters in the module docstring.
 
-    def __init__(self, **kwargs):
-        # the parameter services run off the control thread (param_server.py) unless the
-        # caller asks for rclpy's own, answered by the node's executor
+    The parameter ``parameter_services`` says who answers the node's parameter services:
+    ``process`` a process of its own (:mod:`dob_controller.param_process`: no request shares
+    the interpreter with the loop), ``thread`` a thread of this process
+    (:mod:`dob_controller.param_server`); ``start_parameter_services=True`` gives rclpy's
+    own, answered by the node's executor.
+
+    Parameters
+    ----------
+    node_name : str
+        The node's name (the parameter process's mirror has its own).
+    kwargs
+        Passed to :class:`rclpy.node.Node`.
+    """
+
+    #: False in the parameter process's mirror: parameters only, no topics, no loop
+    _RUNS_LOOP = True
+
+    def __init__(self, node_name='dob_controller', **kwargs):
         own_services = not kwargs.setdefault('start_parameter_services', False)
-        super().__init__('dob_controller', **kwargs)
+        super().__init__(node_name, **kwargs)
+        self._node_ready()
         self._server = None
         head = {s.name: s for s in P.SCHEMA if s.name in ('joints', 'profiles')}
         for name in ('joints', 'profiles'):
@@ -129,9 +149,17 @@ class ControllerNode(Node):
         self._dirty = False
         self._asked_active = None
         self._profile_log = [-float('inf'), 0]  # last 'filters now' line [s steady], unsaid
-        self.add_pre_set_parameters_callback(self.on_pre_set)
-        self.add_on_set_parameters_callback(self.on_set)
-        self.add_post_set_parameters_callback(self.on_post_set)
+        delegated = own_services and values['parameter_services'] == 'process' and \
+            self._RUNS_LOOP
+        if not delegated:     # served here: this node validates and applies every request
+            self.add_pre_set_parameters_callback(self.on_pre_set)
+            self.add_on_set_parameters_callback(self.on_set)
+            self.add_post_set_parameters_callback(self.on_post_set)
+        if not self._RUNS_LOOP:
+            return
+        if delegated:
+            # before the topics: once a peer sees them, the services are offered too
+            self._server = ParameterProcess(self, self._take_update)
 
         self.needs_motor = 'motor' in (CHOSEN_PD_VELOCITY, CHOSEN_DOB_VELOCITY)
         self.pub_cmd = self.create_publisher(JointState, 'effort_command', _QOS_PUB)
@@ -167,7 +195,8 @@ class ControllerNode(Node):
         structures = ', '.join(
             f'{j}: (n,k,q)={filter_structure(values[j + ".q_num"], values[j + ".q_den"])}'
             for j in self.joints)
-        self._server = ParameterServer(self) if own_services else None
+        if own_services and not delegated:
+            self._server = ParameterServer(self)
         self.get_logger().info(
             f'PD + DOB on {n} joints {self.joints}, active profile {self.active_name!r}, '
             f'filters {structures}')
@@ -325,17 +354,40 @@ class ControllerNode(Node):
                     staged.append(stem)
         j_n = P._joint_array(values, 'nominal_inertia')
         b_n = P._joint_array(values, 'nominal_damping')
-        prepare(filters, j_n, b_n, self.dt)
+        plan = prepare(filters, j_n, b_n, self.dt)
         active = values.get('active_profile') or 'custom'
         if staged:
             self.get_logger().warning(f'filters staged (incomplete, not live): {staged}')
         before = self._pending.active if self._pending is not None else self.active_name
         if active != before:
             self._log_profile(active)
-        self._pending = _Update(P._joint_array(values, 'kp'), P._joint_array(values, 'kd'),
+        self._hand_over(_Update(P._joint_array(values, 'kp'), P._joint_array(values, 'kd'),
                                 P.reference_from_params(values), tuple(filters), j_n, b_n,
                                 bool(values['dob_enabled']), active, staged,
-                                P.excitation_from_params(values))
+                                P.excitation_from_params(values)), plan)
+
+    def _node_ready(self):
+        """Run right after ``Node.__init__``, before any declaration (a hook of the mirror)."""
+
+    def _hand_over(self, update, plan):
+        """Hand an accepted :class:`_Update` to the cycle (taken at the next cycle)."""
+        self._pending = update
+
+    def _take_update(self, update, plan, state_timeout, reference_timeout, forwarded):
+        """Take an update the parameter process accepted (its receiving thread).
+
+        ``plan``: the discretised bank, computed there (:func:`dob_controller.dob.adopt`), or
+        None (sent before); ``forwarded``: accepted parameters of rclpy's own
+        (``use_sim_time``), set here too.
+        """
+        if plan is not None:
+            adopt(*plan)
+        self.state_timeout = state_timeout
+        self.state_timeout_ns = int(state_timeout * 1e9)
+        self.reference_timeout = reference_timeout
+        self._pending = update
+        if forwarded:
+            self.set_parameters(forwarded)
 
     def _log_profile(self, active):
         """Say which profile is live: at most one line a second, with the changes unsaid.

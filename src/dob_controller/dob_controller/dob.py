@@ -14,6 +14,7 @@ All joints run in one block-diagonal state space (one matrix-vector product per 
 
 # dob.py - DobBank (vectorised discrete DOB with bumpless swap) and ControlLaw (PD + DOB).
 
+import collections
 import functools
 import typing
 
@@ -21,7 +22,7 @@ import numpy as np
 
 from dob_controller.qfilter import discretise, QFilter
 
-__all__ = ['DobBank', 'ControlLaw', 'Diagnostics', 'pd_torque', 'prepare',
+__all__ = ['DobBank', 'ControlLaw', 'Diagnostics', 'adopt', 'pd_torque', 'prepare',
            'VELOCITY_SOURCES', 'CHOSEN_PD_VELOCITY', 'CHOSEN_DOB_VELOCITY']
 
 #: Velocity signals the simulator publishes: link ``qd`` and motor ``qd_M``.
@@ -55,9 +56,8 @@ def _discrete_block(f, dt, j_n, b_n, method):
     return blocks
 
 
-@functools.lru_cache(maxsize=64)
-def _plan(filters, j_n, b_n, dt, method):
-    """Return ``(blocks, slices, M, ns, steady)`` of a bank (cached, read-only arrays).
+def _make_plan(filters, j_n, b_n, dt, method):
+    """Return ``(blocks, slices, M, ns, steady)`` of a bank (read-only arrays).
 
     ``steady[i] = (K, C, D, C.C)`` with ``K = (I - A)^-1 B``: the steady state of joint ``i``
     for a constant input ``u`` is ``K u`` (used by :meth:`DobBank.initialise`, so that a swap
@@ -90,16 +90,43 @@ def _plan(filters, j_n, b_n, dt, method):
     return blocks, slices, M, ns, steady
 
 
+_PLANS = collections.OrderedDict()     # (filters, j_n, b_n, dt, method) -> plan, oldest out
+_PLANS_KEPT = 64
+
+
+def _plan(filters, j_n, b_n, dt, method):
+    """Return the plan of a bank (:func:`_make_plan`), cached: a swap back costs no c2d."""
+    key = (filters, j_n, b_n, dt, method)
+    plan = _PLANS.get(key)
+    if plan is None:
+        plan = _make_plan(filters, j_n, b_n, dt, method)
+        adopt(key, plan)
+    return plan
+
+
+def adopt(key, plan):
+    """Put a plan computed elsewhere (:func:`prepare` in another process) in the cache.
+
+    The next swap to those filters then only assembles matrices.
+    """
+    _PLANS[key] = plan
+    _PLANS.move_to_end(key)
+    while len(_PLANS) > _PLANS_KEPT:
+        _PLANS.popitem(last=False)
+
+
 def prepare(filters, j_n, b_n, dt, method='tustin'):
     """Discretise ``filters`` ahead of a swap (fills the cache the next swap reads).
 
-    Called off the control path (parameter thread) so that the swap at the next tick only
-    assembles matrices.
+    Called off the control path (the parameter services) so that the swap at the next tick
+    only assembles matrices. Returns ``(key, plan)``, for :func:`adopt` in the process that
+    runs the loop when the parameters are served by another one.
     """
     filters = tuple(_as_filter(f) for f in filters)
     n = len(filters)
-    _plan(filters, tuple(float(v) for v in np.broadcast_to(j_n, n)),
-          tuple(float(v) for v in np.broadcast_to(b_n, n)), float(dt), method)
+    key = (filters, tuple(float(v) for v in np.broadcast_to(j_n, n)),
+           tuple(float(v) for v in np.broadcast_to(b_n, n)), float(dt), method)
+    return key, _plan(*key)
 
 
 def _as_filter(f):

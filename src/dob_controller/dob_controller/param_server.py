@@ -1,6 +1,10 @@
 # dob_controller/param_server.py - the node's parameter services, served off the control thread
 """The six parameter services of a node, answered by a thread of their own.
 
+The controller's parameter process (:mod:`dob_controller.param_process`) serves them with this
+class in the controller's name; ``ControllerNode(parameter_services='thread')`` serves them
+from a thread of the controller's own process.
+
 rclpy's :class:`rclpy.parameter_service.ParameterService` answers the parameter services in the
 node's executor, i.e. in the thread that also answers the joint states: every request (and
 its validation: discretisation, eigenvalues) then delays a control cycle. This module serves
@@ -43,15 +47,21 @@ class ParameterServer:
     node : rclpy.node.Node
         Created with ``start_parameter_services=False``. It may define ``begin_request()``
         and ``end_request()``, called around every set request.
+    base : str, optional
+        Fully qualified name the services are named after (default ``node``'s).
+    host : rclpy.node.Node, optional
+        Node that offers the services and is spun by the thread (default: a hidden helper
+        node; ``node`` itself where nothing else spins it, as in the parameter process).
     """
 
-    def __init__(self, node):
+    def __init__(self, node, base=None, host=None):
         self._node = node
-        base = node.get_fully_qualified_name()
-        self._helper = Node(f'_{node.get_name()}_parameter_services',
-                            namespace=node.get_namespace(), context=node.context,
-                            use_global_arguments=False,
-                            start_parameter_services=False, enable_rosout=False)
+        base = base or node.get_fully_qualified_name()
+        self._own_helper = host is None
+        self._helper = host or Node(f'_{node.get_name()}_parameter_services',
+                                    namespace=node.get_namespace(), context=node.context,
+                                    use_global_arguments=False,
+                                    start_parameter_services=False, enable_rosout=False)
         for srv, name, cb in (
                 (DescribeParameters, 'describe_parameters', self._describe),
                 (GetParameters, 'get_parameters', self._get),
@@ -88,7 +98,8 @@ class ParameterServer:
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(timeout=2.0)
         self._executor.shutdown(timeout_sec=1.0)
-        self._helper.destroy_node()
+        if self._own_helper:
+            self._helper.destroy_node()
 
     # ---- rclpy 7 parameter_service.py semantics ----------------------------------------------
     def _describe(self, request, response):

@@ -89,10 +89,15 @@ SCHEMA = (
     Spec('reference_timeout', DOUBLE, 0.5, 'the ~/reference topic overrides the parameter '
          'reference for this long after each message [s]', lo=1.0e-3, hi=3600.0),
     Spec('realtime_priority', INTEGER, 0, 'SCHED_FIFO priority 1..99 of the control thread '
-         'and of the middleware threads that deliver its messages (the parameter services '
-         'one below); 0: the default scheduler. Needs an rtprio limit (ulimit -r) or '
+         'and of the middleware threads that deliver its messages (the thread that takes '
+         'accepted parameter changes one below; the parameter process stays on the default '
+         'scheduler); 0: the default scheduler. Needs an rtprio limit (ulimit -r) or '
          'CAP_SYS_NICE: refused by the system, the node says so and runs on the default '
          'scheduler', read_only=True, lo=0, hi=99),
+    Spec('parameter_services', STRING, 'process', 'who answers the parameter services: '
+         'process, a child process that validates every request and hands the controller the '
+         'ready change (no request shares the interpreter with the loop; about 80 MB more); '
+         'thread, a thread of the controller', read_only=True, choices=('process', 'thread')),
     Spec('start_from_measured_torque', BOOL, True, 'on the first state (and on resumption) '
          'start each observer at the measured joint torque (JointState effort), as if that '
          'torque had been holding the arm still; false or no effort: start at zero',
