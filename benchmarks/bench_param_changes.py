@@ -203,8 +203,13 @@ def main():
                 timeouts[kind] += sim.log().count(ZERO_TORQUE) - before
                 windows.append((kind, start, end))
                 accepted += ok
-        sim.close()
-        ctl.close()
+        sim.stop()
+        ctl.stop()
+        for proc in (ctl, sim):             # what the nodes said at WARN or above, if anything
+            said = [ln for ln in proc.log().splitlines() if ln.startswith(('[WARN]', '[ERROR]'))]
+            if said:
+                print(f'  {proc.name} said {len(said)} warning/error line(s), the first: '
+                      + ' | '.join(said[:4]))
         if rec.stop() != 0:
             raise RuntimeError('recorder failed:\n' + rec.log())
         states, cmds = bag_receptions(bag)
