@@ -25,8 +25,10 @@ below a ``--realtime-priority 50`` controller (it never delays the controller, n
 delays it). The controller's rclpy (Jazzy's EventsExecutor) gives callbacks no message info,
 so the controller cannot time the states itself.
 
-Run with the workspace sourced: ``python benchmarks/bench_param_changes.py [--rounds 3]
-[--realtime-priority 50 --recorder-priority 40] [--parameter-services thread]``.
+Run with the workspace sourced: ``python benchmarks/bench_param_changes.py [--rounds 15]
+[--realtime-priority 50 --recorder-priority 40] [--parameter-services thread] [--swaps 0]``
+(``--swaps 0``: nothing sent in either kind of window, the ratio this machine's noise gives;
+with 5 windows of each it ranged 0.91-1.29 here, with 15 it was 1.07).
 """
 
 import argparse
@@ -142,7 +144,7 @@ def run_window(count, seconds):
 def main():
     """Run the alternating windows and print the figures."""
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    ap.add_argument('--rounds', type=int, default=3, help='windows of each kind')
+    ap.add_argument('--rounds', type=int, default=15, help='windows of each kind')
     ap.add_argument('--swaps', type=int, default=100, help='swaps per window')
     ap.add_argument('--window', type=float, default=1.0, help='[s]')
     ap.add_argument('--rate', type=float, default=1000.0, help='[Hz]')

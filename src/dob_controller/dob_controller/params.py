@@ -96,7 +96,8 @@ SCHEMA = (
          'scheduler', read_only=True, lo=0, hi=99),
     Spec('parameter_services', STRING, 'process', 'who answers the parameter services: '
          'process, a child process that validates every request and hands the controller the '
-         'ready change (no request shares the interpreter with the loop; about 80 MB more); '
+         'ready change (no request shares the interpreter with the loop; one more process, '
+         'about 140 MB resident); '
          'thread, a thread of the controller', read_only=True, choices=('process', 'thread')),
     Spec('start_from_measured_torque', BOOL, True, 'on the first state (and on resumption) '
          'start each observer at the measured joint torque (JointState effort), as if that '
