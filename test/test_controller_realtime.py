@@ -9,6 +9,7 @@ by dropping CAP_SYS_NICE with ``capsh`` (and the rtprio limit 0) around the cont
 import os
 import resource
 import shutil
+import signal
 import subprocess
 import sys
 
@@ -18,7 +19,7 @@ from rclpy.parameter import Parameter
 
 from helpers.controller_rig import controller_argv, PAPER_PARAMS
 from helpers.proc_tree import parameter_process
-from ros_harness import NodeProcess
+from ros_harness import NodeProcess, wait_for
 
 pytestmark = pytest.mark.skipif(not hasattr(os, 'sched_setscheduler'),
                                 reason='SCHED_FIFO is Linux only')
@@ -59,6 +60,16 @@ def test_realtime_priority_puts_the_loop_on_fifo_and_the_services_one_below(rig)
     res = r.set_atomically([Parameter('active_profile', value='binomial')])
     assert res.successful, res.reason
     assert r.last_state().active_profile == 'binomial'
+    # a replacement child (started from the FIFO thread) is on the default scheduler too, and
+    # that thread is back one below
+    os.kill(child[0], signal.SIGKILL)
+    assert wait_for(lambda: 'offered again' in r.ctl.log(), 60.0), r.ctl.log()
+    again = [k for k in parameter_process(r.ctl.pid) if k != child[0]]
+    assert len(again) == 1 and all(p == os.SCHED_OTHER for p, _ in
+                                   thread_policies(again[0]).values()), again
+    now = thread_policies(r.ctl.pid)
+    assert set(now.values()) == set(policies.values()), now
+    assert [t for t, (_, prio) in now.items() if prio == PRIORITY - 1] == below, now
     assert r.ctl.stop() == 0
 
 

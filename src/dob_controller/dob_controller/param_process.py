@@ -66,6 +66,18 @@ def _parameter_snapshot(node):
     return out
 
 
+def _make_ordinary():
+    """Put the calling thread on SCHED_OTHER; return its ``(policy, param)`` if it was not."""
+    if not hasattr(os, 'sched_getscheduler'):
+        return None
+    policy = os.sched_getscheduler(0)
+    if policy == os.SCHED_OTHER:
+        return None
+    before = (policy, os.sched_getparam(0))
+    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    return before
+
+
 class ParameterProcess:
     """Start and keep the child that serves ``node``'s parameter services.
 
@@ -110,6 +122,9 @@ class ParameterProcess:
         mine, theirs = socket.socketpair()
         env = dict(os.environ)
         env['PYTHONPATH'] = os.pathsep.join(p for p in sys.path if p)
+        # a replacement is started from the SCHED_FIFO thread that takes outcomes: the child
+        # would start on SCHED_FIFO (until it resets itself) - fork it from SCHED_OTHER
+        before = _make_ordinary()
         try:
             self._proc = subprocess.Popen(
                 [sys.executable, '-m', 'dob_controller.param_process', str(theirs.fileno())],
@@ -117,6 +132,8 @@ class ParameterProcess:
                 start_new_session=True)
         finally:
             theirs.close()
+            if before is not None:
+                os.sched_setscheduler(0, *before)
         self._sock = mine
         self._updates.clear()                       # a new child remembers none
         self._conn = Connection(os.dup(mine.fileno()))
