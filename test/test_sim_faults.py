@@ -289,8 +289,9 @@ def test_a_late_answer_is_refused_and_never_applied_later(probe):
     _advance(probe, 3)
     k = ns(probe.joint[-1])
     assert probe.spin_until(lambda: ns(probe.joint[-1]) > k, 10.0)   # advanced by the timeout
-    before = probe.fresh_status()
-    assert before.lockstep_timeouts >= 1
+    # a report that counts the timeout: on a loaded machine the next report taken can be one
+    # published before it (the status queue drains late), so wait for one that says it
+    before = probe.fresh_status(lambda s: s.lockstep_timeouts >= 1, timeout=30.0)
     probe.command(NAMES, [HOLD[0] + 500.0, HOLD[1]], k)              # the late answer
     after = probe.fresh_status(lambda s: s.rejected_stamp > before.rejected_stamp)
     assert after.commands_accepted == before.commands_accepted
@@ -407,8 +408,8 @@ def test_commander_killed_makes_the_simulator_safe_within_its_command_timeout(pr
     last_answered = seq[r][0] - period                     # its effort shows one step later
     held = seq[z][0] - last_answered
     assert timeout * 1e9 < held <= timeout * 1e9 + 2 * period, (held, seq[r - 2:z + 2])
-    s = probe.fresh_status()
-    assert s.command_timeout_active and s.lockstep_timeouts >= 10
+    # (a report that says so: the next one taken may have been published before)
+    probe.fresh_status(lambda s: s.command_timeout_active and s.lockstep_timeouts >= 10, 30.0)
     assert 'zero torque' in sim.log() and sim.alive()
     assert sim.stop() == 0
 
@@ -435,8 +436,7 @@ def test_non_finite_step_keeps_the_last_good_state_goes_safe_and_recovers(probe)
     probe.dist.publish(JointState(name=NAMES, effort=[0.0, 0.0]))
     probe.fresh_status(lambda s: s.disturbances_accepted >= 2)
     _advance(probe, 5)
-    s = probe.fresh_status()
-    assert not s.safe_state
+    probe.fresh_status(lambda s: not s.safe_state, 30.0)     # a report after the recovery
     assert list(probe.motor[-1].effort) == HOLD
     assert all(math.isfinite(v) for v in probe.joint[-1].position)
     assert sim.stop() == 0
