@@ -46,6 +46,7 @@ sys.path.insert(0, os.path.join(HERE, '..', 'test'))
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('DOB_TEST_DOMAIN_ID', str(os.getpid() % 100 + 1))
 
+from dob_common.scheduling import make_realtime  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from ros_harness import domain_id, installed_executable, next_domain, NodeProcess  # noqa: E402
@@ -160,6 +161,9 @@ def main():
     args = ap.parse_args()
     if args.swapper is not None:
         return swapper(args.swapper, args.window)
+    for name in ('realtime_priority', 'recorder_priority'):
+        if not 0 <= getattr(args, name) <= 99:
+            ap.error(f'--{name.replace("_", "-")} must be 0..99 (0: default scheduler)')
     next_domain()
     recorder = (f'SCHED_FIFO {args.recorder_priority}' if args.recorder_priority
                 else 'default scheduler')
@@ -179,12 +183,11 @@ def main():
                        '-p', f'parameter_services:={args.parameter_services}'],
                       'bench_controller')
     if args.recorder_priority:
-        try:
-            for tid in os.listdir(f'/proc/{rec.pid}/task'):
-                os.sched_setscheduler(int(tid), os.SCHED_FIFO,
-                                      os.sched_param(args.recorder_priority))
-        except OSError as err:
-            raise SystemExit(f'bench_param_changes: --recorder-priority refused: {err}')
+        _, why = make_realtime(args.recorder_priority, pid=rec.pid)
+        if why:
+            for proc in (ctl, rec):
+                proc.close()
+            raise SystemExit(f'bench_param_changes: --recorder-priority refused: {why}')
     time.sleep(2.0)
     sim = NodeProcess([installed_executable('flexible_arm_sim', 'sim_node'), '--ros-args',
                        '-p', 'timing_mode:=realtime', '-p', f'rate_hz:={args.rate}'],

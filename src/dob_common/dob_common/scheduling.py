@@ -22,12 +22,12 @@ import os
 __all__ = ['make_realtime', 'thread_policies']
 
 
-def _tids():
-    return sorted(int(t) for t in os.listdir('/proc/self/task'))
+def _tids(pid='self'):
+    return sorted(int(t) for t in os.listdir(f'/proc/{pid}/task'))
 
 
-def make_realtime(priority, below=()):
-    """Set ``SCHED_FIFO`` at ``priority`` on this process's threads, ``below`` one less.
+def make_realtime(priority, below=(), pid='self'):
+    """Set ``SCHED_FIFO`` at ``priority`` on a process's threads, ``below`` one less.
 
     Parameters
     ----------
@@ -35,6 +35,8 @@ def make_realtime(priority, below=()):
         1 (lowest) .. 99 (highest).
     below : iterable of int
         Native thread ids set to ``max(1, priority - 1)``.
+    pid : int or 'self'
+        The process (default this one); threads it creates later inherit their creator's.
 
     Returns
     -------
@@ -48,7 +50,7 @@ def make_realtime(priority, below=()):
         return 0, 'SCHED_FIFO is not available on this system (Linux only)'
     below = set(below)
     done = []
-    for tid in _tids():
+    for tid in _tids(pid):
         prio = max(1, int(priority) - 1) if tid in below else int(priority)
         try:
             before = (os.sched_getscheduler(tid), os.sched_getparam(tid))

@@ -213,11 +213,11 @@ class ControllerNode(Node):
                                       f'{why}; running on the default scheduler')
         else:
             self.get_logger().info(f'realtime: SCHED_FIFO priority {priority} on {count} '
-                                   'threads (control and middleware), the parameter services '
-                                   f'one below ({max(1, priority - 1)})')
+                                   'threads (control and middleware), the thread of parameter '
+                                   f'changes one below ({max(1, priority - 1)})')
 
     def destroy_node(self):
-        """Stop the parameter thread, then destroy the node."""
+        """Stop the parameter services (thread or process), then destroy the node."""
         if self._server is not None:
             self._server.shutdown()
             self._server = None

@@ -22,7 +22,7 @@ a second the controller's p99 state-to-command latency doubled
   sleeps in ``recv`` (its only work per request: unpickling, some tens of microseconds); the
   cycle makes it live at its next boundary, as before.
 
-The child runs on the default scheduler (never the controller's ``realtime_priority``), in a
+The child runs on the default scheduler (forked from ``SCHED_OTHER``), in a
 session of its own (a terminal's Ctrl-C reaches the controller, which then ends it), and ends
 when the controller closes the socket or dies (``PR_SET_PDEATHSIG``). If the child ends
 unexpectedly the controller says so and starts a new one with the parameters then in force.
@@ -122,8 +122,9 @@ class ParameterProcess:
         mine, theirs = socket.socketpair()
         env = dict(os.environ)
         env['PYTHONPATH'] = os.pathsep.join(p for p in sys.path if p)
-        # a replacement is started from the SCHED_FIFO thread that takes outcomes: the child
-        # would start on SCHED_FIFO (until it resets itself) - fork it from SCHED_OTHER
+        # the child inherits the policy of the thread that forks it: a replacement is started
+        # from the SCHED_FIFO thread that takes outcomes (and the whole controller may run
+        # under chrt) - fork it from SCHED_OTHER, so that it never preempts the loop
         before = _make_ordinary()
         try:
             self._proc = subprocess.Popen(
@@ -265,12 +266,11 @@ def _mirror(conn, snap, taken):
             self._handed = 0                        # outcomes sent (taken.count: taken)
             self._owner_logger = get_logger(snap['logger'])
             self._owner_logger.set_level(snap['level'])
-            self._accepted, self._forward, self._known = [], [], None
+            self._accepted, self._forward = [], []
             overrides = [Parameter(n, Parameter.Type(t), v) for n, t, v in snap['parameters']]
             super().__init__(node_name=f'_{snap["name"]}_parameters',
                              namespace=snap['namespace'], parameter_overrides=overrides,
                              use_global_arguments=False, enable_rosout=False)
-            self._known = {s.name for s in self.specs} | {'joints', 'profiles'}
             self._events.owner = snap['fqn']
             self._server = ParameterServer(self, base=snap['fqn'], host=self)
 
@@ -282,9 +282,9 @@ def _mirror(conn, snap, taken):
             return self._owner_logger
 
         def on_post_set(self, parameters):
-            if self._known is not None:
-                self._accepted += [(p.name, p.type_.value, p.value) for p in parameters]
-                self._forward += [p for p in parameters if p.name not in self._known]
+            ours = {s.name for s in self.specs} | {'joints', 'profiles'}
+            self._accepted += [(p.name, p.type_.value, p.value) for p in parameters]
+            self._forward += [p for p in parameters if p.name not in ours]   # use_sim_time
             super().on_post_set(parameters)
 
         def _hand_over(self, update, plan):
@@ -323,10 +323,8 @@ def _mirror(conn, snap, taken):
 
 
 def _frozen(value):
-    """Return a hashable form of a parameter value (lists become tuples)."""
-    if isinstance(value, (list, tuple)) or type(value).__name__ == 'array':
-        return tuple(value)
-    return value
+    """Return a hashable form of a plain parameter value (lists become tuples)."""
+    return tuple(value) if isinstance(value, list) else value
 
 
 def _die_with_parent():
@@ -348,11 +346,6 @@ def _child(fd):
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
     _die_with_parent()
-    if hasattr(os, 'sched_setscheduler'):           # never the controller's SCHED_FIFO
-        try:
-            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-        except OSError:
-            pass                                    # already ordinary
     conn = Connection(fd)
     mirror = None
     rclpy = None

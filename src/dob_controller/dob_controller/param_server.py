@@ -2,8 +2,8 @@
 """The six parameter services of a node, answered by a thread of their own.
 
 The controller's parameter process (:mod:`dob_controller.param_process`) serves them with this
-class in the controller's name; ``ControllerNode(parameter_services='thread')`` serves them
-from a thread of the controller's own process.
+class in the controller's name; with the parameter ``parameter_services:=thread`` the
+controller serves them from a thread of its own process.
 
 rclpy's :class:`rclpy.parameter_service.ParameterService` answers the parameter services in the
 node's executor, i.e. in the thread that also answers the joint states: every request (and
