@@ -35,6 +35,29 @@ def _on_signal(signum, frame):
         raise Interrupted(signum)     # abort the start-up at once; run_node exits with 0
 
 
+def _interrupted_start():
+    """Return True when a signal arrived during start-up (before the loop spins).
+
+    :class:`Interrupted` is raised wherever the start-up is: inside an import it can come back
+    as another error (numpy turns it into an ``ImportError``: "PyCapsule_Import could not
+    import module datetime"), so after such a signal any start-up error is its consequence.
+    """
+    return bool(_STATE['stop']) and not _STATE['spinning']
+
+
+def _unraisable(hook):
+    """Return an unraisable-exception hook that is silent about :class:`Interrupted`.
+
+    A signal during start-up can land in code whose exceptions Python only reports (a weakref
+    callback of the import machinery): the flag is set, the start-up ends at its next check.
+    Every other unraisable exception is reported by ``hook`` as before.
+    """
+    def report(unraisable):
+        if not isinstance(unraisable.exc_value, Interrupted):
+            hook(unraisable)
+    return report
+
+
 def install_signal_handlers():
     """Make SIGINT and SIGTERM end the node cleanly (status 0) from now on; idempotent.
 
@@ -47,6 +70,7 @@ def install_signal_handlers():
     if not _STATE['installed']:
         for signum in (signal.SIGINT, signal.SIGTERM):
             signal.signal(signum, _on_signal)
+        sys.unraisablehook = _unraisable(sys.unraisablehook)
         _STATE['installed'] = True
 
 
@@ -169,6 +193,8 @@ def run_node(make_node, args=None, done=None, *, executor=None, period=0.25, bet
                 _STATE['spinning'] = True       # a signal now: built, then finished at once
             node = make_node()
         except errors as err:
+            if _interrupted_start():
+                raise Interrupted(_STATE['stop'][0]) from None     # not the user's error
             refuse(err)
         spinner = make_executor(executor)
         spinner.add_node(node)
@@ -191,9 +217,11 @@ def run_node(make_node, args=None, done=None, *, executor=None, period=0.25, bet
     except Interrupted:
         pass
     except Exception as err:
-        if rclpy is None or not (stop or not rclpy.ok()):
+        if _interrupted_start():
+            pass            # the signal's consequence (an import it broke): status 0
+        elif rclpy is None or not (stop or not rclpy.ok()):
             raise           # a real error; during a signal-driven shutdown callbacks may fail
-        if not isinstance(err, ExternalShutdownException):
+        elif not isinstance(err, ExternalShutdownException):
             print(f'error during shutdown: {err!r}', file=sys.stderr)
     finally:
         _STATE['spinning'] = True       # from here on a signal only sets the flag
@@ -222,6 +250,10 @@ def run_entry(target, *args, tool=False):
         return getattr(importlib.import_module(module), attr)(*args)
     except Interrupted as sig:
         return 128 + int(sig.args[0]) if tool else 0
+    except Exception:
+        if not _interrupted_start():
+            raise
+        return 128 + int(_STATE['stop'][0]) if tool else 0      # an import the signal broke
 
 
 def run_tool(body, *args):
