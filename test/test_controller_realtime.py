@@ -9,7 +9,6 @@ by dropping CAP_SYS_NICE with ``capsh`` (and the rtprio limit 0) around the cont
 import os
 import resource
 import shutil
-import signal
 import subprocess
 import sys
 
@@ -18,8 +17,7 @@ import pytest
 from rclpy.parameter import Parameter
 
 from helpers.controller_rig import controller_argv, PAPER_PARAMS
-from helpers.proc_tree import parameter_process
-from ros_harness import NodeProcess, wait_for
+from ros_harness import NodeProcess
 
 pytestmark = pytest.mark.skipif(not hasattr(os, 'sched_setscheduler'),
                                 reason='SCHED_FIFO is Linux only')
@@ -39,37 +37,19 @@ def _policies_when_ready(r):
     return thread_policies(r.ctl.pid)
 
 
-def test_realtime_priority_puts_the_loop_on_fifo_and_the_services_one_below(rig):
+def test_realtime_priority_puts_every_thread_of_the_controller_on_fifo(rig):
     if not _fifo_permitted():
         pytest.skip('this machine refuses SCHED_FIFO to this user (the refusal is tested '
                     'below)')
     r = rig(args=['-p', f'realtime_priority:={PRIORITY}'])
     policies = _policies_when_ready(r)
-    log = r.ctl.log()
-    assert f'SCHED_FIFO priority {PRIORITY}' in log, log
     assert policies[r.ctl.pid] == (os.SCHED_FIFO, PRIORITY), policies     # the control thread
-    assert all(p == os.SCHED_FIFO for p, _ in policies.values()), policies
-    below = [t for t, (_, prio) in policies.items() if prio == PRIORITY - 1]
-    assert len(below) == 1, policies        # the thread taking accepted changes, one below
-    assert sorted({prio for _, prio in policies.values()}) == [PRIORITY - 1, PRIORITY]
-    # the parameter process stays on the default scheduler: its work never preempts the loop
-    child = parameter_process(r.ctl.pid)
-    assert len(child) == 1 and all(p == os.SCHED_OTHER for p, _ in
-                                   thread_policies(child[0]).values()), child
-    # the services still answer: a swap is accepted and goes live
+    assert set(policies.values()) == {(os.SCHED_FIFO, PRIORITY)}, policies
+    # the parameter services (rclpy's, in the loop's executor) answer: a swap goes live
     res = r.set_atomically([Parameter('active_profile', value='binomial')])
     assert res.successful, res.reason
     assert r.last_state().active_profile == 'binomial'
-    # a replacement child (started from the FIFO thread) is on the default scheduler too, and
-    # that thread is back one below
-    os.kill(child[0], signal.SIGKILL)
-    assert wait_for(lambda: 'offered again' in r.ctl.log(), 60.0), r.ctl.log()
-    again = [k for k in parameter_process(r.ctl.pid) if k != child[0]]
-    assert len(again) == 1 and all(p == os.SCHED_OTHER for p, _ in
-                                   thread_policies(again[0]).values()), again
-    now = thread_policies(r.ctl.pid)
-    assert set(now.values()) == set(policies.values()), now
-    assert [t for t, (_, prio) in now.items() if prio == PRIORITY - 1] == below, now
+    assert set(thread_policies(r.ctl.pid).values()) == {(os.SCHED_FIFO, PRIORITY)}
     assert r.ctl.stop() == 0
 
 

@@ -29,7 +29,7 @@ __all__ = [
     'BOOL', 'INTEGER', 'DOUBLE', 'STRING', 'INTEGER_ARRAY', 'DOUBLE_ARRAY', 'STRING_ARRAY',
     'TYPES', 'Spec', 'expand', 'defaults', 'is_number', 'is_integer', 'is_bool', 'check_value',
     'check_rows', 'markdown', 'readme_table', 'replace_readme_table', 'descriptor', 'declare',
-    'read', 'plain',
+    'read', 'plain', 'FIXED_TEXT',
 ]
 
 BOOL = 'bool'
@@ -346,7 +346,13 @@ def _parameter_type(spec):
     return getattr(Parameter.Type, spec.type.upper())
 
 
-def descriptor(spec, hi=None):
+#: ``additional_constraints`` of a row that is fixed after start-up by the node's callbacks
+#: instead of rclpy's read-only flag (:func:`descriptor` with ``fixed_by_node=True``).
+FIXED_TEXT = ('fixed after start-up: setting the value it has succeeds (a dump loads back), '
+              'any other value is refused by name')
+
+
+def descriptor(spec, hi=None, fixed_by_node=False):
     """Return the ``ParameterDescriptor`` of a row.
 
     Parameters
@@ -355,10 +361,15 @@ def descriptor(spec, hi=None):
         The row.
     hi : float, optional
         Upper bound that replaces ``spec.hi`` (one that another parameter sets, e.g. a limit).
+    fixed_by_node : bool
+        A read-only row is declared writable and marked :data:`FIXED_TEXT`: the node's own
+        callbacks accept its current value and refuse any other (rclpy would refuse even the
+        current value, so a dump of the node could not be loaded back without failures).
 
     """
     from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-    d = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+    d = ParameterDescriptor(description=spec.description,
+                            read_only=spec.read_only and not fixed_by_node)
     top = spec.hi if hi is None else hi
     scalar_range = (not spec.is_array and spec.lo is not None and top is not None
                     and not spec.lo_open)
@@ -367,7 +378,7 @@ def descriptor(spec, hi=None):
             from_value=float(spec.lo), to_value=float(top), step=0.0)]
     elif scalar_range and spec.type == INTEGER:
         d.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(top), step=0)]
-    extra = []
+    extra = [FIXED_TEXT] if spec.read_only and fixed_by_node else []
     if not scalar_range and (spec.lo is not None or spec.hi is not None):
         text = _range_text(dataclasses.replace(spec, choices=(), rule=''))
         extra.append(('every element ' if spec.is_array else '') + (
@@ -381,8 +392,10 @@ def descriptor(spec, hi=None):
     return d
 
 
-def declare(node, spec, hi=None):
+def declare(node, spec, hi=None, fixed_by_node=False):
     """Declare one row on ``node``; a refused start-up value becomes one clear ``ValueError``.
+
+    ``fixed_by_node``: see :func:`descriptor`.
 
     A row without a default, or with an empty-list default, is declared by type (its value
     stays unset unless given). The error names the parameter, the given value and the reason
@@ -398,7 +411,7 @@ def declare(node, spec, hi=None):
         value = list(value)
     given = node._parameter_overrides.get(spec.name)
     try:
-        node.declare_parameter(spec.name, value, descriptor(spec, hi))
+        node.declare_parameter(spec.name, value, descriptor(spec, hi, fixed_by_node))
     except InvalidParameterTypeException:
         got = f'{given.type_.name.lower()} {given.value!r}' if given is not None else '?'
         want = (value if isinstance(value, Parameter.Type)

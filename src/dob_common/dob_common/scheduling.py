@@ -1,20 +1,13 @@
 # dob_common/scheduling.py - real-time scheduling of a node's threads (Linux)
-"""Put a process's threads on ``SCHED_FIFO``; named ones one priority below the others.
+"""Put a process's threads on ``SCHED_FIFO`` (Linux).
 
 A node's callbacks run in the thread that spins its executor, but its messages are delivered
 by the middleware's threads (Fast DDS receive and event threads), created when the node is.
-On a loaded machine every one of them waits its turn behind ordinary processes: at 1 kHz with
-a recorder and a tool swapping profiles, the controller's p99 state-to-command latency grew
-from about 1 ms to 10 ms (``benchmarks/bench_param_changes.py``). With ``SCHED_FIFO`` they run
-as soon as they are runnable, as ros2_control's ``thread_priority`` does for its update loop.
-
-:func:`make_realtime` sets every thread that exists now (threads created later by one of them
-inherit its policy); those named in ``below`` (a parameter-service thread) get one priority
-less: the loop's threads preempt them, but no ordinary process does - on the default scheduler
-such a thread was preempted while it held the GIL, and the control thread waited for it (p99
-with 100 swaps a second 2.0-2.8 ms, against 1.4-1.7 ms one below; the controller's is the
-thread that takes what its parameter process accepted). Linux only; needs an rtprio limit
-(``ulimit -r``, ``/etc/security/limits.conf``) or ``CAP_SYS_NICE``. No rclpy here.
+On a loaded machine every one of them waits its turn behind ordinary processes. With
+``SCHED_FIFO`` they run as soon as they are runnable, as ros2_control's ``thread_priority``
+does for its update loop. :func:`make_realtime` sets every thread that exists now (threads
+created later by one of them inherit its policy). Needs an rtprio limit (``ulimit -r``,
+``/etc/security/limits.conf``) or ``CAP_SYS_NICE``. No rclpy here.
 """
 
 import os
@@ -26,15 +19,13 @@ def _tids(pid='self'):
     return sorted(int(t) for t in os.listdir(f'/proc/{pid}/task'))
 
 
-def make_realtime(priority, below=(), pid='self'):
-    """Set ``SCHED_FIFO`` at ``priority`` on a process's threads, ``below`` one less.
+def make_realtime(priority, pid='self'):
+    """Set ``SCHED_FIFO`` at ``priority`` on every thread of a process.
 
     Parameters
     ----------
     priority : int
         1 (lowest) .. 99 (highest).
-    below : iterable of int
-        Native thread ids set to ``max(1, priority - 1)``.
     pid : int or 'self'
         The process (default this one); threads it creates later inherit their creator's.
 
@@ -48,10 +39,9 @@ def make_realtime(priority, below=(), pid='self'):
         raise ValueError(f'realtime priority must be 1..99, got {priority!r}')
     if not hasattr(os, 'sched_setscheduler'):
         return 0, 'SCHED_FIFO is not available on this system (Linux only)'
-    below = set(below)
     done = []
+    prio = int(priority)
     for tid in _tids(pid):
-        prio = max(1, int(priority) - 1) if tid in below else int(priority)
         try:
             before = (os.sched_getscheduler(tid), os.sched_getparam(tid))
             os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(prio))

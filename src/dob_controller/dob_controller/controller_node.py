@@ -15,16 +15,14 @@ Topics (relative names):
 
 Parameters: the table of :mod:`dob_controller.params` (``joints``, gains, nominal model, live
 filter ``<joint>.q_num/q_den``, profiles ``profile.<name>.<joint>.q_*``, ``active_profile``,
-``dob_enabled``, limits, reference) plus ``state_timeout``. Every change through the parameter
-services is completed (a profile switch pulls in its filters), validated as a whole and either
-applied atomically - filters swapped bumplessly at the next cycle - or refused with the reasons.
-The services are answered by a child process (:mod:`dob_controller.param_process`) that runs
-this class's callbacks on a mirror of the parameters and hands the controller the ready
-update: no request shares the interpreter with the loop.
+``dob_enabled``, limits, reference, ``switch_at``) plus ``state_timeout``. rclpy's own parameter
+services answer them, in the executor that runs the cycle; every request goes through
+:func:`dob_controller.changes.apply` (completed, checked, refused with the reasons or turned
+into the cycle's next update) and the cycle takes the update by one reference swap at its
+start: filters swapped bumplessly, never half a request.
 """
 
 import time
-import typing
 
 from dob_common import params as common
 from dob_common.scheduling import make_realtime
@@ -38,11 +36,10 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
+from dob_controller import changes
 from dob_controller import params as P
-from dob_controller.dob import adopt, CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY, prepare
-from dob_controller.param_process import ParameterProcess
-from dob_controller.param_server import ParameterServer
-from dob_controller.qfilter import filter_structure, QFilter
+from dob_controller.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY
+from dob_controller.qfilter import filter_structure
 
 __all__ = ['ControllerNode', 'main']
 
@@ -60,57 +57,32 @@ def _stamp_ns(stamp):
 
 
 _plain = common.plain
-
-
-class _Update(typing.NamedTuple):
-    """Everything a cycle needs from the parameters, built off the control thread."""
-
-    kp: np.ndarray
-    kd: np.ndarray
-    reference: object
-    filters: tuple
-    j_n: np.ndarray
-    b_n: np.ndarray
-    dob_enabled: bool
-    active: str
-    staged: list
-    excitation: object        # dob_controller.excitation generator, or None (off)
+#: rclpy's own read-only parameter (Jazzy's type description service); fixed like ours
+_TYPE_DESCRIPTION = 'start_type_description_service'
 
 
 class ControllerNode(Node):
     """The DOB controller node; topics and parameters in the module docstring.
 
-    The parameter ``parameter_services`` says who answers the node's parameter services:
-    ``process`` a process of its own (:mod:`dob_controller.param_process`: no request shares
-    the interpreter with the loop), ``thread`` a thread of this process
-    (:mod:`dob_controller.param_server`); ``start_parameter_services=True`` gives rclpy's
-    own, answered by the node's executor.
-
     Parameters
     ----------
     node_name : str
-        The node's name (the parameter process's mirror has its own).
+        The node's name.
     kwargs
         Passed to :class:`rclpy.node.Node`.
     """
 
-    #: False in the parameter process's mirror: parameters only, no topics, no loop
-    _RUNS_LOOP = True
-
     def __init__(self, node_name='dob_controller', **kwargs):
-        own_services = not kwargs.setdefault('start_parameter_services', False)
         super().__init__(node_name, **kwargs)
-        self._node_ready()
-        self._server = None
         head = {s.name: s for s in P.SCHEMA if s.name in ('joints', 'profiles')}
         for name in ('joints', 'profiles'):
-            common.declare(self, head[name])      # declarations: dob_common.params
+            common.declare(self, head[name], fixed_by_node=True)   # dob_common.params
         joints = self._read('joints')
         profiles = self._read('profiles') or []
         reasons = P.validate_joints(joints)
         if reasons:
             raise ValueError('parameter joints: ' + '; '.join(reasons))
-        bad = [p for p in profiles if not P._JOINT_NAME.match(p)] + \
+        bad = [p for p in profiles if not P.JOINT_NAME.match(p)] + \
             [p for p in set(profiles) if profiles.count(p) > 1]
         if bad:
             raise ValueError(f'parameter profiles: names must be unique identifiers, got {bad!r}')
@@ -119,10 +91,17 @@ class ControllerNode(Node):
         self.specs = [s for s in P.expand_schema(self.joints, self.profiles)
                       if s.name not in ('joints', 'profiles')]
         for spec in self.specs:
-            common.declare(self, spec)
+            common.declare(self, spec, fixed_by_node=True)
+        if self.has_parameter(_TYPE_DESCRIPTION):
+            # rclpy's descriptor object itself (describe_parameter returns it): writable, and
+            # fixed by on_pre_set like every fixed row, so that a dump of this node loads back
+            # without a failure (set_descriptor refuses a read-only parameter)
+            own = self.describe_parameter(_TYPE_DESCRIPTION)
+            own.read_only = False
+            own.additional_constraints = common.FIXED_TEXT
 
         # complete (active profile -> live filters), validate the whole initial set, fail fast
-        values = self._values()
+        values = self._values_now()
         completed = P.complete_request({}, values)
         fill = {k: v for k, v in completed.items() if values.get(k) is None and v is not None}
         if values.get('active_profile'):
@@ -144,22 +123,21 @@ class ControllerNode(Node):
         self.state_timeout_ns = int(self.state_timeout * 1e9)
         self.start_measured = bool(values['start_from_measured_torque'])
         self.reference_timeout = float(values['reference_timeout'])
-        self._pending = self._applied = None    # _Update handed from parameters to cycle
-        self._depth = 0                         # nesting of parameter requests
-        self._dirty = False
-        self._asked_active = None
+        self._values = {'joints': self.joints, 'profiles': self.profiles,
+                        **{k: v for k, v in values.items() if k not in ('joints', 'profiles')}}
+        if self.has_parameter(_TYPE_DESCRIPTION):
+            self._values[_TYPE_DESCRIPTION] = self._read(_TYPE_DESCRIPTION)
+        self._known = frozenset(self.list_parameters([], 0).names)    # ours and rclpy's own
+        self._fixed = frozenset([s.name for s in P.SCHEMA if s.read_only and '{' not in s.name]
+                                + [s.name for s in self.specs if s.read_only]
+                                + [_TYPE_DESCRIPTION])
+        self._asked = values.get('active_profile') or None
+        self._outcome = None                    # (parameters, outcome) from pre-set to post-set
+        self._pending = self._applied = None    # changes.Update handed from parameters to cycle
         self._profile_log = [-float('inf'), 0]  # last 'filters now' line [s steady], unsaid
-        delegated = own_services and values['parameter_services'] == 'process' and \
-            self._RUNS_LOOP
-        if not delegated:     # served here: this node validates and applies every request
-            self.add_pre_set_parameters_callback(self.on_pre_set)
-            self.add_on_set_parameters_callback(self.on_set)
-            self.add_post_set_parameters_callback(self.on_post_set)
-        if not self._RUNS_LOOP:
-            return
-        if delegated:
-            # before the topics: once a peer sees them, the services are offered too
-            self._server = ParameterProcess(self, self._take_update)
+        self.add_pre_set_parameters_callback(self.on_pre_set)
+        self.add_on_set_parameters_callback(self.on_set)
+        self.add_post_set_parameters_callback(self.on_post_set)
 
         self.needs_motor = 'motor' in (CHOSEN_PD_VELOCITY, CHOSEN_DOB_VELOCITY)
         self.pub_cmd = self.create_publisher(JointState, 'effort_command', _QOS_PUB)
@@ -195,8 +173,6 @@ class ControllerNode(Node):
         structures = ', '.join(
             f'{j}: (n,k,q)={filter_structure(values[j + ".q_num"], values[j + ".q_den"])}'
             for j in self.joints)
-        if own_services and not delegated:
-            self._server = ParameterServer(self)
         self.get_logger().info(
             f'PD + DOB on {n} joints {self.joints}, active profile {self.active_name!r}, '
             f'filters {structures}')
@@ -206,188 +182,93 @@ class ControllerNode(Node):
         """Apply ``realtime_priority`` (after every thread of the node exists)."""
         if priority <= 0:
             return
-        below = [self._server.thread_id] if self._server is not None else []
-        count, why = make_realtime(priority, below=below)
+        count, why = make_realtime(priority)
         if why:
             self.get_logger().warning(f'realtime_priority {priority} refused by the system: '
                                       f'{why}; running on the default scheduler')
         else:
             self.get_logger().info(f'realtime: SCHED_FIFO priority {priority} on {count} '
-                                   'threads (control and middleware), the thread of parameter '
-                                   f'changes one below ({max(1, priority - 1)})')
+                                   'threads (control and middleware)')
 
-    def destroy_node(self):
-        """Stop the parameter services (thread or process), then destroy the node."""
-        if self._server is not None:
-            self._server.shutdown()
-            self._server = None
-        return super().destroy_node()
-
-    # ---- parameters -----------------------------------------------------------------------
+    # ---- parameters: rclpy's services, one path (dob_controller.changes) ------------------
     def _read(self, name):
         try:
             return _plain(self.get_parameter(name).value)
         except ParameterUninitializedException:
             return None
 
-    def _values(self):
-        """Return ``{name: value}`` of every schema parameter (cached between changes)."""
-        cached = getattr(self, '_values_cache', None)
-        if cached is None:
-            cached = {'joints': self.joints, 'profiles': self.profiles}
-            for spec in self.specs:
-                cached[spec.name] = self._read(spec.name)
-            if getattr(self, '_depth', None) is not None:      # callbacks are registered
-                self._values_cache = cached
-        return dict(cached)
-
-    def _filter(self, num, den, joint):
-        """Return the QFilter of a valid pair (cached: validation finds the poles)."""
-        key = (tuple(num), tuple(den))
-        cache = self.__dict__.setdefault('_filter_cache', {})
-        if key not in cache:
-            if len(cache) > 256:
-                cache.clear()
-            cache[key] = QFilter(num, den, name=joint)
-        return cache[key]
+    def _values_now(self):
+        """Return ``{name: value}`` of every schema parameter as declared (start-up)."""
+        out = {'joints': self.joints, 'profiles': self.profiles}
+        for spec in self.specs:
+            out[spec.name] = self._read(spec.name)
+        return out
 
     def on_pre_set(self, parameters):
-        """Complete a request: a profile switch pulls in the profile's filters.
+        """Decide a request (:func:`dob_controller.changes.apply`); return what rclpy sets.
 
-        Never raises: a request it cannot complete is passed on unchanged (and refused by the
-        type check or by :meth:`on_set`).
+        Accepted: the completed request (a profile switch with its filters, an unchanged fixed
+        value as it is). Refused: a stand-in that rclpy takes as declared, so that
+        :meth:`on_set` gives the reasons for every refusal - also for a name rclpy would not
+        name (an undeclared one) or would accept (an empty one). Never raises.
         """
         try:
             request = {p.name: _plain(p.value) for p in parameters}
-            known = {s.name for s in self.specs}
-            if not all(name in known for name in request):
-                return list(parameters)         # rclpy refuses undeclared names
-            completed = P.complete_request(self._values(), request)
-            extra = [Parameter(k, value=v) for k, v in completed.items() if k not in request]
-            return list(parameters) + extra
+            running = (self._pending.filters if self._pending is not None
+                       else self.law.dob.filters)
+            outcome = changes.apply(self._values, request, changes.Context(
+                self._known, self._fixed, self.dt, running, self._asked))
         except Exception as err:  # noqa: B902 - a pre-set callback must never raise
-            self.get_logger().warning(f'parameter request not completed: {err!r}')
-            return list(parameters)
+            outcome = changes.Refused([f'request could not be checked: {err!r}'])
+        if isinstance(outcome, changes.Refused):
+            out = [Parameter('active_profile', value=self._values['active_profile'])]
+        else:
+            given = {p.name: p for p in parameters}
+            out = [given[k] if k in given and _plain(given[k].value) == v
+                   else Parameter(k, value=v) for k, v in outcome.changes.items()]
+        self._outcome = (out, outcome)
+        return out
+
+    def _held(self, parameters):
+        """Return the outcome :meth:`on_pre_set` decided for ``parameters`` (else None)."""
+        held = self._outcome
+        if held is None or len(held[0]) != len(parameters) or \
+                not all(a is b for a, b in zip(held[0], parameters)):
+            return None
+        return held[1]
 
     def on_set(self, parameters):
-        """Validate the merged set; refuse the whole request with every reason."""
-        try:
-            merged = self._values()
-            request = {p.name: _plain(p.value) for p in parameters}
-            merged.update(request)
-            staged = []
-            reasons = P.validate_params(merged, request=request, staged=staged)
-        except Exception as err:  # noqa: B902 - a callback must never raise
-            reasons, staged = [f'request could not be validated: {err!r}'], []
-        if reasons:
-            reason = '; '.join(reasons)
+        """Give rclpy the decision of :meth:`on_pre_set`: success or every reason."""
+        outcome = self._held(parameters)
+        if outcome is None:
+            return SetParametersResult(successful=False, reason='request not checked')
+        if isinstance(outcome, changes.Refused):
+            self._outcome = None
+            reason = '; '.join(outcome.reasons)
             self.get_logger().warning(f'parameter change refused: {reason}',
                                       throttle_duration_sec=1.0)
             return SetParametersResult(successful=False, reason=reason)
-        touched = [n for n in staged if any(n.startswith(k.rsplit('.', 1)[0] + '.')
-                                            for k in request if k.endswith(('q_num', 'q_den')))]
-        if touched:
-            return SetParametersResult(successful=True, reason='staged, live filter kept until '
-                                       'the pair is complete: ' + '; '.join(touched))
-        return SetParametersResult(successful=True)
+        return SetParametersResult(successful=True, reason=outcome.note)
 
     def on_post_set(self, parameters):
-        """Hand the accepted values to the cycle (at once, or at the end of the request)."""
-        self._values_cache = None
-        try:
-            for p in parameters:
-                if p.name == 'active_profile' and p.value:
-                    self._asked_active = p.value
-            if self._depth > 0:
-                self._dirty = True
-            else:
-                self._commit()
-        except Exception as err:  # noqa: B902 - a callback must never raise
-            self.get_logger().error(f'accepted parameters not applied: {err!r}')
-
-    def begin_request(self):
-        """Open a set request (called by the parameter server)."""
-        self._depth += 1
-        if self._depth == 1:
-            self._asked_active = None
-
-    def end_request(self):
-        """Close a set request: settle ``active_profile``, make the outcome live."""
-        self._depth -= 1
-        if self._depth > 0:
+        """Hand the accepted update to the cycle: one reference swap."""
+        outcome = self._held(parameters)
+        self._outcome = None
+        if outcome is None:
+            self.get_logger().error('accepted parameters without a decision: not applied')
             return
-        asked, self._asked_active = self._asked_active, None
-        if asked and self._read('active_profile') == '' and asked in self.profiles:
-            values = self._values()
-            if all(P._same(values.get(f'{j}.{part}'), values.get(f'profile.{asked}.{j}.{part}'))
-                   for j in self.joints for part in ('q_num', 'q_den')):
-                # the request asked for profile `asked` and ended with exactly its filters live
-                # (e.g. ros2 param load of a file whose live filters came after active_profile)
-                self._depth += 1
-                try:
-                    self.set_parameters_atomically([Parameter('active_profile', value=asked)])
-                finally:
-                    self._depth -= 1
-        if self._dirty:
-            self._dirty = False
-            self._commit()
-
-    def _commit(self):
-        """Build the cycle's next :class:`_Update` from the parameters (parameter thread)."""
-        values = self._values()
+        values = self._values = outcome.values
+        self._asked = outcome.asked
         self.state_timeout = float(values['state_timeout'])
         self.state_timeout_ns = int(self.state_timeout * 1e9)
         self.reference_timeout = float(values['reference_timeout'])
-        running = self._pending.filters if self._pending is not None else self.law.dob.filters
-        filters, staged = [], []
-        for i, j in enumerate(self.joints):
-            num, den = values[f'{j}.q_num'], values[f'{j}.q_den']
-            if P._pair_reasons(num, den, self.dt):
-                filters.append(running[i])
-                staged.append(j)
-            else:
-                filters.append(self._filter(num, den, j))
-        for prof in self.profiles:
-            for j in self.joints:
-                stem = f'profile.{prof}.{j}'
-                if P._pair_reasons(values[stem + '.q_num'], values[stem + '.q_den'], self.dt):
-                    staged.append(stem)
-        j_n = P._joint_array(values, 'nominal_inertia')
-        b_n = P._joint_array(values, 'nominal_damping')
-        plan = prepare(filters, j_n, b_n, self.dt)
-        active = values.get('active_profile') or 'custom'
-        if staged:
-            self.get_logger().warning(f'filters staged (incomplete, not live): {staged}')
+        upd = outcome.update
         before = self._pending.active if self._pending is not None else self.active_name
-        if active != before:
-            self._log_profile(active)
-        self._hand_over(_Update(P._joint_array(values, 'kp'), P._joint_array(values, 'kd'),
-                                P.reference_from_params(values), tuple(filters), j_n, b_n,
-                                bool(values['dob_enabled']), active, staged,
-                                P.excitation_from_params(values)), plan)
-
-    def _node_ready(self):
-        """Run right after ``Node.__init__``, before any declaration (a hook of the mirror)."""
-
-    def _hand_over(self, update, plan):
-        """Hand an accepted :class:`_Update` to the cycle (taken at the next cycle)."""
-        self._pending = update
-
-    def _take_update(self, update, plan, state_timeout, reference_timeout, forwarded):
-        """Take an update the parameter process accepted (its receiving thread).
-
-        ``plan``: the discretised bank, computed there (:func:`dob_controller.dob.adopt`), or
-        None (sent before); ``forwarded``: accepted parameters of rclpy's own
-        (``use_sim_time``), set here too.
-        """
-        if plan is not None:
-            adopt(*plan)
-        self.state_timeout = state_timeout
-        self.state_timeout_ns = int(state_timeout * 1e9)
-        self.reference_timeout = reference_timeout
-        self._pending = update
-        if forwarded:
-            self.set_parameters(forwarded)
+        if upd.active != before:
+            self._log_profile(upd.active)
+        if upd.staged and (self._pending is None or upd.staged != self._pending.staged):
+            self.get_logger().warning(f'filters staged (incomplete, not live): {upd.staged}')
+        self._pending = upd
 
     def _log_profile(self, active):
         """Say which profile is live: at most one line a second, with the changes unsaid.
@@ -407,7 +288,7 @@ class ControllerNode(Node):
         self._profile_log[:] = [now, 0]
 
     def _apply_update(self, upd):
-        """Take a new :class:`_Update` at a cycle boundary (control thread)."""
+        """Take a new :class:`dob_controller.changes.Update` at a cycle boundary."""
         law = self.law
         law.kp, law.kd, law.reference = upd.kp, upd.kd, upd.reference
         law.set_excitation(upd.excitation)
@@ -505,10 +386,10 @@ class ControllerNode(Node):
     def cycle(self, js, ms):
         """Compute and publish one command answering the joint state ``js``."""
         w0 = time.perf_counter()
-        upd = self._pending
-        if upd is not self._applied:
-            self._apply_update(upd)           # parameters change only at a cycle boundary
         ns = _stamp_ns(js.header.stamp)
+        upd = self._pending
+        if upd is not self._applied and ns >= upd.at_ns:
+            self._apply_update(upd)           # parameters change only at a cycle boundary
         last = self.last_state_ns
         if ns == last:
             self.pub_cmd.publish(self.cmd)    # the same state offered again: same answer

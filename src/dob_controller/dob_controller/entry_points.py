@@ -8,7 +8,6 @@ ends the node cleanly with status 0.
 """
 
 import os
-import sys
 
 from dob_common.spinning import install_signal_handlers, run_node
 
@@ -21,8 +20,4 @@ def controller_node(args=None):
     # one BLAS thread (before numpy is imported): the controller's matrices are 2n x 2n at most,
     # and idle OpenBLAS workers spin - with realtime_priority they would spin on SCHED_FIFO
     os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
-    # the parameter services run in a process of their own (param_process.py); the thread
-    # that takes their outcomes here unpickles for tens of microseconds, and a short GIL switch
-    # interval keeps any thread besides the loop's from holding a state for the default 5 ms
-    sys.setswitchinterval(2e-4)
     return run_node('dob_controller.controller_node:ControllerNode', args)

@@ -32,7 +32,8 @@ __all__ = [
     'MAX_FILTER_ORDER', 'COEFF_LIMIT', 'POLE_FRACTION', 'STATE_POSITION_LIMIT',
     'STATE_VELOCITY_LIMIT', 'REFERENCE_VELOCITY_LIMIT', 'reference_position_range',
     'complete_request', 'filters_from_params', 'reference_from_params',
-    'control_law_from_params', 'apply_params',
+    'control_law_from_params', 'apply_params', 'JOINT_NAME', 'pair_reasons',
+    'same_coefficients', 'joint_array',
 ]
 
 BOOL, DOUBLE, STRING = common.BOOL, common.DOUBLE, common.STRING
@@ -43,7 +44,7 @@ STRING_ARRAY, DOUBLE_ARRAY = common.STRING_ARRAY, common.DOUBLE_ARRAY
 #: inclusive and only on scalars (the descriptor's ``floating_point_range``/``integer_range``).
 Spec = common.Spec
 
-_JOINT_NAME = re.compile(r'^[A-Za-z_][A-Za-z0-9_]*$')
+JOINT_NAME = re.compile(r'^[A-Za-z_][A-Za-z0-9_]*$')
 
 
 SCHEMA = (
@@ -89,16 +90,14 @@ SCHEMA = (
     Spec('reference_timeout', DOUBLE, 0.5, 'the ~/reference topic overrides the parameter '
          'reference for this long after each message [s]', lo=1.0e-3, hi=3600.0),
     Spec('realtime_priority', INTEGER, 0, 'SCHED_FIFO priority 1..99 of the control thread '
-         'and of the middleware threads that deliver its messages (the thread that takes '
-         'accepted parameter changes one below; the parameter process stays on the default '
-         'scheduler); 0: the default scheduler. Needs an rtprio limit (ulimit -r) or '
-         'CAP_SYS_NICE: refused by the system, the node says so and runs on the default '
-         'scheduler', read_only=True, lo=0, hi=99),
-    Spec('parameter_services', STRING, 'process', 'who answers the parameter services: '
-         'process, a child process that validates every request and hands the controller the '
-         'ready change (no request shares the interpreter with the loop; one more process, '
-         'about 140 MB resident); '
-         'thread, a thread of the controller', read_only=True, choices=('process', 'thread')),
+         'and of the middleware threads that deliver its messages; 0: the default '
+         'scheduler. Needs an rtprio limit (ulimit -r) or CAP_SYS_NICE: refused by the '
+         'system, the node says so and runs on the default scheduler',
+         read_only=True, lo=0, hi=99),
+    Spec('switch_at', DOUBLE, 0.0, 'changes accepted while the state stamps are earlier '
+         'than this [s, stamp time of joint_states: simulated time in lockstep] become live '
+         'together at the first state stamped at or after it; 0 or a past time: at the next '
+         'cycle', lo=0.0, hi=1.0e10),
     Spec('start_from_measured_torque', BOOL, True, 'on the first state (and on resumption) '
          'start each observer at the measured joint torque (JointState effort), as if that '
          'torque had been holding the arm still; false or no effort: start at zero',
@@ -227,7 +226,7 @@ def validate_joints(joints):
         reasons.append('joints must not be empty')
     if len(set(joints)) != len(joints):
         reasons.append('joints must be unique')
-    bad = [j for j in joints if not (isinstance(j, str) and _JOINT_NAME.match(j))]
+    bad = [j for j in joints if not (isinstance(j, str) and JOINT_NAME.match(j))]
     if bad:
         reasons.append(f'joint names must be identifiers (letters, digits, _): {bad!r}')
     return reasons
@@ -290,7 +289,7 @@ def _den_reasons_uncached(den, dt):
 _PAIR_CACHE = {}
 
 
-def _pair_reasons(num, den, dt):
+def pair_reasons(num, den, dt):
     """Return the (cached) reasons why ``num/den`` is not a usable filter at period ``dt``."""
     key = (_coeff_key(num), _coeff_key(den), dt)
     if key[0] is None or key[1] is None:
@@ -326,15 +325,17 @@ def _filter_reasons(prefix, num, den, dt, stage=None, staged=None):
     """
     if num is None or den is None or _coeff_key(num) is None or _coeff_key(den) is None:
         return []                   # missing / mistyped: reported by validate_types
+    if max(len(num), len(den)) > MAX_FILTER_ORDER + 1:
+        return []                   # too long: reported by validate_types, never factored
     if stage:
         own = [f'{prefix}: {r}' for r in _den_reasons(den, dt)]
         if own:
             return own
-        pair = [f'{prefix}: {r}' for r in _pair_reasons(num, den, dt)]
+        pair = [f'{prefix}: {r}' for r in pair_reasons(num, den, dt)]
         if staged is not None:
             staged.extend(pair)
         return []
-    return [f'{prefix}: {r}' for r in _pair_reasons(num, den, dt)]
+    return [f'{prefix}: {r}' for r in pair_reasons(num, den, dt)]
 
 
 _JOINT_DEFAULTS = {s.name[len('{joint}.'):]: s.default for s in SCHEMA
@@ -380,7 +381,7 @@ def validate_profile(params, profile, joints, dt=None, stage=(), staged=None):
     return reasons
 
 
-def _same(a, b):
+def same_coefficients(a, b):
     """Return True when two coefficient lists are equal to 1e-12 relative (False if not lists)."""
     a, b = _coeff_key(a), _coeff_key(b)
     if a is None or b is None or len(a) != len(b):
@@ -447,7 +448,7 @@ def validate_params(params, request=None, staged=None):
         return ['profiles must be a list of strings']
     if len(set(profiles)) != len(profiles):
         reasons.append('profiles must be unique')
-    bad = [p for p in profiles if not _JOINT_NAME.match(p)]
+    bad = [p for p in profiles if not JOINT_NAME.match(p)]
     if bad:
         reasons.append(f'profile names must be identifiers: {bad!r}')
     specs = expand_schema(joints, profiles)
@@ -473,7 +474,8 @@ def validate_params(params, request=None, staged=None):
                 for part in ('q_num', 'q_den'):
                     live = params.get(f'{j}.{part}')
                     stored = params.get(f'profile.{active}.{j}.{part}')
-                    if live is not None and stored is not None and not _same(live, stored):
+                    if live is not None and stored is not None and \
+                            not same_coefficients(live, stored):
                         reasons.append(f'{j}.{part} differs from profile.{active}.{j}.{part} '
                                        f'while active_profile = {active!r} (set active_profile '
                                        "to '' for a custom filter)")
@@ -525,7 +527,7 @@ def complete_request(current, request):
             for j in joints:
                 for part in ('q_num', 'q_den'):
                     stored = merged.get(f'profile.{active}.{j}.{part}')
-                    if stored is None or not _same(merged.get(f'{j}.{part}'), stored):
+                    if stored is None or not same_coefficients(merged.get(f'{j}.{part}'), stored):
                         out['active_profile'] = ''
     return out
 
@@ -549,7 +551,7 @@ def filters_from_params(params):
             for j in params['joints']]
 
 
-def _joint_array(params, key):
+def joint_array(params, key):
     """Return ``[params['<joint>.key'] (or default) for each joint]`` as a float array."""
     return np.array([float(_get(params, f'{j}.{key}')) for j in params['joints']])
 
@@ -579,11 +581,11 @@ def control_law_from_params(params):
     if reasons:
         raise ValueError('; '.join(reasons))
     dt = 1.0 / float(params.get('rate_hz', 1000.0))
-    bank = DobBank(filters_from_params(params), _joint_array(params, 'nominal_inertia'),
-                   _joint_array(params, 'nominal_damping'), dt,
-                   _joint_array(params, 'disturbance_limit'))
-    return ControlLaw(_joint_array(params, 'kp'), _joint_array(params, 'kd'), bank,
-                      reference_from_params(params), _joint_array(params, 'torque_limit'),
+    bank = DobBank(filters_from_params(params), joint_array(params, 'nominal_inertia'),
+                   joint_array(params, 'nominal_damping'), dt,
+                   joint_array(params, 'disturbance_limit'))
+    return ControlLaw(joint_array(params, 'kp'), joint_array(params, 'kd'), bank,
+                      reference_from_params(params), joint_array(params, 'torque_limit'),
                       dob_enabled=bool(params.get('dob_enabled', True)),
                       excitation=excitation_from_params(params))
 
@@ -596,12 +598,12 @@ def apply_params(law, params):
     values (joints, rate, limits) are not touched.
 
     """
-    law.set_gains(_joint_array(params, 'kp'), _joint_array(params, 'kd'))
+    law.set_gains(joint_array(params, 'kp'), joint_array(params, 'kd'))
     law.set_reference(reference_from_params(params))
     law.set_excitation(excitation_from_params(params))
     filters = filters_from_params(params)
-    j_n = _joint_array(params, 'nominal_inertia')
-    b_n = _joint_array(params, 'nominal_damping')
+    j_n = joint_array(params, 'nominal_inertia')
+    b_n = joint_array(params, 'nominal_damping')
     bank = law.dob
     if (tuple(filters) != bank.filters or np.any(j_n != bank.j_n)
             or np.any(b_n != bank.b_n)):

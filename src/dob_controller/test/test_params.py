@@ -57,7 +57,7 @@ class TestSchema:
     def test_structure_is_read_only_and_gains_live(self):
         ro = {s.name for s in expand_schema(['a'], ['p']) if s.read_only}
         assert ro == {'joints', 'rate_hz', 'profiles', 'a.torque_limit', 'a.disturbance_limit',
-                      'start_from_measured_torque', 'realtime_priority', 'parameter_services'}
+                      'start_from_measured_torque', 'realtime_priority'}
 
     def test_ranges_only_on_scalars(self):
         for s in SCHEMA:
