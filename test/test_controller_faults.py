@@ -12,7 +12,6 @@ import os
 import re
 import signal
 import subprocess
-import sys
 import time
 
 import pytest
@@ -66,12 +65,45 @@ BAD_REQUESTS = [
     ('nominal_inertia = 0', [P('joint2.nominal_inertia', 0.0)], True, 'range'),
     ('undeclared parameter', [P('joint3.kp', 1.0)], True, 'joint3.kp'),
     ('undeclared parameter, SetParameters', [P('bogus', 1.0)], False, 'bogus'),
-    ('read-only rate_hz', [P('rate_hz', 100.0)], True, 'read-only'),
-    ('read-only torque_limit', [P('joint1.torque_limit', 1.0)], False, 'read-only'),
-    ('read-only realtime_priority', [P('realtime_priority', 50)], False, 'read-only'),
-    ('string realtime_priority (read-only is checked first)', [P('realtime_priority', 'high')],
-     True, 'read-only'),
-    ('read-only parameter_services', [P('parameter_services', 'thread')], False, 'read-only'),
+    ('fixed rate_hz', [P('rate_hz', 100.0)], True, 'rate_hz is fixed after start-up'),
+    ('fixed torque_limit', [P('joint1.torque_limit', 1.0)], False, 'fixed after start-up'),
+    ('fixed realtime_priority', [P('realtime_priority', 50)], False, 'fixed after start-up'),
+    ('string realtime_priority (the type is checked first)', [P('realtime_priority', 'high')],
+     True, 'type'),
+    ('fixed joints', [P('joints', ['joint1'])], False, 'joints is fixed'),
+    ('fixed profiles, one dropped', [P('profiles', ['optimal'])], True, 'profiles is fixed'),
+    ("fixed, rclpy's own", [P('start_type_description_service', False)], False,
+     'start_type_description_service is fixed'),
+    # names: printable, non-empty, declared; checked before any other work (a NUL in a name
+    # never reaches the node: rosidl's C strings end the name there, in the sender's
+    # serialisation and in the receiver's; dob_controller.changes refuses it anyway)
+    ('empty name', [P('', 1.0)], True, "parameter name ''"),
+    ('empty name, SetParameters', [P('', 1.0)], False, "parameter name ''"),
+    ('tab in a name', [P('joint1.kp\tzzz', 5.0)], True, 'printable'),
+    ('newline in a name', [P('joint1.kp\n', 5.0)], False, 'printable'),
+    ('300-character name', [P('x' * 300, 5.0)], True, 'printable'),
+    ('undeclared name beside a valid one, atomic', [P('joint1.kp', 10.0), P('joint9.kd', 1.0)],
+     True, 'joint9.kd'),
+    # sizes: checked before any other work (never factored)
+    ('10000-coefficient pair', [P('joint1.q_num', [1.0] * 10000),
+                                P('joint1.q_den', [1.0] * 10001)], True, 'an array of 10000'),
+    ('2000-coefficient half, SetParameters', [P('joint1.q_den', [1.0] * 2000)], False,
+     'an array of 2000'),
+    ('2000-coefficient profile half', [P('profile.binomial.joint2.q_num', [1.0] * 2000)], True,
+     'an array of 2000'),
+    ('40-coefficient pair (within the array bound, over the order bound)', [
+        P('joint1.q_num', [1.0] * 39), P('joint1.q_den', [1.0] * 40)], True, 'at most 21'),
+    ('5000-character description', [P('profile.optimal.description', 'x' * 5000)], False,
+     'a string of 5000'),
+    ('1000 profile names', [P('profiles', [f'p{i}' for i in range(1000)])], True,
+     'an array of 1000'),
+    ('5000-character reference type', [P('joint1.reference.type', 's' * 5000)], True,
+     'a string of 5000'),
+    # switch_at: a stamp time [s], never negative or NaN
+    ('switch_at = -1', [P('switch_at', -1.0)], True, 'range'),
+    ('switch_at = NaN', [P('switch_at', math.nan)], False, 'range'),
+    ('string switch_at', [P('switch_at', 'now')], True, 'type'),
+    ('switch_at = 1e300', [P('switch_at', 1e300)], True, 'range'),
     ('unknown profile', [P('active_profile', 'nonexistent')], True, 'not in profiles'),
     ('integer active_profile', [P('active_profile', 5)], True, 'type'),
     ('string dob_enabled', [P('dob_enabled', 'yes')], True, 'type'),
@@ -107,6 +139,40 @@ def test_bad_parameter_requests_are_refused_and_change_nothing(rig):
     assert state.filter_swaps == swaps and state.active_profile == 'optimal'
     assert r.ctl.stop() == 0
     print(f'\nparameter requests: {len(BAD_REQUESTS)} tried, all refused, 0 crashes')
+
+
+def test_a_flood_of_requests_is_answered_every_one_and_the_loop_goes_on(rig):
+    """500 requests sent at once (good and bad, both services): each gets its answer."""
+    r = rig()
+    r.wait_ready()
+    assert r.send_good()
+    before = r.snapshot()
+    futures = []
+    for i in range(500):
+        if i % 5 == 4:
+            futures.append(('bad', r.params.set_parameters_atomically([P('', float(i))])))
+        else:
+            futures.append(('good', r.params.set_parameters(
+                [P('active_profile', ('binomial', 'optimal')[i % 2])])))
+    for _ in range(10):                 # the loop keeps answering states meanwhile
+        assert r.send_good(2), r.ctl.log()
+    assert r.spin(300.0, lambda: all(f.done() for _, f in futures)), \
+        sum(f.done() for _, f in futures)
+    for kind, f in futures:
+        res = f.result()
+        if kind == 'bad':
+            assert not res.result.successful and "parameter name ''" in res.result.reason
+        else:
+            assert all(x.successful for x in res.results), res.results
+    TALLY['tried'] += 1
+    TALLY['refused'] += 1
+    assert r.send_good(), r.ctl.log()
+    after = r.snapshot()
+    assert after['active_profile'] == 'binomial'        # the last good request: i = 498
+    assert {k: v for k, v in after.items() if not k.startswith(('active_profile', 'joint'))} \
+        == {k: v for k, v in before.items() if not k.startswith(('active_profile', 'joint'))}
+    assert r.last_state().active_profile == 'binomial'
+    assert r.ctl.stop() == 0
 
 
 def test_staged_half_filter_is_not_live_and_completes(rig):
@@ -284,8 +350,8 @@ def test_future_stamp_burst_does_not_latch(rig):
     (['-p', 'realtime_priority:=high'], 'realtime_priority'),
     (['-p', 'realtime_priority:=2.5'], 'realtime_priority'),
     (['-p', 'realtime_priority:=.nan'], 'realtime_priority'),
-    (['-p', 'parameter_services:=fork'], 'parameter_services'),
-    (['-p', 'parameter_services:=1'], 'parameter_services'),
+    (['-p', 'switch_at:=-1.0'], 'switch_at'),
+    (['-p', 'switch_at:=soon'], 'switch_at'),
 ])
 def test_startup_refusals_are_one_clear_error(args, words):
     TALLY['tried'] += 1
@@ -342,7 +408,7 @@ def test_set_profile_refusals_from_a_running_controller(rig, tmp_path):
     undeclared = tmp_path / 'undeclared.yaml'
     undeclared.write_text('/**:\n  ros__parameters:\n    joint7:\n      kp: 10.0\n')
     for argv, words in ((['--profile', 'nonexistent'], 'not in profiles'),
-                        (['--params-file', str(joints)], 'read-only'),
+                        (['--params-file', str(joints)], 'joints is fixed after start-up'),
                         (['--params-file', str(undeclared)], 'joint7.kp')):
         TALLY['tried'] += 1
         res = subprocess.run([exe] + argv, capture_output=True, text=True, timeout=120,
@@ -383,4 +449,3 @@ def test_zz_tally():
     print(f"\nfault suite: {TALLY['tried']} bad inputs tried, {TALLY['refused']} refused, "
           f"{TALLY['crashes']} crashes")
     assert TALLY['crashes'] == 0
-    assert sys.executable

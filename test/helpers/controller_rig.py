@@ -47,7 +47,8 @@ class Rig:
         self.pub_m = self.node.create_publisher(JointState, 'motor_states', QOS)
         self.pub_ref = self.node.create_publisher(JointState, '/dob_controller/reference', QOS)
         self.answers = []
-        self.states = []
+        self.states = []                # the last 200
+        self.states_seen = 0
         self.node.create_subscription(JointState, 'effort_command', self._on_cmd, QOS)
         self.node.create_subscription(ControllerState, '/dob_controller/controller_state',
                                       self._on_state, QOS)
@@ -61,6 +62,7 @@ class Rig:
                              list(msg.effort)))
 
     def _on_state(self, msg):
+        self.states_seen += 1
         self.states.append(msg)
         del self.states[:-200]
 
@@ -129,10 +131,10 @@ class Rig:
 
     def last_state(self, timeout=20.0):
         """Return a ControllerState newer than the call (after sending one good state)."""
-        count = len(self.states)
+        count = self.states_seen
         ns = self.next_ns()
         self.publish_state(ns)
-        assert self.spin(timeout, lambda: len(self.states) > count and any(
+        assert self.spin(timeout, lambda: self.states_seen > count and any(
             s.header.stamp == stamp(ns) for s in self.states[-20:])), \
             self.ctl.log() if self.ctl else ''
         return self.states[-1]
