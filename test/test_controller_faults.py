@@ -16,6 +16,8 @@ import time
 
 import pytest
 from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import qos_profile_parameters
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
@@ -142,17 +144,24 @@ def test_bad_parameter_requests_are_refused_and_change_nothing(rig):
 
 
 def test_a_flood_of_requests_is_answered_every_one_and_the_loop_goes_on(rig):
-    """500 requests sent at once (good and bad, both services): each gets its answer."""
+    """500 requests sent at once (good and bad, both services): each gets its answer.
+
+    The client reads its answers through a queue as deep as the services' own
+    (``qos_profile_parameters``, 1000): with rclpy's default client queue (10), a client that
+    sends faster than it reads loses its own answers - not the node's doing.
+    """
     r = rig()
     r.wait_ready()
     assert r.send_good()
     before = r.snapshot()
+    client = AsyncParameterClient(r.node, '/dob_controller', qos_profile=qos_profile_parameters)
+    assert client.wait_for_services(30.0)
     futures = []
     for i in range(500):
         if i % 5 == 4:
-            futures.append(('bad', r.params.set_parameters_atomically([P('', float(i))])))
+            futures.append(('bad', client.set_parameters_atomically([P('', float(i))])))
         else:
-            futures.append(('good', r.params.set_parameters(
+            futures.append(('good', client.set_parameters(
                 [P('active_profile', ('binomial', 'optimal')[i % 2])])))
     for _ in range(10):                 # the loop keeps answering states meanwhile
         assert r.send_good(2), r.ctl.log()
