@@ -21,11 +21,10 @@ from ros_harness import installed_executable, NodeProcess, ros_env, WORKSPACE
 DESIGN_SPEC = os.path.join(WORKSPACE, 'src', 'dob_tools', 'config', 'design',
                            'paper_design.yaml')
 NODE = '/dob_controller'
-READ_ONLY = {'joints', 'profiles', 'rate_hz', 'start_from_measured_torque', 'realtime_priority',
-             'parameter_services',
-             'start_type_description_service',
-             'joint1.torque_limit', 'joint2.torque_limit', 'joint1.disturbance_limit',
-             'joint2.disturbance_limit'}
+#: fixed after start-up: a load of their unchanged value succeeds (zero 'failed' lines)
+FIXED = {'joints', 'profiles', 'rate_hz', 'start_from_measured_torque', 'realtime_priority',
+         'start_type_description_service', 'joint1.torque_limit', 'joint2.torque_limit',
+         'joint1.disturbance_limit', 'joint2.disturbance_limit'}
 
 
 def _design(out, *extra):
@@ -88,11 +87,8 @@ def test_param_load_of_the_designers_yaml_into_a_running_loop(rig, designed, des
     results, lines = ros2param.load(r.node, r.executor, NODE, path, use_wildcard=wildcard)
     assert [n for n, _, _ in results] == list(
         ros2param.parameter_dict_from_yaml_file(path, wildcard))  # one request, file order
-    for name, ok, reason in results:
-        if name in READ_ONLY:
-            assert not ok and 'read-only' in reason, (name, reason)
-        else:
-            assert ok, (name, reason, lines)
+    assert all(ok for _, ok, _ in results), lines       # zero 'failed' lines
+    assert FIXED & {n for n, _, _ in results} >= {'joints', 'profiles'}
     filters, active = live(r)
     assert filters == profile(content, 'optimal') and active == 'optimal'
     # the states received lag the loop (a loaded test process drains a deep queue), so the
@@ -112,13 +108,13 @@ def test_param_load_of_the_designers_yaml_into_a_running_loop(rig, designed, des
 
 def test_param_load_of_the_shipped_config_into_a_designed_controller(rig, designed):
     path, content = designed
-    r = rig(params=[PAPER_PARAMS, path])
+    r = rig(params=[PAPER_PARAMS, path], rate=None)      # at the file's rate_hz
     r.wait_ready()
     assert r.send_good()
     assert live(r) == (profile(content, 'optimal'), 'optimal')
     swaps = r.last_state().filter_swaps
     results, lines = ros2param.load(r.node, r.executor, NODE, PAPER_PARAMS, use_wildcard=True)
-    assert all(ok for n, ok, _ in results if n not in READ_ONLY), lines
+    assert all(ok for _, ok, _ in results), lines       # zero 'failed' lines
     assert live(r) == (paper(), 'optimal')
     state = r.last_state()
     assert state.filter_swaps == swaps + 1 and list(state.staged_filters) == []
@@ -141,8 +137,8 @@ def test_dump_loads_back_as_params_file_and_through_param_load(rig, designed, tm
     before = r2.snapshot()
     # the dump through ros2 param load (no wildcard needed: node key)
     results, lines = ros2param.load(r2.node, r2.executor, NODE, str(tmp_path / 'dump.yaml'))
-    for name, ok, reason in results:
-        assert ok == (name not in READ_ONLY), (name, reason)
+    assert all(ok for _, ok, _ in results), lines       # zero 'failed' lines
+    assert FIXED <= {n for n, _, _ in results}
     assert r2.snapshot() == before
     assert r2.last_state().filter_swaps == swaps
     assert r2.ctl.stop() == 0

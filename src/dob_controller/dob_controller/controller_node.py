@@ -208,9 +208,11 @@ class ControllerNode(Node):
         """Decide a request (:func:`dob_controller.changes.apply`); return what rclpy sets.
 
         Accepted: the completed request (a profile switch with its filters, an unchanged fixed
-        value as it is). Refused: a stand-in that rclpy takes as declared, so that
-        :meth:`on_set` gives the reasons for every refusal - also for a name rclpy would not
-        name (an undeclared one) or would accept (an empty one). Never raises.
+        value as it is). Refused: the request as it came (rclpy's type and range checks
+        answer first, then :meth:`on_set` with the reasons), or, for a bad name or size, a
+        stand-in that rclpy takes as declared, so that :meth:`on_set` gives the reason - also
+        for a name rclpy would not name (an undeclared one) or would accept (an empty one).
+        Never raises.
         """
         try:
             request = {p.name: _plain(p.value) for p in parameters}
@@ -221,7 +223,10 @@ class ControllerNode(Node):
         except Exception as err:  # noqa: B902 - a pre-set callback must never raise
             outcome = changes.Refused([f'request could not be checked: {err!r}'])
         if isinstance(outcome, changes.Refused):
-            out = [Parameter('active_profile', value=self._values['active_profile'])]
+            if changes.request_reasons(request, self._known):
+                out = [Parameter('active_profile', value=self._values['active_profile'])]
+            else:
+                out = list(parameters)      # rclpy's type and range checks come first
         else:
             given = {p.name: p for p in parameters}
             out = [given[k] if k in given and _plain(given[k].value) == v

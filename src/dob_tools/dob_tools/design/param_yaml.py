@@ -52,9 +52,9 @@ def _quote(text):
 #: Node key of the designer's file: ``/**`` (any node name), like the shipped
 #: ``config/paper_dob.yaml``, so the two layer in file order as ``--params-file`` (rclpy gives a
 #: ``/**`` entry precedence over a node-named one of an earlier file: mixing the two kinds
-#: silently kept the shipped filters). ``ros2 param load`` reads a ``/**`` section only with
-#: ``--use-wildcard``; ``design_qfilter --node /dob_controller`` writes a node-named file that
-#: plain ``ros2 param load /dob_controller FILE`` takes.
+#: silently kept the shipped filters). Jazzy's ``ros2 param load`` applies a ``/**`` section
+#: unless told ``--no-use-wildcard``; ``design_qfilter --node /dob_controller`` writes a
+#: node-named file instead.
 DEFAULT_NODE = '/**'
 
 
@@ -76,8 +76,8 @@ def params_yaml(joints, profiles, active='optimal', node=DEFAULT_NODE):
     Notes
     -----
     The order is chosen for ``ros2 param load``, which sets the parameters one by one in file
-    order: the structure (``joints``, ``profiles``, read-only: refused by a running node unless
-    unchanged), then every profile's filters (staged by the controller while a pair is half
+    order: the structure (``joints``, ``profiles``, fixed after start-up: a running node
+    accepts them unchanged), then every profile's filters (staged by the controller while a pair is half
     set), the gains and live filters, and ``active_profile`` **last**, so that the designed
     profile is (re)activated with all its filters in place. As ``--params-file`` the order
     does not matter.
