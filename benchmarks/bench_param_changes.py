@@ -1,34 +1,30 @@
 #!/usr/bin/env python3
-"""Parameter changes must not delay control cycles (issue 9, point 5).
+"""Parameter changes must not delay control cycles: p99 state -> command latency, swaps vs none.
 
-Runs ``sim_node`` in real-time mode at 1 kHz with ``controller_node`` (the paper's parameters),
-and measures, side by side in one run, alternating windows of 1 s:
+Runs ``sim_node`` in real-time mode at 1 kHz with ``controller_node`` (the paper's parameters)
+for each configuration of ``--configs`` (swaps a second : the controller's
+``realtime_priority``; default ``10:0,10:50,1:0,1:50``), and measures, side by side in one run,
+alternating windows of 1 s:
 
-- **swaps**: a separate process (this script with ``--swapper``) sends 100 profile swaps in
-  1 s (``set_parameters_atomically([active_profile])``, binomial <-> optimal, every 10 ms,
+- **swaps**: a separate process (this script with ``--swapper``) sends the profile swaps of a
+  window (``set_parameters_atomically([active_profile])``, binomial <-> optimal, evenly spaced,
   asynchronously, as a user's tool would);
 - **quiet**: the same process, sending nothing for the same time.
 
 Figures: the controller's state-to-command latency, from a bag that ``recorder_node`` records
 of every topic meanwhile: the reception time, at the recorder, of the ``effort_command``
-answering a state minus that of the ``joint_states`` message (the bag's log times: the
-middleware's ``received_timestamp``, taken by the DDS receive thread). A probe process
-subscribing at 1 kHz, as before, loaded the 2 cores enough to set the p99 itself. Median and
-p99 per kind of window; the simulator's command timeouts (zero-torque episodes: its ``no valid
-command`` warnings) during each kind; the swaps accepted. Targets: 0 command timeouts with
-swaps, p99 with swaps at most 1.2 x p99 without.
+answering a state minus that of the ``joint_states`` message (the bag's log times). Median and
+p99 per kind of window, the simulator's command timeouts (zero-torque episodes) during each
+kind, the swaps accepted, and the p99 ratio (target 1.2) of every configuration in one table.
 
-The recorder is the instrument: on the default scheduler its receive thread waits behind the
-other processes when the swaps load the cores, and the timestamps it takes then say as much
-about the recorder as about the controller. ``--recorder-priority 40`` puts it on SCHED_FIFO
-below a ``--realtime-priority 50`` controller (it never delays the controller, nothing else
-delays it). The controller's rclpy (Jazzy's EventsExecutor) gives callbacks no message info,
-so the controller cannot time the states itself.
+The controller answers its parameter services in the executor thread that runs its cycles
+(rclpy's own services): a request is decided and its update built between two cycles, under
+the one GIL, so the cycle after a swap waits for it (about 1 ms). ``--recorder-priority 40``
+puts the recorder, the instrument, on SCHED_FIFO below a priority-50 controller.
 
 Run with the workspace sourced: ``python benchmarks/bench_param_changes.py [--rounds 15]
-[--realtime-priority 50 --recorder-priority 40] [--parameter-services thread] [--swaps 0]``
-(``--swaps 0``: nothing sent in either kind of window, the ratio this machine's noise gives;
-with 5 windows of each it ranged 0.91-1.29 here, with 15 it was 1.07).
+[--configs 10:0,10:50,1:0,1:50] [--recorder-priority 40]``; ``--configs 0:0`` sends nothing
+in either kind of window (this machine's noise).
 """
 
 import argparse
@@ -146,13 +142,10 @@ def main():
     """Run the alternating windows and print the figures."""
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--rounds', type=int, default=15, help='windows of each kind')
-    ap.add_argument('--swaps', type=int, default=100, help='swaps per window')
+    ap.add_argument('--configs', default='10:0,10:50,1:0,1:50',
+                    help='SWAPS:PRIORITY,...: swaps a window and realtime_priority of each run')
     ap.add_argument('--window', type=float, default=1.0, help='[s]')
     ap.add_argument('--rate', type=float, default=1000.0, help='[Hz]')
-    ap.add_argument('--realtime-priority', type=int, default=0,
-                    help="the controller's realtime_priority parameter (0: default scheduler)")
-    ap.add_argument('--parameter-services', choices=('process', 'thread'), default='process',
-                    help="the controller's parameter_services parameter")
     ap.add_argument('--recorder-priority', type=int, default=0,
                     help='SCHED_FIFO priority of the recorder, the instrument (0: default '
                     'scheduler); above the controller it timestamps each message as it '
@@ -161,9 +154,29 @@ def main():
     args = ap.parse_args()
     if args.swapper is not None:
         return swapper(args.swapper, args.window)
-    for name in ('realtime_priority', 'recorder_priority'):
-        if not 0 <= getattr(args, name) <= 99:
-            ap.error(f'--{name.replace("_", "-")} must be 0..99 (0: default scheduler)')
+    try:
+        configs = [tuple(int(v) for v in c.split(':')) for c in args.configs.split(',')]
+    except ValueError:
+        ap.error(f'--configs: SWAPS:PRIORITY,... expected, got {args.configs!r}')
+    for swaps, prio in configs:
+        if swaps < 0 or not 0 <= prio <= 99 or len((swaps, prio)) != 2:
+            ap.error(f'--configs: swaps >= 0 and priority 0..99, got {swaps}:{prio}')
+    if not 0 <= args.recorder_priority <= 99:
+        ap.error('--recorder-priority must be 0..99 (0: default scheduler)')
+    rows = []
+    for swaps, prio in configs:
+        args.swaps, args.realtime_priority = swaps, prio
+        rows.append((swaps, prio) + run_config(args))
+    print('\nswaps/s  realtime_priority  p99 quiet [ms]  p99 swaps [ms]  ratio  timeouts '
+          '(swaps)  accepted')
+    for swaps, prio, q, w, ratio, timeouts, accepted in rows:
+        print(f'{swaps:7d}  {prio:17d}  {1e3 * q:14.3f}  {1e3 * w:14.3f}  {ratio:5.2f}  '
+              f'{timeouts:16d}  {accepted}')
+    return 0
+
+
+def run_config(args):
+    """Run one configuration; return (p99 quiet, p99 swaps, ratio, timeouts, accepted)."""
     next_domain()
     recorder = (f'SCHED_FIFO {args.recorder_priority}' if args.recorder_priority
                 else 'default scheduler')
@@ -171,16 +184,14 @@ def main():
           f'({args.swaps} swaps in {args.window:g} s | quiet {args.window:g} s), recorder '
           f'running, ROS_DOMAIN_ID={domain_id()}, '
           f'executor {os.environ.get("DOB_EXECUTOR", "events")}, controller realtime_priority '
-          f'{args.realtime_priority}, parameter_services {args.parameter_services}, recorder '
-          f'{recorder}')
+          f'{args.realtime_priority}, recorder {recorder}')
     bag_dir = tempfile.mkdtemp(prefix='dob-bench-param-')
     bag = os.path.join(bag_dir, 'bag')
     rec = NodeProcess([installed_executable('dob_tools', 'recorder_node'), '--ros-args',
                        '-p', f'output:={bag}'], 'bench_recorder')
     ctl = NodeProcess([installed_executable('dob_controller', 'controller_node'),
                        '--ros-args', '--params-file', PARAMS, '-p', f'rate_hz:={args.rate}',
-                       '-p', f'realtime_priority:={args.realtime_priority}',
-                       '-p', f'parameter_services:={args.parameter_services}'],
+                       '-p', f'realtime_priority:={args.realtime_priority}'],
                       'bench_controller')
     if args.recorder_priority:
         _, why = make_realtime(args.recorder_priority, pid=rec.pid)
@@ -236,11 +247,12 @@ def main():
         print(f'  swaps accepted: {accepted} of {args.rounds * args.swaps}')
         print(f'  p99 with swaps / p99 without: {ratio:.3f} (target <= 1.20); '
               f'command timeouts with swaps: {timeouts["swaps"]} (target 0)')
+        return (pct(lat['quiet'], 99), pct(lat['swaps'], 99), ratio, timeouts['swaps'],
+                accepted)
     finally:
         for proc in (sim, ctl, rec):
             proc.close()
         shutil.rmtree(bag_dir, ignore_errors=True)
-    return 0
 
 
 if __name__ == '__main__':
