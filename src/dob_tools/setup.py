@@ -16,6 +16,7 @@ setup(
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/config/design', glob('config/design/*.yaml')),
         ('share/' + package_name + '/config/experiments', glob('config/experiments/*.yaml')),
+        ('share/' + package_name + '/config/certify', glob('config/certify/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -34,6 +35,7 @@ setup(
             'run_experiments = dob_tools.experiments.runner:main',
             'dob_bag = dob_tools.bag.cli:main',
             'identify_joints = dob_tools.identify.cli:main',
+            'certify = dob_tools.certify.cli:main',
         ],
     },
 )
