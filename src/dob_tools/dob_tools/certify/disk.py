@@ -112,6 +112,7 @@ def disk_margin(sens, w, max_refine=40):
 
     Notes
     -----
+    A response that is not finite (a closed-loop pole on the unit circle) gives ``alpha = 0``.
     The Perron bound is an upper bound of the optimal one; a line is optimised only while its
     bound is the largest left, so the grid maximum is the optimal bound's maximum.
     """
@@ -119,6 +120,11 @@ def disk_margin(sens, w, max_refine=40):
     S = sens(w)
     n = S.shape[-1]
     M = S - 0.5 * np.eye(n)
+    finite = np.all(np.isfinite(M), axis=(-2, -1))
+    if not np.all(finite):          # a closed-loop pole on the unit circle: no margin
+        i = int(np.argmin(finite))
+        return {'alpha': 0.0, 'frequency': float(w[i]),
+                'mu': np.where(finite, np.nan, np.inf), 'w': w}
     mu, _ = perron_bound(M)
     done = np.zeros(w.size, dtype=bool)
     for _ in range(max_refine):
