@@ -45,8 +45,9 @@ def _parser():
     form.add_argument('--model', nargs='?', const='', metavar='WORKSPACE.yaml',
                       help='certify on the model over a workspace (default: the paper arm '
                            'workspace config/certify/paper_workspace.yaml)')
-    form.add_argument('--data', metavar='IDENT_DIR', help='certify on measured FRFs '
-                      '(not available yet)')
+    form.add_argument('--data', metavar='IDENT_DIR', help='certify on the measured open-loop '
+                      'matrices of an identify_joints output folder (lines only: never '
+                      'certified, fails on a line that fails)')
     p.add_argument('--json', metavar='OUT.json', help='write the result as JSON')
     p.add_argument('--plot', metavar='OUT.png', help='write alpha per condition and the '
                    'Nyquist determinant of the worst condition')
@@ -101,18 +102,21 @@ def _describe(row):
     return f"payload {row['payload']:g} kg, {qs}"
 
 
-def run(args):
-    """Run a parsed command line; return the exit status (raises CertifyInputError)."""
-    if args.data is not None:
-        raise CertifyInputError(f'--data {args.data}: the data form is not available yet; '
-                                'certify on the model (--model)')
+def _check_options(args):
     if not (math.isfinite(args.min_alpha) and args.min_alpha >= 0.0):
         raise CertifyInputError(f'--min-alpha: must be a finite number >= 0, got '
                                 f'{args.min_alpha}')
     if args.delay_samples < 0:
         raise CertifyInputError(f'--delay-samples: must be >= 0, got {args.delay_samples}')
+    for path in (args.json, args.plot):
+        folder = os.path.dirname(os.path.abspath(path)) if path else None
+        if folder and not os.path.isdir(folder):
+            raise CertifyInputError(f'{path}: no folder {folder}')
+
+
+def _model(args, ctrl):
+    """Return ``(result, source line)`` of the model form."""
     from flexible_arm_sim.params import load_arm_params
-    ctrl, label = load_candidate(args.params, args.profile, args.node, args.delay_samples)
     try:
         arm = load_arm_params(args.arm)
     except ValueError as err:
@@ -123,38 +127,66 @@ def run(args):
                                 f'of the arm {list(names)}')
     ws_path = args.model or str(default_workspace_path())
     conditions, ws_text = load_workspace(ws_path, ctrl.n_joints)
-    for path in (args.json, args.plot):
-        folder = os.path.dirname(os.path.abspath(path)) if path else None
-        if folder and not os.path.isdir(folder):
-            raise CertifyInputError(f'{path}: no folder {folder}')
     result = certify_model(ctrl, arm, conditions, args.min_alpha)
+    result['source'] = ws_path
+    return result, (f'on the model: eq. (19) linearised at each condition, ZOH at '
+                    f'{ctrl.dt * 1e3:g} ms, {ctrl.delay_samples}-sample delay, Tustin observer;'
+                    f'\n  workspace {ws_path} ({len(conditions)} conditions'
+                    f'{", " + ws_text if ws_text else ""})')
+
+
+def _data(args, ctrl):
+    """Return ``(result, source line)`` of the data form."""
+    from dob_tools.certify.data_form import certify_data
+    result = certify_data(ctrl, args.data, args.min_alpha)
+    result['source'] = str(args.data)
+    return result, (f'on the data of {args.data}: measured open-loop matrices, relative '
+                    f'Nyquist det(I - (K_new - K_id) G) and disk margin on the measured lines '
+                    f'({len(result["conditions"])} conditions; lines-only: nothing between '
+                    'lines)')
+
+
+def _curve(result, row):
+    """Return ``(w, det(I + L_i))`` or the relative determinant of a row, for the plot."""
+    if result['form'] == 'data':
+        return row['_w'], row['_det']
+    w = frequency_grid(row['_loop'].dt, 2000)
+    return w, nyquist_curve(row, w)
+
+
+def run(args):
+    """Run a parsed command line; return the exit status (raises CertifyInputError)."""
+    _check_options(args)
+    ctrl, label = load_candidate(args.params, args.profile, args.node, args.delay_samples)
+    result, source = (_data if args.data is not None else _model)(args, ctrl)
     rows = result['conditions']
-    print(f'{PROG}: {label} of {args.params} on the model: eq. (19) linearised at each '
-          f'condition, ZOH at {ctrl.dt * 1e3:g} ms, {ctrl.delay_samples}-sample delay, Tustin '
-          f'observer')
-    print(f'  workspace {ws_path} ({len(rows)} conditions{", " + ws_text if ws_text else ""});'
-          f' pass = 0 unstable poles and multiloop input disk margin alpha >= '
+    print(f'{PROG}: {label} of {args.params} {source}')
+    print(f'  pass = 0 unstable closed-loop poles and multiloop input disk margin alpha >= '
           f'{args.min_alpha:g}')
     print(format_table(result))
     worst = worst_index(rows)
-    extra = {'params': str(args.params), 'candidate': label, 'workspace': ws_path,
-             'dt': ctrl.dt, 'delay_samples': ctrl.delay_samples,
-             'joints': list(ctrl.joints), 'worst': worst}
+    extra = {'params': str(args.params), 'candidate': label,
+             ('workspace' if result['form'] == 'model' else 'ident_dir'): result['source'],
+             'dt': ctrl.dt, 'delay_samples': ctrl.delay_samples if result['form'] == 'model'
+             else None, 'joints': list(ctrl.joints), 'worst': worst}
     if args.json:
         with open(args.json, 'w', encoding='utf-8') as fh:
             json.dump(json_record(result, extra), fh, indent=1)
     if args.plot:
         from dob_tools.certify.plots import plot_certificate
-        w = frequency_grid(ctrl.dt, 2000)
-        plot_certificate(result, worst, w, nyquist_curve(rows[worst], w), args.plot,
-                         f'{PROG}: {label} of {os.path.basename(args.params)}')
+        plot_certificate(result, worst, *_curve(result, rows[worst]), args.plot,
+                         f'{PROG} ({result["form"]}): {label} of {os.path.basename(args.params)}')
     r = rows[worst]
     summary = (f"{_describe(r)}: {r['unstable_poles']} unstable poles, alpha = "
                f"{r['alpha']:.3g}")
+    n_fail = sum(row['verdict'] == 'fail' for row in rows)
     if result['certified']:
         print(f'CERTIFIED: every condition passes; smallest margin at {summary}')
         return 0
-    n_fail = sum(row['verdict'] != 'pass' for row in rows)
+    if n_fail == 0:
+        print(f'NOT CERTIFIED (lines-only): every measured line of the {len(rows)} conditions '
+              f'passes, nothing is known between them; smallest margin at {summary}')
+        return 1
     print(f'NOT CERTIFIED ({n_fail} of {len(rows)} conditions fail): worst condition {summary}')
     return 1
 

@@ -92,7 +92,7 @@ def mu_upper(M):
     return np.array([dscale_bound(m)[0] for m in M])
 
 
-def disk_margin(sens, w, max_refine=40):
+def disk_margin(sens, w, max_refine=40, between=True):
     r"""Return the multiloop disk margin of the input sensitivity ``sens``.
 
     Parameters
@@ -103,6 +103,9 @@ def disk_margin(sens, w, max_refine=40):
         Frequency grid [rad/s], increasing (the peak is refined between its lines).
     max_refine : int
         Most grid lines optimised beyond the Perron scaling.
+    between : bool
+        Search the supremum between the lines around the largest (``False``: ``sens`` is
+        known on the lines ``w`` only, measured data).
 
     Returns
     -------
@@ -136,7 +139,7 @@ def disk_margin(sens, w, max_refine=40):
     i = int(np.argmax(mu))
     peak, w_peak = float(mu[i]), float(w[i])
     lo, hi = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
-    if hi > lo:
+    if between and hi > lo:
         def neg(wv):
             return -dscale_bound(sens(np.array([wv]))[0] - 0.5 * np.eye(n))[0]
         res = optimize.minimize_scalar(neg, bounds=(lo, hi), method='bounded',

@@ -85,8 +85,8 @@ def worst_index(rows):
     """
     def key(i):
         r = rows[i]
-        return (-r['unstable_poles'], -r['max_abs_eigenvalue'] if r['unstable_poles'] else 0.0,
-                r['alpha'])
+        return (-r['unstable_poles'],
+                -r.get('max_abs_eigenvalue', 0.0) if r['unstable_poles'] else 0.0, r['alpha'])
     return min(range(len(rows)), key=key)
 
 

@@ -86,6 +86,13 @@ def _save_frfs(path, idents, groups):
                 arrays[f'c{c}_j{i}_{key}_w'] = f.w
                 arrays[f'c{c}_j{i}_{key}_G'] = f.G
                 arrays[f'c{c}_j{i}_{key}_coherence'] = f.coherence
+        # the open-loop matrices and the posture: what `certify --data` reads
+        m = d['mimo']
+        arrays[f'c{c}_mimo_w'] = m.w
+        arrays[f'c{c}_mimo_motor_velocity'] = m.motor_velocity
+        arrays[f'c{c}_mimo_link_angle'] = m.link_angle
+        arrays[f'c{c}_posture'] = np.mean([np.mean(r.position, axis=0) for r in groups[c]],
+                                          axis=0)
     np.savez_compressed(path, **arrays)
 
 

@@ -100,7 +100,7 @@ def _no_filters(tmp_path):
     ('missing_key', 'payload: missing'),
     ('unknown_profile', "no profile 'fast'"),
     ('missing_params', 'cannot read'),
-    ('data_form', 'the data form is not available yet'),
+    ('data_form', 'identification.json: cannot read'),
     ('bad_option', '--min-alpha'),
 ])
 def test_bad_input_is_one_line(tmp_path, capsys, case, expect):

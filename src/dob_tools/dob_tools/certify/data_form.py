@@ -1,0 +1,176 @@
+# dob_tools/certify/data_form.py - the certificate on measured frequency responses (lines only)
+r"""Certificate of a candidate on the measured open-loop matrices of identified conditions.
+
+Reads an ``identify_joints`` output folder: ``identification.json`` (the controller of the
+runs ``K_id``, the period, the joints, the payloads) and ``frfs.npz`` (per condition ``c``:
+``c<c>_mimo_w``, ``c<c>_mimo_motor_velocity``, ``c<c>_mimo_link_angle`` - the open-loop
+matrices ``P`` of :func:`dob_tools.identify.frf.estimate_mimo_frf`, sensing delay and hold
+included - and ``c<c>_posture``). On every measured line, with the joint controllers
+``K(z)`` of :func:`dob_tools.identify.truth.joint_controller_response` (PD on the link angle
+and the motor velocity, observer fed the previous torque):
+
+- the relative Nyquist form: the loop of the runs was stable, so the new loop has
+  :math:`U = -\Delta\arg D/\pi + U_{K,new} - U_{K,id}` unstable poles (``D`` conjugate
+  symmetric; :math:`U_K`: poles of a controller outside the unit circle; both controllers must
+  have as many poles on it - the observers' ``q + 1`` poles at ``z = 1``), with
+  :math:`D = \det(I - (K_{new} - K_{id})\,G)`, :math:`G = P (I - K_{id} P)^{-1}` the measured
+  closed loop of the runs (the phase is unwrapped from line to line and taken as constant
+  outside the measured band);
+- the multiloop input disk margin on the lines, :math:`1/\max_\omega \mu(S_i - I/2)`,
+  :math:`S_i = (I - K_{new} P)^{-1}`.
+
+Between lines nothing is known: a condition is at best ``'lines-only'`` (never certified), and
+``'fail'`` when a line shows ``U > 0`` or ``alpha < min_alpha``.
+"""
+
+import json
+from pathlib import Path
+
+from dob_controller.qfilter import discretise
+import numpy as np
+
+from dob_tools.certify.disk import disk_margin
+from dob_tools.certify.inputs import CertifyInputError
+from dob_tools.identify.truth import joint_controller_response
+
+__all__ = ['load_identification', 'controller_response', 'controller_pole_counts',
+           'certify_condition_data', 'certify_data']
+
+
+def load_identification(folder):
+    """Return ``(record, conditions)`` of an ``identify_joints`` folder.
+
+    ``conditions``: per condition ``{'w', 'P', 'payload', 'q'}``, ``P`` of shape
+    ``(len(w), 2 n, n)`` with the rows ``(q_1, omega_1, q_2, omega_2, ...)``.
+
+    Raises
+    ------
+    CertifyInputError
+        Missing or unreadable files, matrices missing (an older ``identify_joints``).
+
+    """
+    folder = Path(folder)
+    rec_path, frf_path = folder / 'identification.json', folder / 'frfs.npz'
+    try:
+        record = json.loads(rec_path.read_text(encoding='utf-8'))
+        arrays = np.load(frf_path)
+    except OSError as err:
+        raise CertifyInputError(f'{err.filename}: cannot read: {err.strerror or err}') from None
+    except (ValueError, UnicodeDecodeError) as err:
+        raise CertifyInputError(f'{folder}: not an identify_joints folder: {err}') from None
+    for key in ('dt', 'controller', 'joints', 'conditions'):
+        if key not in record:
+            raise CertifyInputError(f'{rec_path}: {key}: missing (not identify_joints output)')
+    n = len(record['joints'])
+    payloads = record.get('payloads')
+    out = []
+    for c in range(len(record['conditions'])):
+        keys = [f'c{c}_mimo_{k}' for k in ('w', 'motor_velocity', 'link_angle')]
+        if any(k not in arrays.files for k in keys):
+            raise CertifyInputError(f'{frf_path}: {keys[0]}: missing (written by an older '
+                                    'identify_joints: run it again on the bags)')
+        w, pv, pq = (np.asarray(arrays[k]) for k in keys)
+        if pv.shape != (n, n, w.size) or pq.shape != pv.shape:
+            raise CertifyInputError(f'{frf_path}: {keys[1]}: shape {pv.shape}, expected '
+                                    f'{(n, n, w.size)}')
+        P = np.empty((w.size, 2 * n, n), dtype=complex)
+        P[:, 0::2, :] = np.moveaxis(pq, -1, 0)
+        P[:, 1::2, :] = np.moveaxis(pv, -1, 0)
+        q = arrays[f'c{c}_posture'] if f'c{c}_posture' in arrays.files else np.full(n, np.nan)
+        out.append({'w': w, 'P': P, 'q': tuple(float(v) for v in q),
+                    'payload': float(payloads[c]) if payloads else float('nan')})
+    return record, out
+
+
+def controller_response(kp, kd, filters, j_n, b_n, dt, z):
+    """Return the block-diagonal ``K(z)``, shape ``(len(z), n, 2 n)``, columns ``(q, omega)``."""
+    n = len(kp)
+    K = np.zeros((z.size, n, 2 * n), dtype=complex)
+    for j in range(n):
+        f = filters[j]
+        K[:, j, 2 * j:2 * j + 2] = joint_controller_response(
+            kp[j], kd[j], f, j_n[j], b_n[j], dt, z, dob_enabled=f is not None)
+    return K
+
+
+def controller_pole_counts(filters, j_n, b_n, dt, tol=1e-6):
+    """Return ``(outside, on)``: poles of the controllers ``K_j(z)`` off and on the unit circle.
+
+    The poles of joint ``j`` are those of its observer with the previous torque fed back
+    (state ``(x_o, tau_{k-1})``, :func:`dob_controller.qfilter.discretise`); PD has none.
+    """
+    outside = on = 0
+    for f, jn, bn in zip(filters, j_n, b_n):
+        if f is None:
+            continue
+        A, B, C, D = discretise(f[0], f[1], dt, jn, bn)
+        M = np.block([[A, B[:, 1:]], [C, D[:, 1:]]])
+        mag = np.abs(np.linalg.eigvals(M))
+        outside += int(np.count_nonzero(mag > 1.0 + tol))
+        on += int(np.count_nonzero(np.abs(mag - 1.0) <= tol))
+    return outside, on
+
+
+def certify_condition_data(cond, K_new, K_id, min_alpha, extra_unstable=0):
+    """Return the data result of one condition (JSON keys of ``certify``).
+
+    ``extra_unstable``: :math:`U_{K,new} - U_{K,id}` (:func:`controller_pole_counts`).
+    """
+    P, w = cond['P'], cond['w']
+    n = P.shape[-1]
+    eye = np.eye(n)
+    G = P @ np.linalg.inv(eye - K_id @ P)
+    D = np.linalg.det(eye - (K_new - K_id) @ G)
+    turn = -(np.unwrap(np.angle(D))[-1] - np.angle(D[0])) / np.pi
+    n_unstable = max(int(round(turn)) + int(extra_unstable), 0)
+    S = np.linalg.inv(eye - K_new @ P)
+    lines = {float(v): k for k, v in enumerate(w)}
+    dm = disk_margin(lambda wv: S[[lines[float(v)] for v in wv]], w, between=False)
+    alpha = dm['alpha']
+    fail = n_unstable > 0 or alpha < min_alpha
+    out = {'payload': cond['payload'], 'unstable_poles': n_unstable, 'alpha': float(alpha),
+           'alpha_frequency': float(dm['frequency']), 'nyquist_turns': float(turn),
+           'lines': int(w.size), 'band': [float(w[0]), float(w[-1])],
+           'verdict': 'fail' if fail else 'lines-only', '_w': w, '_det': D}
+    for i, v in enumerate(cond['q']):
+        out[f'q{i + 1}'] = v
+    return out
+
+
+def certify_data(ctrl, folder, min_alpha):
+    """Return ``{'certified': False, 'form': 'data', 'conditions'}`` of ``ctrl`` on ``folder``.
+
+    Raises
+    ------
+    CertifyInputError
+        As :func:`load_identification`; joints or period other than the candidate's.
+
+    """
+    record, conds = load_identification(folder)
+    names = tuple(j.get('name') for j in record['joints'])
+    if names != ctrl.joints:
+        raise CertifyInputError(f'{folder}: joints {list(names)} identified, the candidate has '
+                                f'{list(ctrl.joints)}')
+    if abs(float(record['dt']) - ctrl.dt) > 1e-9 * ctrl.dt:
+        raise CertifyInputError(f"{folder}: identified at dt = {record['dt']} s, the "
+                                f'candidate runs at {ctrl.dt} s (rate_hz)')
+    kid = record['controller']
+    id_filters = [tuple(f) for f in kid['filters']] if kid.get('dob_enabled', True) \
+        else [None] * len(names)
+    out_new, on_new = controller_pole_counts(ctrl.filters, ctrl.j_n, ctrl.b_n, ctrl.dt)
+    out_id, on_id = controller_pole_counts(id_filters, kid['j_n'], kid['b_n'], ctrl.dt)
+    if on_new != on_id:
+        raise CertifyInputError(f'{folder}: the relative Nyquist form needs as many controller '
+                                f'poles on the unit circle as the runs had ({on_id}); the '
+                                f'candidate has {on_new} (observers of another internal-model '
+                                'order, or the DOB off): certify it on the model')
+    rows = []
+    for cond in conds:
+        z = np.exp(1j * cond['w'] * ctrl.dt)
+        K_new = controller_response(ctrl.kp, ctrl.kd, ctrl.filters, ctrl.j_n, ctrl.b_n,
+                                    ctrl.dt, z)
+        K_id = controller_response(kid['kp'], kid['kd'], id_filters, kid['j_n'], kid['b_n'],
+                                   ctrl.dt, z)
+        rows.append(certify_condition_data(cond, K_new, K_id, min_alpha, out_new - out_id))
+    return {'certified': False, 'form': 'data', 'min_alpha': float(min_alpha),
+            'conditions': rows}
