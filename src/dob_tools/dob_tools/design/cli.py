@@ -77,14 +77,34 @@ def certificate_text(records):
 
 
 def run(spec_path, out_dir, strict=False, plots=True, quiet=False, trust_weights=False,
-        node=DEFAULT_NODE):
-    """Run the designer; return ``(records, paths)``. Raises on refusal / bad spec."""
+        node=DEFAULT_NODE, certify=None, arm=None):
+    """Run the designer; return ``(records, paths)``. Raises on refusal / bad spec.
+
+    ``certify``: a workspace file ('' for the default) - the model certificate of
+    :mod:`dob_tools.certify` decides strict mode instead of the paper's conditions.
+    """
     spec = load_spec(spec_path)
-    records, reasons = design_spec(spec, strict=strict, trust_weights=trust_weights,
-                                   verbose=not quiet)
+    records, reasons = design_spec(spec, strict=strict and certify is None,
+                                   trust_weights=trust_weights, verbose=not quiet)
     errors = [r['error'] for r in records if r['error']]
     if errors:
         raise DesignRefused('; '.join(errors))
+    model_cert = None
+    if certify is not None:
+        from dob_tools.certify.cli import format_table, json_record
+        from dob_tools.certify.designer import certify_records, worst_line
+        model_cert = certify_records(records, certify or None, arm)
+        failed = [f'{prof}: worst condition {worst_line(res)}'
+                  for prof, res in model_cert.items() if not res['certified']]
+        if not quiet:
+            for prof, res in model_cert.items():
+                print(f"model certificate of {prof} ({res['workspace']}): "
+                      f"{'CERTIFIED' if res['certified'] else 'NOT CERTIFIED'}")
+                print(format_table(res))
+        if strict and failed:
+            raise DesignRefused('strict mode: the model certificate refuses ' + '; '.join(failed))
+        reasons = failed
+        model_cert = {prof: json_record(res) for prof, res in model_cert.items()}
     os.makedirs(out_dir, exist_ok=True)
     profiles = {'binomial': {}, 'optimal': {}}
     descr = {'binomial': [], 'optimal': []}
@@ -114,7 +134,8 @@ def run(spec_path, out_dir, strict=False, plots=True, quiet=False, trust_weights
              'certificate': os.path.join(out_dir, 'certificate.txt')}
     write_params_yaml(paths['params'], joints, profiles, active='optimal', node=node)
     with open(paths['record'], 'w', encoding='utf-8') as fh:
-        json.dump(_clean({'spec': spec, 'joints': records, 'refusal_reasons': reasons}), fh,
+        json.dump(_clean({'spec': spec, 'joints': records, 'refusal_reasons': reasons,
+                          'model_certificate': model_cert}), fh,
                   indent=1, default=_json_default)
     text = certificate_text(records)
     with open(paths['certificate'], 'w', encoding='utf-8') as fh:
@@ -147,6 +168,12 @@ def main(argv=None):
                         help='node key of the parameter YAML (default /**: any node; '
                              '/dob_controller: what a plain `ros2 param load '
                              '/dob_controller FILE` reads without --use-wildcard)')
+    parser.add_argument('--certify', nargs='?', const='', metavar='WORKSPACE.yaml',
+                        help='certify the profiles with the model certificate of `certify` '
+                             '(whole arm, eq. (19) over the workspace; default the paper arm '
+                             'workspace): it, not the paper conditions, decides --strict')
+    parser.add_argument('--arm', metavar='ARM.yaml', help='arm of --certify (default the paper '
+                        'arm)')
     args = parser.parse_args(argv)
     if args.node != '/**' and not re.fullmatch(r'(/[A-Za-z_][A-Za-z0-9_]*)+', args.node):
         print(f'design_qfilter: error: --node {args.node!r}: expected /** or a fully qualified '
@@ -156,7 +183,8 @@ def main(argv=None):
     warnings.simplefilter('ignore', BadCoefficients)
     try:
         _, paths = run(args.spec, args.out_dir, strict=args.strict, plots=not args.no_plots,
-                       quiet=args.quiet, trust_weights=args.trust_weights, node=args.node)
+                       quiet=args.quiet, trust_weights=args.trust_weights, node=args.node,
+                       certify=args.certify, arm=args.arm)
     except ValueError as exc:
         print(f'design_qfilter: error: {exc}', file=sys.stderr)
         return 1
