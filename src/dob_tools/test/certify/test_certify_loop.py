@@ -25,14 +25,14 @@ OPT = [paper.Q_OPT[j] for j in paper.JOINTS]
 BIN = [paper.binomial_filter(3, 1, 2, paper.BINOMIAL_CUTOFF[j]) for j in paper.JOINTS]
 
 
-def _tick_map_eigenvalues(filters, payload, q0, eps=1e-6):
+def _tick_map_eigenvalues(filters, payload, q0, eps=1e-6, arm=ARM, gains=(KP, KD, JN, BN)):
     """Return the eigenvalues of the one-tick map of the loop, by central differences."""
-    plant = ArmPlant(ARM, payload)
+    plant = ArmPlant(arm, payload)
     n = plant.n_joints
     tau0, x0 = plant.equilibrium(np.asarray(q0, dtype=float))
-    bank = DobBank(filters, JN, BN, DT, d_limit=1e12)
+    bank = DobBank(filters, gains[2], gains[3], DT, d_limit=1e12)
     ns = bank.state.size
-    kp, kd = np.array(KP), np.array(KD)
+    kp, kd = np.array(gains[0]), np.array(gains[1])
     # loop state: plant deviation (4n), observer (ns), previous torque (n), last measurement (4n)
     sizes = (4 * n, ns, n, 4 * n)
     cuts = np.cumsum((0,) + sizes)
@@ -105,3 +105,37 @@ def test_input_sensitivity_is_that_of_the_frequency_responses():
     expected = np.linalg.inv(np.eye(2) - K @ P)
     S = input_sensitivity(_certify_loop(BIN, 20.0, (0.0, np.pi / 4)), w)
     np.testing.assert_allclose(S, expected, rtol=1e-6, atol=1e-9)
+
+
+THREE_LINKS = """\
+gravity: 9.8
+links:
+  - {length: 1.0, com: 0.5, mass: 50.0, inertia_com: 10.0, rotor_mass: 5.0}
+  - {length: 1.0, com: 0.5, mass: 30.0, inertia_com: 5.0, rotor_mass: 5.0}
+  - {length: 0.5, com: 0.25, mass: 10.0, inertia_com: 1.0}
+joints:
+  - {name: j1, K_f: 12000.0, B: 40.0, B_M: 40.0, J_M: 100.0, J_n: 200.0}
+  - {name: j2, K_f: 12000.0, B: 40.0, B_M: 40.0, J_M: 100.0, J_n: 130.0}
+  - {name: j3, K_f: 12000.0, B: 40.0, B_M: 40.0, J_M: 50.0, J_n: 60.0}
+"""
+
+
+@pytest.mark.parametrize('kp3, payload, q0, expected', [
+    (600.0, 5.0, (0.0, 1.0, 0.0), 0),
+    (600.0, 30.0, (1.2, 0.0, 0.0), 2),
+    (20.0, 0.0, (0.0, 0.0, 0.3), 0),
+])
+def test_three_joints(tmp_path, kp3, payload, q0, expected):
+    # nothing is two-joint only: a three-link serial arm, the third joint's own gains
+    path = tmp_path / 'arm3.yaml'
+    path.write_text(THREE_LINKS)
+    arm = load_arm_params(path)
+    gains = ((1200.0, 1800.0, kp3), (1000.0, 900.0, 400.0), (200.0, 130.0, 60.0),
+             (80.0, 80.0, 80.0))
+    filters = tuple(BIN) + (BIN[1],)
+    eig = _tick_map_eigenvalues(filters, payload, q0, arm=arm, gains=gains)
+    ctrl = Controller(('j1', 'j2', 'j3'), *gains, filters, DT, 1)
+    loop = closed_loop(ctrl, *plant_jacobian(arm, q0, payload))
+    assert unstable_count(loop) == int(np.count_nonzero(np.abs(eig) > 1.0 + 1e-9)) == expected
+    np.testing.assert_allclose(np.sort(np.abs(loop.eigenvalues()))[::-1][:4],
+                               np.sort(np.abs(eig))[::-1][:4], atol=2e-6)
