@@ -139,3 +139,19 @@ def test_three_joints(tmp_path, kp3, payload, q0, expected):
     assert unstable_count(loop) == int(np.count_nonzero(np.abs(eig) > 1.0 + 1e-9)) == expected
     np.testing.assert_allclose(np.sort(np.abs(loop.eigenvalues()))[::-1][:4],
                                np.sort(np.abs(eig))[::-1][:4], atol=2e-6)
+
+
+def test_gains_inside_the_disk_keep_the_loop_stable():
+    # alpha guarantees stability for every input gain pair in [(2 - a)/(2 + a), (2 + a)/(2 - a)]
+    # (Seiler, Packard & Gahinet 2020); PD + binomial at 20 kg, q2 = 0: the gains are applied
+    # to the plant inputs, the loop recounted; halving a gain (outside the disk) breaks it
+    from dob_tools.certify.disk import disk_gain_phase
+    from dob_tools.certify.model_form import certify_condition
+    ctrl = Controller(paper.JOINTS, KP, KD, JN, BN, tuple(BIN), DT, 1)
+    row = certify_condition(ctrl, ARM, 20.0, (0.0, 0.0))
+    lo, hi, _ = disk_gain_phase(row['alpha'])
+    A, B = plant_jacobian(ARM, (0.0, 0.0), 20.0)
+    for f1 in np.linspace(lo, hi, 5):
+        for f2 in np.linspace(lo, hi, 5):
+            assert unstable_count(closed_loop(ctrl, A, B @ np.diag([f1, f2]))) == 0
+    assert unstable_count(closed_loop(ctrl, A, B @ np.diag([0.5, lo]))) > 0
