@@ -56,7 +56,7 @@ def _parser():
     p.add_argument('--arm', metavar='ARM.yaml', help='arm parameters (default the paper arm, '
                    'flexible_arm_sim/config/paper_arm.yaml)')
     p.add_argument('--delay-samples', type=int, default=1,
-                   help='measurement delay of the loop [samples] (default 1)')
+                   help='measurement delay of the loop [samples] (model form; default 1)')
     p.add_argument('--node', default='dob_controller',
                    help='node whose sections of PARAMS apply (default dob_controller; /** '
                         'always applies)')
