@@ -16,6 +16,7 @@ setup(
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/config/design', glob('config/design/*.yaml')),
         ('share/' + package_name + '/config/experiments', glob('config/experiments/*.yaml')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.xml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
