@@ -14,7 +14,7 @@ import time
 from ament_index_python.packages import get_package_share_directory
 from helpers.launch_mimic import LaunchError, nodes_of
 import pytest
-from ros_harness import NodeProcess, WORKSPACE, wait_for
+from ros_harness import NodeProcess, wait_for, WORKSPACE
 import yaml
 
 SOURCE = os.path.join(WORKSPACE, 'src', 'dob_tools', 'launch', 'sim_control.launch.xml')

@@ -6,7 +6,8 @@ from the Jazzy source it follows:
 - ``<arg name default>``: ``launch/actions/declare_launch_argument.py`` (``DeclareLaunchArgument``)
   - a value given on the command line (``name:=value``) wins over the default; an argument
   without either is an error.
-- ``<let name value>``: ``launch/actions/set_launch_configuration.py`` (``SetLaunchConfiguration``).
+- ``<let name value>``: ``launch/actions/set_launch_configuration.py``
+  (``SetLaunchConfiguration``).
 - ``$(var name)``: ``launch/substitutions/launch_configuration.py``; ``$(find-pkg-share pkg)``:
   ``launch_ros/substitutions/find_package.py`` (``FindPackageShare``: the package's share
   directory from the ament index).
