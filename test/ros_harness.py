@@ -21,25 +21,44 @@ WORKSPACE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 _DOMAIN = None
 
 
+def _worker():
+    """Return ``(index, count)`` of this pytest-xdist worker; ``(0, 1)`` without xdist."""
+    name = os.environ.get('PYTEST_XDIST_WORKER', '')
+    if not name.startswith('gw'):
+        return 0, 1
+    return int(name[2:]), max(1, int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1')))
+
+
 def domain_id():
-    """Return the current test's ROS domain id (1..200; see :func:`next_domain`)."""
+    """Return the current test's ROS domain id (1..200; see :func:`next_domain`).
+
+    The first one is ``DOB_TEST_DOMAIN_ID`` (else one from the pid, or under pytest-xdist from
+    the run's id, which all its workers share), plus the xdist worker's index.
+    """
     global _DOMAIN
     if _DOMAIN is None:
         env = os.environ.get('DOB_TEST_DOMAIN_ID')
-        _DOMAIN = int(env) if env else (os.getpid() % 200) + 1
+        run = os.environ.get('PYTEST_XDIST_TESTRUNUID')
+        if env:
+            base = int(env)
+        elif run:
+            base = int(run, 16) % 200 + 1
+        else:
+            base = os.getpid() % 200 + 1
+        _DOMAIN = (base - 1 + _worker()[0]) % 200 + 1
     return _DOMAIN
 
 
 def next_domain():
     """Move to a fresh ROS domain id (called before every test) and return it.
 
-    A fresh domain per test keeps discovery clean: with ``ROS_AUTOMATIC_DISCOVERY_RANGE=
-    LOCALHOST`` Fast DDS finds same-host participants only through the unicast ports of
-    participant ids 0..3 (its default initial-peers range), so participants left over from an
-    earlier test could push a new pair of processes to ids >= 4, where they never meet.
+    A fresh domain per test keeps whatever an earlier test left running (a process still
+    shutting down, a late sample) out of the next test's graph.
+    Under pytest-xdist with N workers each worker steps by N from its own start, so no two
+    workers share a domain (for N dividing 200; else not before the ids wrap around).
     """
     global _DOMAIN
-    _DOMAIN = domain_id() % 200 + 1
+    _DOMAIN = (domain_id() - 1 + _worker()[1]) % 200 + 1
     os.environ['ROS_DOMAIN_ID'] = str(_DOMAIN)
     return _DOMAIN
 

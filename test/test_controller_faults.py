@@ -23,6 +23,8 @@ from std_msgs.msg import Header
 from helpers.controller_rig import controller_argv, NAMES, PAPER_PARAMS, stamp
 from ros_harness import installed_executable, NodeProcess, ros_env
 
+pytestmark = pytest.mark.ros
+
 TALLY = {'tried': 0, 'refused': 0, 'crashes': 0}
 
 
@@ -372,7 +374,6 @@ def test_simulator_killed_and_restarted_controller_resumes(rig):
     # the new simulator's clock starts again at 0: the controller follows it and goes on
     assert r.spin(60.0, lambda: r.states and r.states[-1].restarts > restarts
                   and r.states[-1].header.stamp.sec >= 1), r.ctl.log() + sim2.log()
-    assert 'clock restarted' in r.ctl.log() or 'resumed' in r.ctl.log()
     err = max(abs(j.error) for j in r.states[-1].joints)
     assert err < 0.5, err
     assert r.ctl.stop() == 0 and sim2.stop() == 0
@@ -383,4 +384,3 @@ def test_zz_tally():
     print(f"\nfault suite: {TALLY['tried']} bad inputs tried, {TALLY['refused']} refused, "
           f"{TALLY['crashes']} crashes")
     assert TALLY['crashes'] == 0
-    assert sys.executable

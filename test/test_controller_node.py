@@ -16,6 +16,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from ros_harness import closed_after, installed_executable, NodeProcess, WORKSPACE
 
+pytestmark = pytest.mark.ros
+
 QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 PAPER_PARAMS = os.path.join(WORKSPACE, 'src', 'dob_controller', 'config', 'paper_dob.yaml')
 DESIGN_SPEC = os.path.join(WORKSPACE, 'src', 'dob_tools', 'config', 'design',
@@ -164,7 +166,6 @@ def test_designed_yaml_loads_and_is_reported_back(loop_factory, tmp_path):
         assert lp.get([f'{joint}.q_num'])[0] == written['profile'][active][joint]['q_num']
     assert lp.states[-1].active_profile == active
     assert lp.ctl.stop() == 0 and lp.sim.stop() == 0
-    assert sys.executable
 
 
 def test_stops_commanding_without_states_and_resumes(rclpy_context):
@@ -178,8 +179,10 @@ def test_stops_commanding_without_states_and_resumes(rclpy_context):
     node = rclpy.create_node('fake_arm', context=rclpy_context)
     pub_j = node.create_publisher(JointState, 'joint_states', QOS)
     pub_m = node.create_publisher(JointState, 'motor_states', QOS)
-    answers = []
+    answers, reports = [], []
     node.create_subscription(JointState, 'effort_command', answers.append, QOS)
+    node.create_subscription(ControllerState, '/dob_controller/controller_state',
+                             reports.append, QOS)
     ex = SingleThreadedExecutor(context=rclpy_context)
     ex.add_node(node)
 
@@ -207,12 +210,14 @@ def test_stops_commanding_without_states_and_resumes(rclpy_context):
     names[:] = ['joint1']                         # a state that lacks joint2 is refused
     send(20)
     spin(0.3)
-    assert answers == [] and 'joint_states refused' in ctl.log()
+    assert answers == []
     names[:] = good
     send(100)
     spin(0.5)
     first = len(answers)
     assert first >= 50, ctl.log()       # (the first answers may precede discovery)
+    assert reports and reports[-1].states_refused >= 1, ctl.log()
+    assert 'joint2' in reports[-1].last_refusal, reports[-1].last_refusal
     spin(1.0)                                     # no states: no commands
     assert len(answers) == first
     assert 'no joint states' in ctl.log()
@@ -220,6 +225,7 @@ def test_stops_commanding_without_states_and_resumes(rclpy_context):
     send(50)
     spin(0.5)
     assert len(answers) >= first + 45
-    assert 'resumed' in ctl.log()
+    # the stamp jump is followed (a restart), not refused
+    assert reports[-1].restarts >= 1, ctl.log()
     node.destroy_node()
     assert ctl.stop() == 0

@@ -21,8 +21,9 @@ from helpers.controller_rig import controller_argv, PAPER_PARAMS
 from helpers.proc_tree import parameter_process
 from ros_harness import NodeProcess, wait_for
 
-pytestmark = pytest.mark.skipif(not hasattr(os, 'sched_setscheduler'),
-                                reason='SCHED_FIFO is Linux only')
+pytestmark = [pytest.mark.ros,
+              pytest.mark.skipif(not hasattr(os, 'sched_setscheduler'),
+                                 reason='SCHED_FIFO is Linux only')]
 PRIORITY = 10
 
 

@@ -15,6 +15,8 @@ import pytest
 
 from ros_harness import NodeProcess, wait_for
 
+pytestmark = pytest.mark.ros
+
 PEER = os.path.join(os.path.dirname(__file__), 'helpers', 'discovery_peer.py')
 
 

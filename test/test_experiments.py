@@ -15,6 +15,8 @@ import pytest
 
 from ros_harness import domain_id, ros_env, WORKSPACE
 
+pytestmark = pytest.mark.ros
+
 DATA = os.path.join(os.path.dirname(__file__), 'data')
 SHORT = os.path.join(DATA, 'experiments_short.yaml')
 EXTRA = os.path.join(DATA, 'experiment_extra.yaml')

@@ -11,6 +11,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from helpers.msg_samples import as_dict, SAMPLES
 from ros_harness import NodeProcess
 
+pytestmark = pytest.mark.ros
+
 HELPERS = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'helpers')
 
 

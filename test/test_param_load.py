@@ -18,6 +18,8 @@ from helpers import ros2param_mimic as ros2param
 from helpers.controller_rig import PAPER_PARAMS
 from ros_harness import installed_executable, NodeProcess, ros_env, WORKSPACE
 
+pytestmark = pytest.mark.ros
+
 DESIGN_SPEC = os.path.join(WORKSPACE, 'src', 'dob_tools', 'config', 'design',
                            'paper_design.yaml')
 NODE = '/dob_controller'

@@ -12,12 +12,15 @@ the values then in force, when it dies on its own.
 import os
 import signal
 
+import pytest
 from rcl_interfaces.msg import ParameterEvent
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_parameter_events
 
 from helpers.proc_tree import gone as _gone, parameter_process as _children
 from ros_harness import wait_for
+
+pytestmark = pytest.mark.ros
 
 
 def test_a_child_answers_in_the_controllers_name_and_ends_with_it(rig):

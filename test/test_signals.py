@@ -32,6 +32,8 @@ import pytest
 
 from ros_harness import installed_executable, NodeProcess, ros_env, wait_for, WORKSPACE
 
+pytestmark = pytest.mark.ros
+
 CONTROLLER_PARAMS = os.path.join(WORKSPACE, 'src', 'dob_controller', 'config', 'paper_dob.yaml')
 DEADLINE = 10.0          # generous bound on the exit after the signal [s] (target: 2 s)
 

@@ -26,6 +26,8 @@ from std_msgs.msg import Float64MultiArray
 from helpers.sim_rig import HOLD, QOS, SimProbe, start_sim, stamp_ns as ns
 from ros_harness import installed_executable, NodeProcess, ros_env
 
+pytestmark = pytest.mark.ros
+
 NAMES = ['joint1', 'joint2']
 NODE = '/flexible_arm_sim'
 

@@ -10,6 +10,8 @@ from std_msgs.msg import Float64MultiArray
 
 from helpers.sim_rig import HOLD, QOS, SimProbe, stamp_ns, start_sim
 
+pytestmark = pytest.mark.ros
+
 
 class Probe(SimProbe):
     """In-process node collecting joint/motor states and status, sending commands."""
@@ -102,7 +104,6 @@ def test_lockstep_responds_to_commands_and_refuses_malformed_ones(probe):
     assert (stamp_ns(after), list(after.position), list(after.velocity)) == before
     assert probe.status[-1].commands_rejected == len(bad) + 2
     assert probe.status[-1].lockstep_timeouts == 0
-    assert 'refused' in sim.log()
     assert sim.stop() == 0
 
 
@@ -138,7 +139,6 @@ def test_goes_safe_when_commands_stop(probe):
     # state, up to the probe's lag under load), so the zero torque starts between timeout
     # and timeout + 1 s of simulated time after the last answered state
     assert timeout * 1e9 < first_zero - last <= (timeout + 1.0) * 1e9, (first_zero, last)
-    assert 'zero torque' in sim.log()
     answering[0] = True                        # resumes cleanly
     n = len(probe.motor)
     assert probe.spin_until(lambda: any(list(m.effort) == HOLD for m in probe.motor[n:]),

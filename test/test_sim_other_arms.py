@@ -16,6 +16,8 @@ from helpers import sim_rig
 from helpers.sim_rig import SimProbe
 from ros_harness import installed_executable, NodeProcess
 
+pytestmark = pytest.mark.ros
+
 QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 RATE = 500.0
 # the paper's link 2 / joint 2 alone: m = 50 kg, l_C = 0.5 m, I_C = 10 kg m^2, J_M = 100

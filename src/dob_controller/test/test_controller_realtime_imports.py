@@ -32,6 +32,7 @@ def test_realtime_module_imports_no_offline_library(module):
     assert _loaded_after_import(f'dob_controller.{module}') == []
 
 
+@pytest.mark.slow
 def test_the_check_sees_an_offline_import():
     # the same probe reports an offline library that a module pulls in
     assert _loaded_after_import('scipy.signal') == ['scipy']

@@ -179,6 +179,7 @@ class TestBumplessSwap:
         assert law.dob.filters == tuple(BIN)
 
 
+@pytest.mark.slow
 class TestControlLaw:
 
     @pytest.mark.parametrize('n', [1, 2, 6])

@@ -122,7 +122,7 @@ FIG11 = {('link', 'binomial'): [0.0095, 0.0053], ('link', 'optimal'): [0.003, 0.
 SWAP_AT = 16.0
 
 # mcap_ros2.reader warns about its own deprecated mcap_ros1 docstring on import.
-pytestmark = pytest.mark.filterwarnings('ignore::DeprecationWarning')
+pytestmark = [pytest.mark.slow, pytest.mark.filterwarnings('ignore::DeprecationWarning')]
 
 
 @pytest.fixture(scope='module')

@@ -15,6 +15,8 @@ from dob_tools.loop_analysis import (CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY,
                                      nominal_ss, paper_filters, PAPER_JOINTS,
                                      signal_choice_rows, signal_choice_table, two_mass_ss)
 
+pytestmark = pytest.mark.slow
+
 ROWS = signal_choice_rows()
 
 

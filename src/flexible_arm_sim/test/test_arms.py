@@ -134,6 +134,7 @@ def pd_trajectory(stepper, n, t_end, tau_motor=False):
     return np.array(out)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('substeps', [1, 2])
 def test_generic_path_steps_the_paper_arm_like_the_fast_path(paper, substeps):
     # the fast kernel of TwoLinkArm and RK4 over the SerialArm derivative, 2 s closed loop

@@ -43,6 +43,7 @@ def test_stepping_modules_load_no_offline_library():
     assert not bad, sorted(bad)
 
 
+@pytest.mark.slow
 def test_the_check_sees_an_offline_import():
     # the same probe does report python-control when an offline helper pulls it in
     work = ('from flexible_arm_sim.params import load_arm_params\n'

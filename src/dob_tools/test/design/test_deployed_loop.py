@@ -13,6 +13,8 @@ from dob_tools.design.pipeline import design_spec, DesignRefused
 from dob_tools.design.plant import family_members
 from dob_tools.design.spec import load_spec, validate_spec
 
+pytestmark = pytest.mark.slow
+
 HERE = os.path.dirname(__file__)
 SPEC = os.path.join(HERE, '..', '..', 'config', 'design', 'paper_design.yaml')
 #: Paper filters (eqs. (25), (26)) and the binomial counterparts (cutoff a_2/3).

@@ -18,6 +18,8 @@ from dob_tools.design.pipeline import design_spec, DesignRefused
 from dob_tools.design.plant import flexible_joint_tf
 from dob_tools.design.spec import load_spec, validate_spec
 
+pytestmark = pytest.mark.slow
+
 HERE = os.path.dirname(__file__)
 SPEC = os.path.join(HERE, '..', '..', 'config', 'design', 'paper_design.yaml')
 WQ1 = (np.array([1.0, 3.0]), np.array([8.2]))    # eq. (23)

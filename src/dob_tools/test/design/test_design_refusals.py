@@ -17,6 +17,8 @@ from dob_tools.design.cli import main
 from dob_tools.design.hinf_design import design_optimal, DesignFailed
 from dob_tools.design.spec import load_spec
 
+pytestmark = pytest.mark.slow
+
 HERE = os.path.dirname(__file__)
 SPEC = os.path.join(HERE, '..', '..', 'config', 'design', 'paper_design.yaml')
 WQ1 = (np.array([1.0, 3.0]), np.array([8.2]))    # eq. (23)

@@ -26,6 +26,8 @@ from dob_tools.identify.plants import ArmPlant, PendulumJointPlant
 from dob_tools.identify.truth import (closed_loop_truth, locked_resonance, open_loop_truth,
                                       truth_scalars)
 
+pytestmark = pytest.mark.slow
+
 DT = 1e-3
 B1 = ([8.2, 22.413333333333334, 20.421037037037038],
       [1.0, 8.2, 22.413333333333334, 20.421037037037038])     # binomial profile, joint 1

@@ -20,6 +20,8 @@ from dob_tools.identify.bags import read_recording, write_recording
 from dob_tools.identify.cli import main
 from dob_tools.identify.plants import PendulumJointPlant
 
+pytestmark = pytest.mark.slow
+
 pytest.importorskip('dob_msgs.msg')
 B1 = ([8.2, 22.413333333333334, 20.421037037037038],
       [1.0, 8.2, 22.413333333333334, 20.421037037037038])
