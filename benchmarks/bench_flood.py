@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Simulator real-time factor under a flood of invalid commands (issue 9, point 8).
+"""Simulator real-time factor under a flood of invalid commands.
 
 Side by side, in one run, for each timing mode:
 

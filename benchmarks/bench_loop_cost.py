@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Loop cost: CPU per control cycle of each process of the lockstep loop (issue 13).
+"""Loop cost: CPU per control cycle of each process of the lockstep loop.
 
 Measured in one run, side by side, on this machine, each in lockstep at ``--rate`` (1 kHz):
 

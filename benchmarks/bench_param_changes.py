@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Parameter changes must not delay control cycles (issue 9, point 5).
+"""Parameter changes must not delay control cycles.
 
 Runs ``sim_node`` in real-time mode at 1 kHz with ``controller_node`` (the paper's parameters),
 and measures, side by side in one run, alternating windows of 1 s:

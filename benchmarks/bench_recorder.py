@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Recorder benchmark (issue 10.1): zero loss of a running 1 kHz loop under CPU load; ceiling.
+"""Recorder benchmark: zero loss of a running 1 kHz loop under CPU load; ceiling.
 
 1. The loop in real time: ``sim_node`` (realtime, 1 kHz), ``controller_node`` (1 kHz), two
    numbered 1 kHz topics (reliable; ``/numbered`` keep_last(10) like the loop's publishers,
@@ -15,7 +15,7 @@
    numbers in the bag and the recorder's report) while the publishers reached that rate.
 
 Options: ``--compare-transports`` adds a second recorder on Fast DDS UDPv4 only, and
-``--old-recorder FILE`` runs another recorder_node.py (e.g. the one before issue 10:
+``--old-recorder FILE`` runs another recorder_node.py (e.g. an older one:
 ``git show 8b36a52:src/dob_tools/dob_tools/recorder_node.py > old.py``) on the same loop run.
 Printed last: ``throughput ceiling: N msg/s ...``. Run with the workspace sourced
 (``. scripts/env.sh``): ``python benchmarks/bench_recorder.py [--duration 60]``. Every process
@@ -73,7 +73,7 @@ def loop_run(duration, burners, out, env=None, compare=False, old=None):
         recorders.append(('recorder on UDPv4 only', 'dob_recorder_udp',
                           dict(env or {}, FASTDDS_BUILTIN_TRANSPORTS='UDPv4')))
     if old:
-        recorders.append(('previous recorder (before issue 10)', 'old_recorder', env))
+        recorders.append(('previous recorder', 'old_recorder', env))
     recs = []
     for label, name, rec_env in recorders:
         exe = ([sys.executable, old] if name == 'old_recorder'
@@ -203,8 +203,8 @@ def main():
     parser.add_argument('--recorder-env', nargs='*', default=[], metavar='K=V',
                         help='extra environment of the recorder process only')
     parser.add_argument('--old-recorder', metavar='FILE',
-                        help='also run this recorder_node.py on the same loop (e.g. the one '
-                        'before issue 10: git show 8b36a52:src/dob_tools/dob_tools/'
+                        help='also run this recorder_node.py on the same loop (e.g. an older '
+                        'one: git show 8b36a52:src/dob_tools/dob_tools/'
                         'recorder_node.py > old.py)')
     parser.add_argument('--compare-transports', action='store_true',
                         help='a second recorder on Fast DDS UDPv4 only records the same run')

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The data-driven design loop of issue 14 as one command: identification runs (recorded as MCAP
+# The data-driven design loop as one command: identification runs (recorded as MCAP
 # bags through the experiment runner: src/dob_tools/config/experiments/identification.yaml)
 # -> FRFs -> design spec (identify_joints) -> design_qfilter -> certificates (on the fitted
 # weights and on the measured data) -> deploy the data-driven profile (the designer's

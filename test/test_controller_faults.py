@@ -1,4 +1,4 @@
-"""Fault and bad-input suite of the controller (issue 9): requests, topics, start-up, faults.
+"""Fault and bad-input suite of the controller: requests, topics, start-up, faults.
 
 Every bad input is sent to a real controller process over DDS (parameter services, topics,
 command line) and must be refused with its reason while the node keeps running on its previous
@@ -12,7 +12,6 @@ import os
 import re
 import signal
 import subprocess
-import sys
 import time
 
 import pytest

@@ -1,4 +1,4 @@
-"""Every shipped YAML file agrees with the one home of the paper's numbers (issue 12).
+"""Every shipped YAML file agrees with the one home of the paper's numbers.
 
 The paper's numbers live in :mod:`dob_controller.paper` only. This test reads the shipped
 files as plain YAML (an independent reader) and compares each paper number they hold with it:

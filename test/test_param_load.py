@@ -4,7 +4,7 @@ ros2cli is not in the wheels: ``helpers/ros2param_mimic.py`` does what ros2param
 ``dump`` verbs do (one ``SetParameters`` request with the file's parameters in file order; the
 node applies them one at a time, each through its callbacks alone; ``ListParameters`` +
 ``GetParameters`` written as ``/node: ros__parameters:`` YAML), through the real services of a
-controller process (issue 11, point 2).
+controller process.
 """
 
 import os

@@ -1,4 +1,4 @@
-"""The controller's parameter services are answered by a child process (issue 9, point 5).
+"""The controller's parameter services are answered by a child process.
 
 ``dob_controller.param_process``: the child holds a mirror of the controller's parameters,
 validates every request with the controller's own callbacks and hands the accepted outcome to

@@ -2,7 +2,7 @@
 
 The recorder runs as its installed executable, a second publisher as another process; the test
 process publishes right after wait_recorder_ready returns and every message must be in the bag,
-the first one included (issue 10.3).
+the first one included.
 """
 
 import os

@@ -1,4 +1,4 @@
-"""The simulator runs an arm of another joint count (issue 12, 6), as real processes over DDS.
+"""The simulator runs an arm of another joint count, as real processes over DDS.
 
 A one-link arm (link 2 and joint 2 of the paper, Tables A-1 and C-I, on its own) is loaded
 from YAML: the node publishes one joint under its own name, holds it in gravity equilibrium,

@@ -56,7 +56,7 @@
     profile.binomial.joint2.q_num: [6.2, 12.813333333333333, 8.826962962962963]
     profile.binomial.joint2.q_den: [1.0, 6.2, 12.813333333333333, 8.826962962962963]
 
-    # identification excitation added to the motor torque (issue 14; off for the paper runs)
+    # identification excitation added to the motor torque (off for the paper runs)
     joint1.excitation.type: 'none'
     joint1.excitation.amplitude: 0.0     # peak [N m]
     joint1.excitation.band_lo: 1.0       # [rad/s]

@@ -1,4 +1,4 @@
-"""The 1 kHz path of the controller imports only numpy and the standard library (issue 12).
+"""The 1 kHz path of the controller imports only numpy and the standard library.
 
 Each module is imported in a fresh interpreter (nothing else loaded before it) and the test
 looks at ``sys.modules`` afterwards: python-control, scipy and matplotlib are offline tools and

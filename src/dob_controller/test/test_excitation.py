@@ -1,4 +1,4 @@
-"""Tests of dob_controller.excitation and its hook in the control law (issue 14, point 1)."""
+"""Tests of dob_controller.excitation and its hook in the control law."""
 
 import math
 import os

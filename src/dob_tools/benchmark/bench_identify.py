@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-# bench_identify.py - time from identification bags to the design spec (issue 14, target < 10 s)
+# bench_identify.py - time from identification bags to the design spec
 """Benchmark of ``identify_joints`` on the paper arm's identification runs.
 
 Simulates the runs once in the lockstep harness (``dob_tools.identify``; q2 in {0, pi/2, pi},

@@ -1,4 +1,4 @@
-"""The analysis uses what each run used: its arm, its gains and filters, its pairing (issue 12).
+"""The analysis uses what each run used: its arm, its gains and filters, its pairing.
 
 - the linear prediction follows the arm file and payload the run's simulator was started
   with (read from the sidecar), not the paper's joints;
@@ -129,6 +129,7 @@ def test_settings_through_the_parameter_table_and_cutoff_of_any_order():
     assert 'not.a.parameter' not in json.dumps(s)
 
 
+@pytest.mark.slow
 def test_two_runs_of_one_filter_in_a_group_are_refused(tmp_path):
     out = str(tmp_path / 'bags')
     os.makedirs(out)

@@ -1,5 +1,5 @@
 # flexible_arm_sim/benchmark/baseline_stepper.py - the stepper before the arm interface
-"""Frozen copy of ``integrators.ArmStepper`` at commit bc95649 (before issue 12), benchmark only.
+"""Frozen copy of ``integrators.ArmStepper`` at commit bc95649, benchmark only.
 
 ``bench_dynamics.py`` times it side by side with today's stepper, in one run, so the claim
 "the fast path is as fast as before" is measured, not remembered. Only the import of the

@@ -1,4 +1,4 @@
-"""The simulator's real-time path imports only numpy and the standard library (issue 12, 4).
+"""The simulator's real-time path imports only numpy and the standard library.
 
 Checked in a fresh interpreter: whatever this pytest process has imported does not count.
 """

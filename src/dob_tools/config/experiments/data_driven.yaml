@@ -1,4 +1,4 @@
-# Figs. 10/11 of Yun & Su (2014) with the data-driven Q-filters (issue 14) beside the paper's.
+# Figs. 10/11 of Yun & Su (2014) with the data-driven Q-filters beside the paper's.
 # The data-driven parameter file is what design_qfilter wrote for the identified spec
 # (${dd_dir}/dob_params.yaml: gains, nominal model and the binomial / optimal profiles of the
 # design); the paper's filters are the profiles of dob_controller's paper_dob.yaml ((25)/(26)

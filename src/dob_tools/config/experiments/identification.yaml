@@ -1,4 +1,4 @@
-# Identification runs of the data-driven design (issue 14) on the paper arm, as data: per
+# Identification runs of the data-driven design on the paper arm, as data: per
 # condition (q2 in {0, pi/2, pi} with q1 = 0; payload 0 / 10 / 20 kg) one run per joint, the
 # joint excited by an odd-harmonic Schroeder multisine added to its motor torque while PD + DOB
 # (the paper's binomial profile: its optimal filters let the 20 kg, q2 = 0 arm oscillate) hold
@@ -8,7 +8,7 @@
 # condition). Four periods of 12.566 s (lines at 0.5, 1.5, ... rad/s): the first is cut as the
 # transient, three are averaged. Format: dob_tools/experiments/schema.py (dob_experiments/1).
 format: dob_experiments/1
-description: identification runs (issue 14) - 9 conditions x 2 excited joints, realistic sensing
+description: identification runs - 9 conditions x 2 excited joints, realistic sensing
 parameter_files:
   base: package://dob_controller/config/paper_dob.yaml
 defaults:

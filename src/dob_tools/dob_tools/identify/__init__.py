@@ -1,4 +1,4 @@
-"""Data-driven DOB design (issue 14): record -> identify -> design -> certify, no rclpy.
+"""Data-driven DOB design: record -> identify -> design -> certify, no rclpy.
 
 Modules: :mod:`.plants` (plants of eq. (19) for the harness), :mod:`.harness` (the lockstep
 closed loop in Python), :mod:`.bags` and :mod:`.columns` (runs from MCAP bags, decoded as

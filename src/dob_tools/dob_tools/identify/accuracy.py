@@ -1,4 +1,4 @@
-# dob_tools/identify/accuracy.py - the accuracy table of issue 14 on the simulated paper arm
+# dob_tools/identify/accuracy.py - the accuracy table on the simulated paper arm
 """Run the identification experiments on the simulated paper arm and print what was found.
 
 ``python -m dob_tools.identify.accuracy [--quick] [--out DIR]``: per condition (q2 over its

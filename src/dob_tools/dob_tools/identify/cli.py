@@ -1,5 +1,5 @@
 # dob_tools/identify/cli.py - `identify_joints`: bags -> FRFs -> fitted models -> design spec
-"""Command line of the data-driven design (issue 14): identification bags -> design spec.
+"""Command line of the data-driven design: identification bags -> design spec.
 
 ``identify_joints BAG... --controller-params PARAMS.yaml [--out DIR]``: every bag is one run
 with exactly one joint excited (``<joint>.excitation.*``, an odd- or all-harmonic multisine of
@@ -214,7 +214,7 @@ def main(argv=None):
     """Entry point of ``identify_joints``; returns the exit status (1: bad input)."""
     ap = argparse.ArgumentParser(prog='identify_joints',
                                  description='Identify flexible joints from excitation bags and '
-                                             'write a Q-filter design spec (issue 14).')
+                                             'write a Q-filter design spec.')
     ap.add_argument('bags', nargs='+', help='bag directories, one excited joint each')
     ap.add_argument('--controller-params', required=True,
                     help='the dob_controller parameter YAML the runs used')

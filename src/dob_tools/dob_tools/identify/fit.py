@@ -1,5 +1,5 @@
 # dob_tools/identify/fit.py - nominal model, measured perturbation, W_U, E(w), W_Q, spec
-r"""From measured frequency responses to a design spec (issue 14, point 4).
+r"""From measured frequency responses to a design spec.
 
 Per joint and condition, :func:`fit_joint_model` fits the flexible joint of eq. (19) with
 the gravity stiffness :math:`k_g` of the posture and a measurement delay :math:`\tau`,

@@ -1,5 +1,5 @@
 # dob_tools/identify/pipeline.py - record -> identify -> spec -> design -> certify on data
-r"""The data-driven design chain of issue 14 on recordings, any number of joints (no rclpy).
+r"""The data-driven design chain on recordings, any number of joints (no rclpy).
 
 1. :func:`simulate_experiments`: per condition (posture, payload) one run per joint, the joint
    excited by an odd-harmonic multisine added to its motor torque while PD + DOB hold the arm

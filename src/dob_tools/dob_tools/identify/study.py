@@ -1,5 +1,5 @@
 # dob_tools/identify/study.py - does a certified filter exist for the measured family, and why not
-r"""What the measured perturbations allow, before any weight is fitted (issue 14, points 4-5).
+r"""What the measured perturbations allow, before any weight is fitted.
 
 Two robust-stability tests on the measured responses of every condition (gravity stiffness
 taken out as for ``W_U``, :func:`.fit.delta`):

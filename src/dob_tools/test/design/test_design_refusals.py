@@ -1,4 +1,4 @@
-"""Bad input and unsolvable structures of ``design_qfilter`` (issue 9, point 7).
+"""Bad input and unsolvable structures of ``design_qfilter``.
 
 Every bad spec ends with one line on stderr that names the file and the key, a non-zero
 status and nothing written; a structure the designer cannot solve is refused instead of

@@ -1,6 +1,6 @@
 """Accuracy of the data-driven identification on the simulator, where the truth is known.
 
-Issue 14: with realistic sensing (encoder quantisation, velocity noise, one-sample delay) the
+With realistic sensing (encoder quantisation, velocity noise, one-sample delay) the
 identification recovers, per joint and condition, the low-frequency inertia ``J_M + J_ii``
 (3 %), the damping ``B + B_M`` (10 %), the shaft resonance (2 %), the gravity stiffness, and
 the frequency response within 1 dB of the linearisation from 0.5 rad/s to 0.7x the resonance;

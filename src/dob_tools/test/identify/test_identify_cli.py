@@ -1,4 +1,4 @@
-"""``identify_joints``: bags of the controller state -> the design spec (issue 14, point 3).
+"""``identify_joints``: bags of the controller state -> the design spec.
 
 A one-joint run of the harness is written as a rosbag2 MCAP bag of ``ControllerState`` (the
 topic the controller publishes and the recorder records), read back by the command and
