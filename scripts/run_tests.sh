@@ -33,16 +33,18 @@ if [ "$fast" = 1 ]; then
   # is written with a leading space (colcon strips it)
   select=(-m "not ros and not slow")
   colcon_select=(--pytest-args " -m" "not ros and not slow")
+  executor=(--executor parallel --parallel-workers 2)
   workers=()
   echo "[test] fast tier: no process, nothing slow (-m \"not ros and not slow\")"
 else
   select=()
   colcon_select=()
+  executor=(--executor sequential)
   # the harness gives every xdist worker its own ROS domains; a test file stays on one worker
   workers=(-n "${DOB_TEST_JOBS:-2}" --dist loadfile)
 fi
 echo "[test] colcon test (package tests) ..."
-colcon test --base-paths src --executor sequential "${colcon_select[@]}" \
+colcon test --base-paths src "${executor[@]}" "${colcon_select[@]}" \
   --event-handlers console_cohesion+ summary+ --return-code-on-test-failure || status=1
 
 # test/test_docs.py runs every doctest of the packages' modules (and checks the docs' file

@@ -84,10 +84,10 @@ def test_param_load_of_the_designers_yaml_into_a_running_loop(rig, designed, des
     assert r.spin(60.0, lambda: r.states and r.states[-1].header.stamp.sec >= 1), \
         r.ctl.log() + sim.log()
     swaps = r.states[-1].filter_swaps
-    # `ros2 param load --use-wildcard /dob_controller FILE` for the default /** key, plain
-    # `ros2 param load /dob_controller FILE` for a file written with --node /dob_controller
-    wildcard = not node_key
-    results, lines = ros2param.load(r.node, r.executor, NODE, path, use_wildcard=wildcard)
+    # `ros2 param load /dob_controller FILE`, as the README writes it: Jazzy applies the
+    # default /** key and a key written with --node /dob_controller alike
+    node, path, wildcard = ros2param.load_argv([NODE, path])
+    results, lines = ros2param.load(r.node, r.executor, node, path, use_wildcard=wildcard)
     assert [n for n, _, _ in results] == list(
         ros2param.parameter_dict_from_yaml_file(path, wildcard))  # one request, file order
     for name, ok, reason in results:
@@ -141,7 +141,7 @@ def test_dump_loads_back_as_params_file_and_through_param_load(rig, designed, tm
     assert r2.send_good()
     swaps = r2.last_state().filter_swaps
     before = r2.snapshot()
-    # the dump through ros2 param load (no wildcard needed: node key)
+    # the dump through ros2 param load (its key is the node's own)
     results, lines = ros2param.load(r2.node, r2.executor, NODE, str(tmp_path / 'dump.yaml'))
     for name, ok, reason in results:
         assert ok == (name not in READ_ONLY), (name, reason)

@@ -1,15 +1,17 @@
 """``ros2 param load`` and ``ros2 param dump`` as ros2cli does them (ros2cli is not in the wheels).
 
-Followed source (ros2/ros2cli, Jazzy era):
+Followed source (ros2/ros2cli 0.32, Jazzy):
 
-- ``ros2param/verb/load.py`` -> ``ros2param.api.load_parameter_file(node, node_name,
-  parameter_file, use_wildcard)``: ``AsyncParameterClient(node, node_name)``, wait for its
-  services, ``client.load_parameter_file(parameter_file, use_wildcard)`` - which is
-  ``rclpy.parameter.parameter_dict_from_yaml_file(file, use_wildcard)`` (the ``/**`` key only
-  with ``--use-wildcard``, every other node key always) sent as **one** ``SetParameters``
-  request with every parameter in file order - then one ``Set parameter X successful[: reason]``
-  / ``Set parameter X failed[: reason]`` line per parameter. The node's rclpy parameter service
-  applies the request one parameter at a time (``set_parameters_atomically([param])``).
+- ``ros2param/verb/load.py`` (``LoadVerb``): ``node_name parameter_file
+  [--no-use-wildcard]``; ``main`` calls ``ros2param.api.load_parameter_file(node, node_name,
+  parameter_file, use_wildcard=not args.no_use_wildcard)``: ``AsyncParameterClient(node,
+  node_name)``, wait for its services, ``client.load_parameter_file(parameter_file,
+  use_wildcard)`` - which is ``rclpy.parameter.parameter_dict_from_yaml_file(file,
+  use_wildcard)`` (the ``/**`` key unless ``--no-use-wildcard``, the node's own key always)
+  sent as **one** ``SetParameters`` request with every parameter in file order - then one
+  ``Set parameter X successful[: reason]`` line on stdout, or ``Set parameter X failed[:
+  reason]`` on stderr, per parameter. The node's rclpy parameter service applies the request
+  one parameter at a time (``set_parameters_atomically([param])``).
 - ``ros2param/verb/dump.py``: ``ListParameters`` (no prefixes), the names sorted, one
   ``GetParameters`` call for all of them, each value nested on ``.`` (``insert_dict``) under
   ``{full node name: {'ros__parameters': ...}}`` and written with
@@ -24,7 +26,7 @@ from rclpy.parameter import PARAMETER_SEPARATOR_STRING
 from rclpy.parameter_client import AsyncParameterClient
 import yaml
 
-__all__ = ['load', 'dump', 'dump_dict']
+__all__ = ['load', 'load_argv', 'streams', 'dump', 'dump_dict']
 
 
 def _spin_until(executor, future, timeout):
@@ -36,8 +38,35 @@ def _spin_until(executor, future, timeout):
     return future.result()
 
 
-def load(node, executor, node_name, parameter_file, use_wildcard=False, timeout=30.0):
-    """Do ``ros2 param load [--use-wildcard] node_name parameter_file``.
+def load_argv(argv):
+    """Return ``(node_name, parameter_file, use_wildcard)`` of ``ros2 param load`` ``argv``.
+
+    >>> load_argv(['/dob_controller', 'f.yaml'])
+    ('/dob_controller', 'f.yaml', True)
+    >>> load_argv(['/dob_controller', 'f.yaml', '--no-use-wildcard'])
+    ('/dob_controller', 'f.yaml', False)
+    """
+    import argparse
+    parser = argparse.ArgumentParser(prog='ros2 param load')
+    parser.add_argument('node_name')
+    parser.add_argument('--include-hidden-nodes', action='store_true')
+    parser.add_argument('parameter_file')
+    parser.add_argument('--no-use-wildcard', action='store_true')
+    args = parser.parse_args(argv)
+    return args.node_name, args.parameter_file, not args.no_use_wildcard
+
+
+def streams(lines):
+    """Split ``load``'s lines as ros2param prints them: ``{'stdout': [...], 'stderr': [...]}``."""
+    out = {'stdout': [], 'stderr': []}
+    for line in lines:
+        failed = line.split(':', 1)[0].endswith(' failed')
+        out['stderr' if failed else 'stdout'].append(line)
+    return out
+
+
+def load(node, executor, node_name, parameter_file, use_wildcard=True, timeout=30.0):
+    """Do ``ros2 param load node_name parameter_file`` (``use_wildcard=False``: its option).
 
     Returns
     -------

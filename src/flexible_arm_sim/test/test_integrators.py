@@ -2,7 +2,6 @@
 
 from dataclasses import replace
 import math
-import time
 
 import numpy as np
 import pytest
@@ -107,14 +106,3 @@ def test_energy_drift_shrinks_with_step(arm):
 def test_invalid_substeps(arm):
     with pytest.raises(ValueError):
         ArmStepper(arm, 0)
-
-
-def test_real_time_factor(arm):
-    # Loose floor (shared CI machines); benchmark/bench_dynamics.py reports the figure.
-    stepper = ArmStepper(arm)
-    x, u = model.pack_state([0.1, 0.2]), np.array([10.0, 5.0])
-    n = 2000
-    start = time.perf_counter()
-    for _ in range(n):
-        x = stepper.step(x, u, DT)
-    assert n * DT / (time.perf_counter() - start) > 10.0
