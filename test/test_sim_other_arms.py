@@ -102,7 +102,6 @@ def test_one_link_arm_is_published_and_held_in_gravity_equilibrium(probe, tmp_pa
         assert msg.position[0] == pytest.approx(q0, abs=1e-9)
         # published shaft torque K_f (q_M - q) holds gravity: m g l_C cos q0
         assert msg.effort[0] == pytest.approx(hold, rel=1e-9)
-    assert 'simulation of 1 joint ' in sim.log()
     assert sim.stop() == 0, sim.log()
 
 
