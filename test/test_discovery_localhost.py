@@ -1,9 +1,10 @@
 """LOCALHOST discovery of Fast DDS: many participants on one domain and one host meet.
 
-The README used to claim that under ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` participants
-find each other only through the ports of participant ids 0..3, so that five or more processes
-on one domain might not all meet. These tests try it with real processes: nine at once, and new
-processes joining after the first ones (which held the low participant ids) have ended. The
+Under ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` one might expect participants to find each
+other only through the ports of participant ids 0..3 (Fast DDS's default initial peers), so that
+five or more processes on one domain would not all meet. These tests try it with real
+processes: nine at once, and new processes joining after the first ones (which held the low
+participant ids) have ended. The
 tests and the experiment runner still give each test / run a domain of its own - to keep other
 people's processes on the same machine out, not because of a discovery limit.
 """

@@ -1,4 +1,4 @@
-"""Docs that stay true: doctests run, file references resolve, no machine paths (issue 12).
+"""Docs that stay true: doctests run, file references resolve, no machine paths.
 
 - Every ``>>>`` example in the Python packages under ``src/`` runs (doctest, one test per
   module; modules are found by scanning the sources, so a new doctest is picked up).
