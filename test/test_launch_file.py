@@ -135,7 +135,11 @@ def test_the_launched_nodes_run_record_and_end_on_sigint(tmp_path, rclpy_context
     finally:
         executor.shutdown()
         node.destroy_node()
-    for p in procs:                     # ros2 launch signals every process on Ctrl-C
+    # on Ctrl-C ros2 launch sends SIGINT to every process, SIGTERM after sigterm_timeout (5 s)
+    # and SIGKILL after sigkill_timeout more (launch/actions/execute_local.py,
+    # ExecuteLocal._shutdown_process); the nodes end with 0 on either signal, so a generous
+    # deadline for the SIGINT alone is the stricter check
+    for p in procs:
         os.kill(p.pid, signal.SIGINT)
     deadline = time.monotonic() + 60.0
     for p in procs:
