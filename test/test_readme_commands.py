@@ -254,3 +254,12 @@ def test_an_undeclared_parameter_is_seen():
     assert _declared('/dob_controller', 'joint1.q_num')
     assert _declared('/dob_controller', 'profile.optimal.joint2.q_den')
     assert not _declared('/dob_controller', 'joint1.q_numerator')
+
+
+def test_the_param_mimic_loads_as_jazzy_does():
+    from helpers import ros2param_mimic as ros2param
+    assert ros2param.load_argv(['/dob_controller', 'f.yaml']) == ('/dob_controller', 'f.yaml',
+                                                                  True)
+    assert ros2param.load_argv(['/dob_controller', 'f.yaml', '--no-use-wildcard'])[2] is False
+    lines = ['Set parameter joint1.kp successful', 'Set parameter joints failed: read-only']
+    assert ros2param.streams(lines) == {'stdout': lines[:1], 'stderr': lines[1:]}
