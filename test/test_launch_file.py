@@ -103,9 +103,10 @@ def test_the_launched_nodes_run_record_and_end_on_sigint(tmp_path, rclpy_context
     from rosbags.rosbag2 import Reader
     from sensor_msgs.msg import JointState
 
-    bag = tmp_path / 'bag'
+    # {stamp} as in the file's default bag: the recorder puts its start time there
     procs = [NodeProcess(n.argv(str(tmp_path)), name=n.name)
-             for n in nodes_of(installed(), {'record': 'true', 'bag': str(bag)})]
+             for n in nodes_of(installed(), {'record': 'true',
+                                             'bag': str(tmp_path / 'bag_{stamp}')})]
     node = rclpy.create_node('launch_probe', context=rclpy_context)
     seen = {'joint_states': [], 'effort_command': []}
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -145,7 +146,9 @@ def test_the_launched_nodes_run_record_and_end_on_sigint(tmp_path, rclpy_context
     for p in procs:
         returncode = p.proc.wait(timeout=max(1.0, deadline - time.monotonic()))
         assert returncode == 0, p.log()
-    with Reader(bag) as reader:         # the closed bag, read back with rosbags
+    bags = list(tmp_path.glob('bag_2*'))
+    assert len(bags) == 1, list(tmp_path.iterdir())
+    with Reader(bags[0]) as reader:     # the closed bag, read back with rosbags
         counts = {c.topic: c.msgcount for c in reader.connections}
     assert all(counts.get(t, 0) >= written[t] for t in ('/joint_states', '/effort_command')), \
         (counts, written)

@@ -186,6 +186,8 @@ def _node_class():
                     spec = dataclasses.replace(spec, default=spec.default.format(stamp=stamp))
                 common.declare(self, spec)
                 values[spec.name] = common.read(self, spec)
+            # a given output may name {stamp} too (the launch file's default bag does)
+            values['output'] = str(values['output']).replace('{stamp}', stamp)
             reasons = common.check_rows(SCHEMA, values)
             if reasons:
                 raise ValueError('; '.join(f'parameter {r}' for r in reasons))
