@@ -19,8 +19,9 @@ from rclpy.parameter import Parameter
 from helpers.controller_rig import controller_argv, PAPER_PARAMS
 from ros_harness import NodeProcess
 
-pytestmark = pytest.mark.skipif(not hasattr(os, 'sched_setscheduler'),
-                                reason='SCHED_FIFO is Linux only')
+pytestmark = [pytest.mark.ros,
+              pytest.mark.skipif(not hasattr(os, 'sched_setscheduler'),
+                                 reason='SCHED_FIFO is Linux only')]
 PRIORITY = 10
 
 

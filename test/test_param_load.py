@@ -4,7 +4,7 @@ ros2cli is not in the wheels: ``helpers/ros2param_mimic.py`` does what ros2param
 ``dump`` verbs do (one ``SetParameters`` request with the file's parameters in file order; the
 node applies them one at a time, each through its callbacks alone; ``ListParameters`` +
 ``GetParameters`` written as ``/node: ros__parameters:`` YAML), through the real services of a
-controller process (issue 11, point 2).
+controller process.
 """
 
 import os
@@ -17,6 +17,8 @@ import yaml
 from helpers import ros2param_mimic as ros2param
 from helpers.controller_rig import PAPER_PARAMS
 from ros_harness import installed_executable, NodeProcess, ros_env, WORKSPACE
+
+pytestmark = pytest.mark.ros
 
 DESIGN_SPEC = os.path.join(WORKSPACE, 'src', 'dob_tools', 'config', 'design',
                            'paper_design.yaml')
@@ -81,10 +83,10 @@ def test_param_load_of_the_designers_yaml_into_a_running_loop(rig, designed, des
     assert r.spin(60.0, lambda: r.states and r.states[-1].header.stamp.sec >= 1), \
         r.ctl.log() + sim.log()
     swaps = r.states[-1].filter_swaps
-    # `ros2 param load --use-wildcard /dob_controller FILE` for the default /** key, plain
-    # `ros2 param load /dob_controller FILE` for a file written with --node /dob_controller
-    wildcard = not node_key
-    results, lines = ros2param.load(r.node, r.executor, NODE, path, use_wildcard=wildcard)
+    # `ros2 param load /dob_controller FILE`, as the README writes it: Jazzy applies the
+    # default /** key and a key written with --node /dob_controller alike
+    node, path, wildcard = ros2param.load_argv([NODE, path])
+    results, lines = ros2param.load(r.node, r.executor, node, path, use_wildcard=wildcard)
     assert [n for n, _, _ in results] == list(
         ros2param.parameter_dict_from_yaml_file(path, wildcard))  # one request, file order
     assert all(ok for _, ok, _ in results), lines       # zero 'failed' lines
@@ -135,7 +137,7 @@ def test_dump_loads_back_as_params_file_and_through_param_load(rig, designed, tm
     assert r2.send_good()
     swaps = r2.last_state().filter_swaps
     before = r2.snapshot()
-    # the dump through ros2 param load (no wildcard needed: node key)
+    # the dump through ros2 param load (its key is the node's own)
     results, lines = ros2param.load(r2.node, r2.executor, NODE, str(tmp_path / 'dump.yaml'))
     assert all(ok for _, ok, _ in results), lines       # zero 'failed' lines
     assert FIXED <= {n for n, _, _ in results}

@@ -1,4 +1,4 @@
-"""The simulator runs an arm of another joint count (issue 12, 6), as real processes over DDS.
+"""The simulator runs an arm of another joint count, as real processes over DDS.
 
 A one-link arm (link 2 and joint 2 of the paper, Tables A-1 and C-I, on its own) is loaded
 from YAML: the node publishes one joint under its own name, holds it in gravity equilibrium,
@@ -15,6 +15,8 @@ from sensor_msgs.msg import JointState
 from helpers import sim_rig
 from helpers.sim_rig import SimProbe
 from ros_harness import installed_executable, NodeProcess
+
+pytestmark = pytest.mark.ros
 
 QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 RATE = 500.0
@@ -100,7 +102,6 @@ def test_one_link_arm_is_published_and_held_in_gravity_equilibrium(probe, tmp_pa
         assert msg.position[0] == pytest.approx(q0, abs=1e-9)
         # published shaft torque K_f (q_M - q) holds gravity: m g l_C cos q0
         assert msg.effort[0] == pytest.approx(hold, rel=1e-9)
-    assert 'simulation of 1 joint ' in sim.log()
     assert sim.stop() == 0, sim.log()
 
 

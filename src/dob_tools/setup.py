@@ -17,6 +17,7 @@ setup(
         ('share/' + package_name + '/config/design', glob('config/design/*.yaml')),
         ('share/' + package_name + '/config/experiments', glob('config/experiments/*.yaml')),
         ('share/' + package_name + '/config/certify', glob('config/certify/*.yaml')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.xml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -1,4 +1,4 @@
-"""Bad input and unsolvable structures of ``design_qfilter`` (issue 9, point 7).
+"""Bad input and unsolvable structures of ``design_qfilter``.
 
 Every bad spec ends with one line on stderr that names the file and the key, a non-zero
 status and nothing written; a structure the designer cannot solve is refused instead of
@@ -16,6 +16,8 @@ import yaml
 from dob_tools.design.cli import main
 from dob_tools.design.hinf_design import design_optimal, DesignFailed
 from dob_tools.design.spec import load_spec
+
+pytestmark = pytest.mark.slow
 
 HERE = os.path.dirname(__file__)
 SPEC = os.path.join(HERE, '..', '..', 'config', 'design', 'paper_design.yaml')

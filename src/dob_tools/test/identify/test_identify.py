@@ -1,6 +1,6 @@
 """Accuracy of the data-driven identification on the simulator, where the truth is known.
 
-Issue 14: with realistic sensing (encoder quantisation, velocity noise, one-sample delay) the
+With realistic sensing (encoder quantisation, velocity noise, one-sample delay) the
 identification recovers, per joint and condition, the low-frequency inertia ``J_M + J_ii``
 (3 %), the damping ``B + B_M`` (10 %), the shaft resonance (2 %), the gravity stiffness, and
 the frequency response within 1 dB of the linearisation from 0.5 rad/s to 0.7x the resonance;
@@ -25,6 +25,8 @@ from dob_tools.identify.fit import delta
 from dob_tools.identify.plants import ArmPlant, PendulumJointPlant
 from dob_tools.identify.truth import (closed_loop_truth, locked_resonance, open_loop_truth,
                                       truth_scalars)
+
+pytestmark = pytest.mark.slow
 
 DT = 1e-3
 B1 = ([8.2, 22.413333333333334, 20.421037037037038],

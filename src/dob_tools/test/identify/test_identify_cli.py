@@ -1,4 +1,4 @@
-"""``identify_joints``: bags of the controller state -> the design spec (issue 14, point 3).
+"""``identify_joints``: bags of the controller state -> the design spec.
 
 A one-joint run of the harness is written as a rosbag2 MCAP bag of ``ControllerState`` (the
 topic the controller publishes and the recorder records), read back by the command and
@@ -19,6 +19,8 @@ from dob_tools.identify import pipeline as PL
 from dob_tools.identify.bags import read_recording, write_recording
 from dob_tools.identify.cli import main
 from dob_tools.identify.plants import PendulumJointPlant
+
+pytestmark = pytest.mark.slow
 
 pytest.importorskip('dob_msgs.msg')
 B1 = ([8.2, 22.413333333333334, 20.421037037037038],
