@@ -10,6 +10,8 @@ a malformed sidecar: one line naming the file and the key).
 """
 
 import argparse
+import glob
+import os
 import sys
 
 from dob_tools.analysis import analyse, AnalysisError, format_table, write_report
@@ -45,6 +47,11 @@ def main(argv=None):
                         help='report directory (default: <bags_dir>/report)')
     args = parser.parse_args(argv)
     out = args.out or f'{args.bags_dir.rstrip("/")}/report'
+    if os.path.isdir(out) and (os.path.lexists(os.path.join(out, 'metadata.yaml'))
+                               or glob.glob(os.path.join(out, '*.mcap'))):
+        print(f'analyse_experiments: error: --out {out}: is a bag directory; the report is '
+              'not written into a recording (give another --out)', file=sys.stderr)
+        return 2
     try:
         results = analyse(args.bags_dir)
     except AnalysisError as exc:
@@ -59,8 +66,8 @@ def main(argv=None):
     try:
         paths = write_report(results, out)
     except OSError as exc:
-        print(f'analyse_experiments: error: cannot write the report to {out}: {exc.strerror}',
-              file=sys.stderr)
+        print(f'analyse_experiments: error: cannot write the report to '
+              f'{exc.filename or out}: {exc.strerror or exc}', file=sys.stderr)
         return 2
     for path in paths:
         print(f'wrote {path}')

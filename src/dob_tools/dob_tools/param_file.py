@@ -11,11 +11,14 @@ A parameter file maps node keys to ``ros__parameters`` mappings::
 :func:`node_sections` returns the sections of one node in the order rclpy applies them (the
 ``/**`` wildcard first, then the node's own, so the node's win); :func:`flatten` turns nested
 mappings into the dotted names of the parameters. Any problem is a :class:`ParamFileError`,
-one line naming the file and the reason.
+one line naming the file and the reason. A file is read only if it is a regular file of at most
+4 MiB whose YAML has at most 200000 nodes with its aliases expanded
+(:func:`dob_common.files.load_yaml`): a FIFO, a device or a directory is refused at once.
 """
 
 import re
 
+from dob_common.files import InputFileError, load_yaml
 import yaml
 
 __all__ = ['ParamFileError', 'flatten', 'node_sections', 'read_parameters']
@@ -77,17 +80,9 @@ def node_sections(path, node):
         ``ros__parameters`` mapping, no section for the node.
     """
     try:
-        with open(path, encoding='utf-8') as f:
-            doc = yaml.load(f, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
-    except OSError as err:
-        raise ParamFileError(f'{path}: cannot read: {err.strerror or err}') from None
-    except UnicodeDecodeError:
-        raise ParamFileError(f'{path}: not a text file (not UTF-8)') from None
-    except yaml.YAMLError as err:
-        mark = getattr(err, 'problem_mark', None)
-        where = f' (line {mark.line + 1})' if mark is not None else ''
-        why = getattr(err, 'problem', None) or ' '.join(str(err).split())
-        raise ParamFileError(f'{path}: not YAML{where}: {why}') from None
+        doc = load_yaml(path, loader=_Loader)
+    except InputFileError as err:
+        raise ParamFileError(str(err)) from None
     if not isinstance(doc, dict):
         raise ParamFileError(f'{path}: not a ROS parameter file (no <node>: ros__parameters:)')
     full = _node_key(node)

@@ -45,7 +45,7 @@ def test_later_files_win(tmp_path):
 @pytest.mark.parametrize('text, binary, words', [
     (None, False, 'cannot read'),
     (b'\xff\xfe\x00\x81binary', True, 'not a text file'),
-    ('/**:\n  ros__parameters: [unclosed\n', False, 'not YAML (line'),
+    ('/**:\n  ros__parameters: [unclosed\n', False, 'not valid YAML (line'),
     ('- just\n- a list\n', False, 'not a ROS parameter file'),
     ('', False, 'not a ROS parameter file'),
     ('/dob_controller:\n  params: {a: 1}\n', False, "'/dob_controller' has no ros__parameters"),

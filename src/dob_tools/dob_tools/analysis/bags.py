@@ -71,6 +71,10 @@ def load_controller_state(bag_dir, topic=CONTROLLER_STATE_TOPIC):
 
     fields = {'error': 'error', 'reference': 'reference', 'position': 'position',
               'd_hat': 'disturbance_estimate', 'tau': 'total_torque', 'pd_torque': 'pd_torque'}
+    from dob_tools.bag.reader import check_integrity, open_bag
+    damage = check_integrity(open_bag(bag_dir))   # BagError: missing, outside, not regular
+    if damage:
+        raise ValueError(f'{bag_dir}: damaged bag: {damage}')
     stamps, profiles, enabled, rows, joints = [], [], [], [], None
     for item in read_ros2_messages(find_mcap(bag_dir), topics=[topic]):
         msg = item.ros_msg

@@ -232,10 +232,9 @@ def write_report(results, out_dir):
         if e['name'] in series and 'error' not in e and 'swap' in e.get('metrics', {}):
             figures.append(plot_swap(results, e, os.path.join(out_dir,
                                                               f'{e["name"]}_swap.png')))
+    from dob_common.files import write_atomic
     md = os.path.join(out_dir, 'report.md')
-    with open(md, 'w') as f:
-        f.write(_report_md(results, figures))
+    write_atomic(md, _report_md(results, figures))
     js = os.path.join(out_dir, 'results.json')
-    with open(js, 'w') as f:
-        json.dump(_jsonable(results), f, indent=2)
+    write_atomic(js, json.dumps(_jsonable(results), indent=2))
     return [md, js] + figures

@@ -127,11 +127,13 @@ def analyse(out_dir):
             exp['error'] = f'run failed: {car.get("reason")}'
             experiments[name] = exp
             continue
+        bag = os.path.join(out_dir, name)
         try:
-            data = load_controller_state(os.path.join(out_dir, name))
+            data = load_controller_state(bag)
         except Exception as exc:  # noqa: B902 - a torn or unfinished bag is reported, not fatal
             exp = _base(car)
-            exp['error'] = f'{type(exc).__name__}: {exc}'
+            text = ' '.join(str(exc).split())
+            exp['error'] = text if bag in text else f'{bag}: {type(exc).__name__}: {text}'
             experiments[name] = exp
             continue
         try:

@@ -13,6 +13,7 @@ import json
 import math
 import os
 
+from dob_common.files import InputFileError, read_regular
 import yaml
 
 __all__ = ['AnalysisError', 'SIDECAR_FORMAT', 'load_sidecars', 'simulator_parameters']
@@ -23,6 +24,7 @@ class AnalysisError(ValueError):
 
 
 SIDECAR_FORMAT = 'dob_experiment_sidecar/1'
+MAX_SIDECAR_BYTES = 64 * 1024 * 1024     # one sidecar <name>.json
 _METRIC_FIELDS = {'amplitude': ('frequency', 'periods'), 'max_deviation': ('t_step',),
                   'swap': ('frequency', 'window')}
 
@@ -89,10 +91,9 @@ def load_sidecars(out_dir):
     for path in sorted(glob.glob(os.path.join(out_dir, '*.json'))):
         stem = os.path.splitext(path)[0]
         try:
-            with open(path, encoding='utf-8') as f:
-                car = json.load(f)
-        except OSError as err:
-            raise AnalysisError(f'{path}: cannot read: {err.strerror}') from None
+            car = json.loads(read_regular(path, MAX_SIDECAR_BYTES))
+        except InputFileError as err:
+            raise AnalysisError(str(err)) from None
         except ValueError as err:
             if os.path.isdir(stem):
                 raise AnalysisError(f'{path}: not JSON: {err}') from None

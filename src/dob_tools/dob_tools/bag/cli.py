@@ -2,7 +2,9 @@
 """``dob_bag info|play|recover``: the rosbag2 basics where ``ros2 bag`` is not installed.
 
 - ``dob_bag info BAG``: files, size, storage, duration, start/end, per-topic type, count and
-  QoS, and the recorder's loss report (``dob_tools.bag.loss``);
+  QoS, the recorder's loss report (``dob_tools.bag.loss``) and the file's integrity: every
+  chunk's CRC is checked, and a damaged or torn file is reported (status 1), never "closed
+  normally";
 - ``dob_bag play BAG [--topics T ...] [--rate R] [--clock HZ] [--delay S]
   [--wait-for-subscribers S]``: republish (see :mod:`dob_tools.bag.play`);
 - ``dob_bag recover BAG ...``: make a killed recording complete (see :mod:`dob_tools.bag.recover`);
@@ -19,7 +21,7 @@ import sys
 import time
 
 from dob_tools.bag.loss import BagLossError, read_loss
-from dob_tools.bag.reader import BagError, open_bag
+from dob_tools.bag.reader import BagError, check_integrity, open_bag
 
 __all__ = ['info_text', 'main']
 
@@ -55,8 +57,14 @@ def _qos_short(profiles):
 
 def info_text(path):
     """Return the ``dob_bag info`` report of a bag as text (raises BagError / BagLossError)."""
+    return _info_report(path)[0]
+
+
+def _info_report(path):
+    """Return (report text, integrity problems or '')."""
     bag = open_bag(path)
     loss = read_loss(bag)
+    damage = check_integrity(bag)
     lines = [
         f'Files:             {", ".join(bag.files)}',
         f'Bag size:          {_size(bag.size_bytes)}',
@@ -73,26 +81,35 @@ def info_text(path):
         lines.append(f'  Topic: {t.name} | Type: {t.type} | Count: {t.count}{lost} | '
                      f'Serialization Format: {t.serialization_format} | '
                      f'QoS: {_qos_short(t.qos)}')
+    lines.append('Integrity:         ' + (f'DAMAGED: {damage}' if damage else
+                                          'every chunk read, CRCs correct'))
     if not loss.known:
         lines.append('Loss report:       none (not recorded by dob_tools recorder_node): '
                      'loss unknown')
     else:
         state = {True: 'closed normally', False: 'NOT closed normally',
                  None: 'unknown'}[loss.complete]
+        if damage:
+            state = 'DAMAGED after it was written (see Integrity)'
         lines.append(f'Loss report:       {loss.total} message(s) lost; recording {state}'
                      + (f'; recovered: {loss.recovered}' if loss.recovered else ''))
         for name, counts in loss.topics.items():
             if int(counts.get('lost', 0)):
                 lines.append(f'  {name}: {counts}')
         lines.append(f'  detection: {loss.detection}')
-    return '\n'.join(lines)
+    return '\n'.join(lines), damage
 
 
 def _info(args):
     status = 0
     for path in args.bags:
         try:
-            print(info_text(path), flush=True)
+            text, damage = _info_report(path)
+            print(text, flush=True)
+            if damage:
+                print(f'error: {path}: damaged bag: {damage} - run: dob_bag recover {path} '
+                      '(it keeps the original)', file=sys.stderr, flush=True)
+                status = 1
         except (BagError, BagLossError) as err:
             print(f'error: {err}', file=sys.stderr, flush=True)
             status = 1

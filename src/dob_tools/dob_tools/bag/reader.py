@@ -12,9 +12,14 @@ Every problem with the input (missing path, not a bag, torn or corrupt file) is 
 
 import os
 
+from dob_common.files import check_regular, InputFileError, load_yaml
 import yaml
 
-__all__ = ['Bag', 'BagError', 'open_bag', 'TopicInfo']
+__all__ = ['Bag', 'BagError', 'MAX_MCAP_BYTES', 'MAX_METADATA_BYTES', 'check_integrity',
+           'open_bag', 'TopicInfo']
+
+MAX_METADATA_BYTES = 4 * 1024 * 1024        # a bag's metadata.yaml
+MAX_MCAP_BYTES = 64 * 1024 ** 3             # one storage file of a bag
 
 
 class BagError(Exception):
@@ -54,18 +59,50 @@ def _parse_qos(text):
 def _load_metadata(path):
     """Return ``rosbag2_bagfile_information`` of ``<dir>/metadata.yaml``, or None if absent."""
     meta_path = os.path.join(path, 'metadata.yaml')
-    if not os.path.exists(meta_path):
+    if not os.path.lexists(meta_path):
         return None
     try:
-        with open(meta_path, encoding='utf-8') as f:
-            info = yaml.safe_load(f)['rosbag2_bagfile_information']
+        doc = load_yaml(meta_path, MAX_METADATA_BYTES)
+    except InputFileError as err:
+        raise BagError(f'not a rosbag2 metadata.yaml: {err}') from None
+    try:
+        info = doc['rosbag2_bagfile_information']
         if not isinstance(info, dict):
             raise TypeError('not a mapping')
         return info
-    except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError) as err:
+    except (KeyError, TypeError) as err:
         raise BagError(f'{meta_path}: not a rosbag2 metadata.yaml '
                        f'({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ""})'
                        ) from None
+
+
+def _storage_files(path, info):
+    """Return the absolute storage files of ``relative_file_paths``, each inside the bag."""
+    rel = info.get('relative_file_paths') or []
+    if not isinstance(rel, list) or not all(isinstance(r, str) for r in rel):
+        raise BagError(f'{os.path.join(path, "metadata.yaml")}: relative_file_paths is not a '
+                       'list of file names')
+    root = os.path.realpath(path)
+    files = []
+    for r in rel:
+        full = os.path.realpath(os.path.join(path, r))
+        if os.path.isabs(r) or os.path.commonpath([root, full]) != root or full == root:
+            raise BagError(f'{os.path.join(path, "metadata.yaml")}: relative_file_paths entry '
+                           f'{r!r} leaves the bag directory; refused')
+        files.append(full)
+    missing = [f for f in files if not os.path.lexists(f)]
+    if not files or missing:
+        raise BagError(f'{path}: storage file missing: {missing[0] if missing else "(none)"}')
+    for f in files:
+        _regular(f)
+    return files
+
+
+def _regular(path):
+    try:
+        check_regular(path, MAX_MCAP_BYTES)
+    except InputFileError as err:
+        raise BagError(str(err)) from None
 
 
 class Bag:
@@ -140,7 +177,7 @@ class Bag:
         for path in self.files:
             try:
                 with open(path, 'rb') as f:
-                    reader = make_reader(f)
+                    reader = make_reader(f, validate_crcs=True)
                     for _, channel, message in reader.iter_messages(
                             topics=None if wanted is None else sorted(wanted),
                             log_time_order=True):
@@ -242,7 +279,8 @@ def open_bag(path):
     path = os.fspath(path)
     if not os.path.exists(path):
         raise BagError(f'{path}: no such file or directory')
-    if os.path.isfile(path):
+    if not os.path.isdir(path):
+        _regular(path)
         topics, start, end, custom, distro = _read_mcap_summary(path)
         return Bag(path, 'mcap', [os.path.abspath(path)], topics, start, end, custom, distro)
     info = _load_metadata(path)
@@ -251,16 +289,15 @@ def open_bag(path):
         if len(found) != 1:
             raise BagError(f'{path}: not a bag (no metadata.yaml and {len(found)} .mcap files)')
         file_path = os.path.join(path, found[0])
+        _regular(file_path)
         topics, start, end, custom, distro = _read_mcap_summary(file_path)
         return Bag(path, 'mcap', [os.path.abspath(file_path)], topics, start, end, custom,
                    distro)
     storage = str(info.get('storage_identifier', ''))
-    rel = info.get('relative_file_paths') or []
-    files = [os.path.abspath(os.path.join(path, r)) for r in rel]
-    missing = [f for f in files if not os.path.isfile(f)]
-    if not files or missing:
-        raise BagError(f'{path}: storage file missing: {missing[0] if missing else "(none)"}')
+    files = _storage_files(path, info)
     custom = info.get('custom_data') or {}
+    if not isinstance(custom, dict):
+        raise BagError(f'{os.path.join(path, "metadata.yaml")}: custom_data is not a mapping')
     distro = info.get('ros_distro', '')
     if storage == 'mcap':
         topics, start, end = {}, None, None
@@ -294,3 +331,20 @@ def open_bag(path):
             raise BagError(f'{path}: cannot read sqlite3 bag ({_first_line(err)})') from None
         return Bag(path, 'sqlite3', files, topics, start, end, custom, distro, info)
     raise BagError(f'{path}: unsupported storage {storage!r} (mcap and sqlite3 are)')
+
+
+def check_integrity(bag):
+    """Return what the MCAP files of an open bag hold that cannot be read (``''`` if none).
+
+    Every record is read and every chunk's CRC checked (:func:`dob_tools.bag.scan.scan_mcap`);
+    SQLite 3 storage is not checked (``''``).
+    """
+    if bag.storage != 'mcap':
+        return ''
+    from dob_tools.bag.scan import scan_mcap
+    found = []
+    for path in bag.files:
+        scan = scan_mcap(path)
+        if not (scan.intact and scan.complete):
+            found.append(f'{path}: {scan.problems() or "no footer"}')
+    return '; '.join(found)

@@ -3,20 +3,24 @@
 
 Such an MCAP file has no summary and no footer, which indexed readers (rosbags, rosbag2) refuse.
 Its data section is still a sequence of complete records up to the last flush, possibly followed
-by one torn record. :func:`recover_bag` reads records in order with mcap's stream reader (chunk
-CRCs checked), stops at the first incomplete or corrupt record, and writes a complete bag (same
-schemas, channels, QoS metadata, messages in file order, the recorder's ``custom_data``) plus a
-fresh ``metadata.yaml`` - what ``ros2 bag reindex`` does for rosbag2's own bags.
+by one torn record. :func:`recover_bag` reads every intact record with
+:func:`dob_tools.bag.scan.scan_mcap` (chunk CRCs checked; a corrupt chunk is skipped, not the end
+of the reading) and writes a complete bag (same schemas, channels, QoS metadata, messages in
+file order, the recorder's ``custom_data``) plus a fresh ``metadata.yaml`` - what
+``ros2 bag reindex`` does for rosbag2's own bags.
 
-It never destroys data: the new bag is written into a temporary directory inside the bag
-directory (same file system), read back and compared message by message with what was salvaged,
-and only then moved over the original file (``os.replace``, atomic), then ``metadata.yaml``. A
-failure at any step (disk full, unwritable directory, verification mismatch) removes the
-temporary files and leaves every byte of the original in place. A bag that is already complete
-with a matching ``metadata.yaml`` is left untouched, so running it twice is harmless.
+It never destroys data. The new bag is written into a temporary directory on the same file
+system, read back and compared message by message with what was read. It replaces the original
+file (``os.replace``, atomic, then ``metadata.yaml``) only if the original holds nothing else:
+after a torn tail the original stays as ``<file>.orig`` (hard link), and a file with a corrupt
+chunk is not replaced at all - the salvaged bag goes to ``<bag>.recovered`` and the command
+ends with status 1. A failure at any step (disk full, unwritable directory, verification
+mismatch) removes the temporary files and leaves every byte of the original in place. A bag
+that is already complete with a matching ``metadata.yaml`` is left untouched, so running it
+twice is harmless.
 
-Hand-written on purpose (10.7): neither ``mcap``, ``mcap-ros2-support`` nor ``rosbags`` recovers
-a torn file; the record parsing itself is ``mcap``'s ``StreamReader``.
+Hand-written on purpose: neither ``mcap``, ``mcap-ros2-support`` nor ``rosbags`` recovers a
+torn or damaged file; the record parsing itself is ``mcap``'s.
 
 Usage: ``dob_bag recover <bag_dir>`` (or ``python -m dob_tools.bag.recover <bag_dir>``).
 """
@@ -27,41 +31,19 @@ import shutil
 import sys
 import time
 
-from mcap.records import Channel, Message, Schema
-from mcap.stream_reader import StreamReader
+from dob_common.files import check_regular, InputFileError, load_yaml
 import yaml
 
 from dob_tools.bag.loss import COMPLETE_KEY, RECOVERED_KEY
-from dob_tools.bag.reader import BagError
+from dob_tools.bag.reader import BagError, MAX_MCAP_BYTES, MAX_METADATA_BYTES
+from dob_tools.bag.scan import scan_mcap
 from dob_tools.bag.writer import BagWriter
 
 __all__ = ['find_mcap', 'read_salvageable', 'recover_bag', 'RecoverResult']
 
-_MAGIC = b'\x89MCAP0\r\n'
-
-
-def _records(mcap_path):
-    """Yield the complete records of an MCAP file in order; return True if the footer was read.
-
-    A chunk is yielded (as its records) only once it was read whole and its CRC checked.
-    """
-    with open(mcap_path, 'rb') as f:
-        reader = StreamReader(f, validate_crcs=True)
-        try:
-            for record in reader.records:
-                yield record
-        except Exception:       # noqa: B902 - any torn or corrupt record ends the readable part
-            return False
-    return True
-
 
 def read_salvageable(mcap_path):
-    """Return the complete records of an MCAP file, stopping at the first torn one.
-
-    Parameters
-    ----------
-    mcap_path : str
-        An MCAP file, complete or cut off.
+    """Return the intact records of an MCAP file (every intact chunk, also after a bad one).
 
     Returns
     -------
@@ -72,48 +54,37 @@ def read_salvageable(mcap_path):
     messages : list of mcap.records.Message
         In file order.
     complete : bool
-        True if the footer was reached (the file was closed properly).
+        True if the footer was reached and nothing of the file went unread.
 
     """
-    schemas, channels, messages = {}, {}, []
-    complete = _walk(mcap_path, schemas, channels, messages.append)
-    return schemas, channels, messages, complete
+    messages = []
+    scan = scan_mcap(mcap_path, lambda record, _: messages.append(record))
+    return scan.schemas, scan.channels, messages, scan.complete and scan.intact
 
 
-def _walk(mcap_path, schemas, channels, on_message):
-    """Collect schemas and channels, hand each message to ``on_message``; True if complete."""
-    gen = _records(mcap_path)
-    while True:
-        try:
-            record = next(gen)
-        except StopIteration as stop:
-            return bool(stop.value)
-        if isinstance(record, Schema):
-            schemas[record.id] = record
-        elif isinstance(record, Channel):
-            channels.setdefault(record.id, record)
-        elif isinstance(record, Message):
-            on_message(record)
+def _scan(mcap_path, on_kept=None):
+    """Return (messages per topic, digest, t0, t1, ScanResult) of a file.
 
-
-def _scan(mcap_path):
-    """Return (schemas, channels, count per channel, digest, t0, t1, complete) of a file."""
-    schemas, channels, counts = {}, {}, {}
+    Only messages whose channel and schema came before them are kept (and handed to
+    ``on_kept(channel, schema, message)``).
+    """
+    counts, span = {}, []
     digest = hashlib.blake2b(digest_size=16)
-    span = []
 
-    def on_message(record):
-        if record.channel_id not in channels or \
-                channels[record.channel_id].schema_id not in schemas:
+    def on_message(record, scan):
+        channel = scan.channels.get(record.channel_id)
+        if channel is None or channel.schema_id not in scan.schemas:
             return
-        counts[record.channel_id] = counts.get(record.channel_id, 0) + 1
-        _digest(digest, channels[record.channel_id].topic, record)
+        counts[channel.topic] = counts.get(channel.topic, 0) + 1
+        _digest(digest, channel.topic, record)
         span[:] = [min(span[0], record.log_time), max(span[1], record.log_time)] if span \
             else [record.log_time, record.log_time]
+        if on_kept is not None:
+            on_kept(channel, scan.schemas[channel.schema_id], record)
 
-    complete = _walk(mcap_path, schemas, channels, on_message)
+    result = scan_mcap(mcap_path, on_message)
     t0, t1 = span if span else (None, None)
-    return schemas, channels, counts, digest.hexdigest(), t0, t1, complete
+    return counts, digest.hexdigest(), t0, t1, result
 
 
 def _digest(digest, topic, msg):
@@ -135,8 +106,8 @@ def find_mcap(bag_dir):
     Returns
     -------
     str
-        The first of ``relative_file_paths`` in ``metadata.yaml`` if that parses and the file
-        exists, else the only ``*.mcap`` file of the directory.
+        The first of ``relative_file_paths`` in ``metadata.yaml`` if that parses and names a
+        regular file of the directory itself, else the only ``*.mcap`` file of the directory.
 
     Raises
     ------
@@ -144,14 +115,13 @@ def find_mcap(bag_dir):
         If there is no such file, or several ``*.mcap`` and no usable ``metadata.yaml``.
 
     """
+    info = _old_metadata(os.path.join(bag_dir, 'metadata.yaml'))
     try:
-        with open(os.path.join(bag_dir, 'metadata.yaml'), encoding='utf-8') as f:
-            info = yaml.safe_load(f)['rosbag2_bagfile_information']
-        name = os.path.basename(info['relative_file_paths'][0])
-        if os.path.isfile(os.path.join(bag_dir, name)):
+        name = str(info['relative_file_paths'][0])
+        if os.path.basename(name) == name and os.path.isfile(os.path.join(bag_dir, name)):
             return name
-    except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, IndexError, TypeError):
-        pass
+    except (KeyError, IndexError, TypeError):
+        pass            # no usable metadata.yaml: the directory's only .mcap file below
     found = sorted(n for n in os.listdir(bag_dir) if n.endswith('.mcap'))
     if len(found) != 1:
         raise FileNotFoundError(f'{bag_dir}: expected one .mcap file, found {found}')
@@ -164,22 +134,33 @@ class RecoverResult:
     Attributes
     ----------
     counts : dict
-        ``{topic: messages}`` of the bag now.
+        ``{topic: messages}`` of the bag now (or of the salvaged copy, see ``out_dir``).
     start_ns, end_ns : int or None
         Log time of the first and last kept message.
     changed : bool
         False if the bag was already complete (nothing written).
     was_complete : bool
         True if the original file had its footer.
+    original : str or None
+        Where the original file was kept (``<file>.orig``) when it was replaced.
+    out_dir : str or None
+        Set when the file had corrupt chunks: the salvaged bag was written here and the
+        original bag left untouched.
+    problems : str
+        What the original holds that could not be read (``''`` if nothing).
 
     """
 
-    def __init__(self, counts, start_ns, end_ns, changed, was_complete):
+    def __init__(self, counts, start_ns, end_ns, changed, was_complete, original=None,
+                 out_dir=None, problems=''):
         self.counts = counts
         self.start_ns = start_ns
         self.end_ns = end_ns
         self.changed = changed
         self.was_complete = was_complete
+        self.original = original
+        self.out_dir = out_dir
+        self.problems = problems
 
     @property
     def message_count(self):
@@ -193,8 +174,13 @@ class RecoverResult:
                 f'({(self.end_ns - self.start_ns) / 1e9:.3f} s)' if n else '(empty)')
         if not self.changed:
             return f'already complete: {n} messages {span}; nothing changed'
+        if self.out_dir:
+            return (f'NOT recovered in place: {self.problems}; the {n} readable messages '
+                    f'{span} were written to {self.out_dir}; the original is left unchanged')
         what = 'rewritten (metadata.yaml was stale)' if self.was_complete else 'recovered'
-        return f'{what}: kept {n} messages {span}'
+        kept = f'; original kept as {self.original}' if self.original else ''
+        lost = f' ({self.problems})' if self.problems else ''
+        return f'{what}: kept {n} messages {span}{lost}{kept}'
 
 
 def _iso(ns):
@@ -205,12 +191,12 @@ def _iso(ns):
 
 
 def _old_metadata(meta_path):
+    """Return ``rosbag2_bagfile_information`` of a bounded, regular metadata.yaml, or None."""
     try:
-        with open(meta_path, encoding='utf-8') as f:
-            info = yaml.safe_load(f)['rosbag2_bagfile_information']
+        info = load_yaml(meta_path, MAX_METADATA_BYTES)['rosbag2_bagfile_information']
         return info if isinstance(info, dict) else None
-    except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError):
-        return None
+    except (InputFileError, KeyError, TypeError):
+        return None         # absent or unusable: a fresh metadata.yaml is written
 
 
 def _metadata_matches(info, file_name, topic_counts):
@@ -225,8 +211,32 @@ def _metadata_matches(info, file_name, topic_counts):
         return False
 
 
+def _locate(bag_dir):
+    path = os.path.abspath(os.fspath(bag_dir))
+    if not os.path.exists(path):
+        raise BagError(f'{path}: no such file or directory')
+    if os.path.isdir(path):
+        try:
+            file_name = find_mcap(path)
+        except FileNotFoundError as err:
+            raise BagError(str(err)) from None
+        path = os.path.join(path, file_name)
+    try:
+        check_regular(path, MAX_MCAP_BYTES)
+    except InputFileError as err:
+        raise BagError(f'{err}; left unchanged') from None
+    return os.path.split(path)
+
+
 def recover_bag(bag_dir, keep_original=False):
-    """Make a bag complete again, never losing a byte of the original on failure.
+    """Make a bag complete again; never destroy a message of the original.
+
+    The original file is replaced only when everything it holds was read (killed at a record
+    boundary, or only the summary or ``metadata.yaml`` missing or stale). A torn tail (a record
+    cut off by the kill) is not readable but not proven empty either: the file is replaced and
+    the original kept as ``<file>.orig`` (a hard link). A file with a corrupt chunk or region
+    is never replaced: every intact chunk, also those after the bad one, is written to a new
+    bag ``<bag>.recovered`` next to it and the original bag is left unchanged.
 
     Parameters
     ----------
@@ -234,7 +244,7 @@ def recover_bag(bag_dir, keep_original=False):
         Bag directory (written by :class:`~dob_tools.bag.writer.BagWriter` or rosbag2's MCAP
         storage), or its ``.mcap`` file.
     keep_original : bool, optional
-        Keep the cut-off file as ``<file>.mcap.orig`` (a hard link: no extra space).
+        Keep the original file as ``<file>.mcap.orig`` also when it is replaced losslessly.
 
     Returns
     -------
@@ -243,49 +253,38 @@ def recover_bag(bag_dir, keep_original=False):
     Raises
     ------
     dob_tools.bag.reader.BagError
-        One line naming the file and the reason (missing, not MCAP, nothing salvageable, write
-        or verification failure); the original is then unchanged.
+        One line naming the file and the reason (missing, not MCAP, not a regular file, nothing
+        salvageable, write or verification failure); the original is then unchanged.
 
     """
-    path = os.path.abspath(os.fspath(bag_dir))
-    if os.path.isfile(path):
-        bag_dir, file_name = os.path.split(path)
-    elif os.path.isdir(path):
-        bag_dir = path
-        try:
-            file_name = find_mcap(bag_dir)
-        except FileNotFoundError as err:
-            raise BagError(str(err)) from None
-    else:
-        raise BagError(f'{path}: no such file or directory')
+    bag_dir, file_name = _locate(bag_dir)
     mcap_path = os.path.join(bag_dir, file_name)
     meta_path = os.path.join(bag_dir, 'metadata.yaml')
-    try:
-        with open(mcap_path, 'rb') as f:
-            if f.read(len(_MAGIC)) != _MAGIC:
-                raise BagError(f'{mcap_path}: not an MCAP file (bad magic); left unchanged')
-    except OSError as err:
-        raise BagError(f'{mcap_path}: cannot read ({err.strerror})') from None
-    schemas, channels, counts, digest, t0, t1, complete = _scan(mcap_path)
-    topic_counts = {}
-    for cid, ch in channels.items():
-        if ch.schema_id in schemas:
-            topic_counts[ch.topic] = topic_counts.get(ch.topic, 0) + counts.get(cid, 0)
+    topic_counts, digest, t0, t1, scan = _scan(mcap_path)
     old = _old_metadata(meta_path)
-    if complete and _metadata_matches(old, file_name, topic_counts):
+    if scan.complete and scan.intact and _metadata_matches(old, file_name, topic_counts):
         return RecoverResult(topic_counts, t0, t1, False, True)
     if not topic_counts:
-        raise BagError(f'{mcap_path}: no complete channel or chunk to recover; left unchanged')
+        raise BagError(f'{mcap_path}: no complete channel or chunk to recover'
+                       + (f' ({scan.problems()})' if scan.problems() else '')
+                       + '; left unchanged')
+    lossy = bool(scan.bad) or (scan.statistics is not None
+                               and scan.statistics.message_count != scan.message_count)
+    problems = scan.problems()
+    if lossy:
+        return _salvage_beside(bag_dir, file_name, mcap_path, old, scan, topic_counts,
+                               digest, t0, t1)
     tmp_dir = os.path.join(bag_dir, f'.recover-{os.getpid()}-{time.monotonic_ns()}')
+    original = None
     try:
-        _write_copy(tmp_dir, file_name, schemas, channels, mcap_path, old, complete,
-                    sum(topic_counts.values()), t0, t1)
+        _write_copy(tmp_dir, file_name, mcap_path, old, scan.complete and scan.intact,
+                    sum(topic_counts.values()), t0, t1, problems)
         _verify(os.path.join(tmp_dir, file_name), topic_counts, digest)
-        if keep_original:
-            orig = mcap_path + '.orig'
-            if os.path.exists(orig):
-                orig = f'{mcap_path}.orig.{time.strftime("%Y%m%d-%H%M%S")}'
-            os.link(mcap_path, orig)
+        if keep_original or scan.torn_at is not None:
+            original = mcap_path + '.orig'
+            if os.path.exists(original):
+                original = f'{mcap_path}.orig.{time.strftime("%Y%m%d-%H%M%S")}'
+            os.link(mcap_path, original)
         os.replace(os.path.join(tmp_dir, file_name), mcap_path)
         os.replace(os.path.join(tmp_dir, 'metadata.yaml'), meta_path)
         _fsync_dir(bag_dir)
@@ -295,37 +294,60 @@ def recover_bag(bag_dir, keep_original=False):
             from None
     finally:
         shutil.rmtree(tmp_dir, ignore_errors=True)
-    return RecoverResult(topic_counts, t0, t1, True, complete)
+    return RecoverResult(topic_counts, t0, t1, True, scan.complete, original, None, problems)
 
 
-def _write_copy(tmp_dir, file_name, schemas, channels, mcap_path, old, complete, n, t0, t1):
+def _salvage_beside(bag_dir, file_name, mcap_path, old, scan, topic_counts, digest, t0, t1):
+    """Write every intact message into ``<bag>.recovered``; leave the original untouched."""
+    out_dir = bag_dir.rstrip(os.sep) + '.recovered'
+    if os.path.lexists(out_dir):
+        raise BagError(f'{mcap_path}: corrupt ({scan.problems()}); {out_dir} exists already '
+                       '(move it away to salvage again); original left unchanged')
+    tmp_dir = f'{out_dir}.tmp-{os.getpid()}-{time.monotonic_ns()}'
+    try:
+        _write_copy(tmp_dir, file_name, mcap_path, old, False, sum(topic_counts.values()),
+                    t0, t1, scan.problems())
+        _verify(os.path.join(tmp_dir, file_name), topic_counts, digest)
+        os.rename(tmp_dir, out_dir)
+        _fsync_dir(os.path.dirname(out_dir))
+    except (OSError, ValueError) as err:
+        reason = getattr(err, 'strerror', None) or str(err)
+        raise BagError(f'{mcap_path}: salvage into {out_dir} failed ({reason}); original '
+                       'left unchanged') from None
+    finally:
+        shutil.rmtree(tmp_dir, ignore_errors=True)
+    return RecoverResult(topic_counts, t0, t1, True, scan.complete, None, out_dir,
+                         scan.problems())
+
+
+def _write_copy(tmp_dir, file_name, mcap_path, old, whole, n, t0, t1, problems):
     distro = (old or {}).get('ros_distro') or None
     writer = BagWriter(tmp_dir, file_name=file_name, ros_distro=distro)
     try:
         for key, value in ((old or {}).get('custom_data') or {}).items():
             writer.set_custom_data(key, value)
-        if not complete:
+        if not whole:
             writer.set_custom_data(COMPLETE_KEY, 'false')
             writer.set_custom_data(
                 RECOVERED_KEY, f'kept {n} messages from {_iso(t0)} to {_iso(t1)}; '
-                'what followed the last complete chunk is lost')
-        topic_of = {}
-        for cid, channel in channels.items():
-            schema = schemas.get(channel.schema_id)
-            if schema is None:
-                continue
-            if not writer.has_topic(channel.topic):
+                + (f'not readable: {problems}' if problems else
+                   'what followed the last complete chunk is lost'))
+
+        def on_kept(channel, schema, record):
+            topic = channel.topic
+            if not writer.has_topic(topic):
                 qos_text = channel.metadata.get('offered_qos_profiles', '')
-                qos = yaml.safe_load(qos_text) if qos_text else []
-                writer.add_topic(channel.topic, schema.name,
-                                 qos if isinstance(qos, list) else [],
+                try:
+                    qos = yaml.safe_load(qos_text) if qos_text else []
+                except yaml.YAMLError:
+                    qos = []        # an unreadable QoS text: the topic is kept without it
+                writer.add_topic(topic, schema.name, qos if isinstance(qos, list) else [],
                                  type_hash=channel.metadata.get('topic_type_hash', ''),
-                                 schema_text=schema.data.decode('utf-8'))
-            topic_of[cid] = channel.topic
-        for record in _records(mcap_path):
-            if isinstance(record, Message) and record.channel_id in topic_of:
-                writer.write(topic_of[record.channel_id], record.data, record.log_time,
-                             record.publish_time, record.sequence)
+                                 schema_text=schema.data.decode('utf-8', 'replace'))
+            writer.write(topic, record.data, record.log_time, record.publish_time,
+                         record.sequence)
+
+        _scan(mcap_path, on_kept)
         writer.close()
     except BaseException:
         writer.abort()
@@ -374,6 +396,10 @@ def main(argv=None):
             result = recover_bag(bag, keep_original=args.keep_original)
         except BagError as err:
             print(f'error: {err}', file=sys.stderr, flush=True)
+            status = 1
+            continue
+        if result.out_dir:
+            print(f'error: {bag}: {result.describe()}', file=sys.stderr, flush=True)
             status = 1
             continue
         print(f'{bag}: {result.describe()}', *(f'  {t}: {n}' for t, n in

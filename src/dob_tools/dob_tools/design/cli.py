@@ -8,6 +8,7 @@ import re
 import sys
 import warnings
 
+from dob_common.files import write_atomic
 from dob_controller.qfilter import filter_structure, validate_qfilter
 import numpy as np
 from scipy.signal import BadCoefficients
@@ -113,12 +114,11 @@ def run(spec_path, out_dir, strict=False, plots=True, quiet=False, trust_weights
              'record': os.path.join(out_dir, 'design_record.json'),
              'certificate': os.path.join(out_dir, 'certificate.txt')}
     write_params_yaml(paths['params'], joints, profiles, active='optimal', node=node)
-    with open(paths['record'], 'w', encoding='utf-8') as fh:
-        json.dump(_clean({'spec': spec, 'joints': records, 'refusal_reasons': reasons}), fh,
-                  indent=1, default=_json_default)
+    write_atomic(paths['record'], json.dumps(
+        _clean({'spec': spec, 'joints': records, 'refusal_reasons': reasons}), indent=1,
+        default=_json_default))
     text = certificate_text(records)
-    with open(paths['certificate'], 'w', encoding='utf-8') as fh:
-        fh.write(text + '\n')
+    write_atomic(paths['certificate'], text + '\n')
     if not quiet:
         print(text)
         if reasons:

@@ -134,6 +134,6 @@ def _string(text):
 
 
 def write_params_yaml(path, joints, profiles, active='optimal', node=DEFAULT_NODE):
-    """Write :func:`params_yaml` to ``path``."""
-    with open(path, 'w', encoding='utf-8') as fh:
-        fh.write(params_yaml(joints, profiles, active, node))
+    """Write :func:`params_yaml` to ``path`` (all or nothing: temp file, fsync, rename)."""
+    from dob_common.files import write_atomic
+    write_atomic(path, params_yaml(joints, profiles, active, node))

@@ -24,15 +24,30 @@ Plant values are a number, a ``[lo, hi]`` range or ``{values: [...]}``.  ``pd_ve
 controller (default: ``dob_tools.loop_analysis.CHOSEN_PD_VELOCITY`` /
 ``CHOSEN_DOB_VELOCITY``, the motor velocity); the family closed-loop check of the
 certificate uses them.
+
+Bounds, checked before any design work (a spec beyond one is refused naming the key):
+the file itself at most 4 MiB and 200000 YAML nodes with its aliases expanded
+(:func:`dob_common.files.load_yaml`); ``design.grid.points`` 50 .. 100000; at most 64 joints,
+each name at most 64 characters; ``{values: [..]}`` at most 1000 values; a transfer function's
+``num``/``den`` at most 20 coefficients; at most 16 ``reference_filters``; a numeric
+``binomial_cutoff`` inside ``design.grid`` ``[lo, hi]``; ``source`` at most 1000 characters.
 """
 
 import math
 import numbers
 
+from dob_common.files import InputFileError, load_yaml
 from dob_controller.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY, VELOCITY_SOURCES
-import yaml
 
 __all__ = ['load_spec', 'validate_spec']
+
+MAX_GRID_POINTS = 100_000
+MAX_JOINTS = 64
+MAX_NAME = 64
+MAX_VALUES = 1000
+MAX_COEFFS = 20
+MAX_REFERENCE_FILTERS = 16
+MAX_SOURCE = 1000
 
 _PLANT_KEYS = ('J', 'K_f', 'B', 'B_M', 'J_M')
 
@@ -60,6 +75,8 @@ def _value_or_range(err, key, v, allow_zero=False):
     if isinstance(v, dict):
         if set(v) != {'values'} or not isinstance(v['values'], list) or not v['values']:
             raise err(key, 'expected {values: [..]}')
+        if len(v['values']) > MAX_VALUES:
+            raise err(key, f'{len(v["values"])} values, at most {MAX_VALUES}')
         return {'values': [_num(err, key, x, allow_zero=allow_zero) for x in v['values']]}
     if isinstance(v, list):
         if len(v) != 2:
@@ -79,6 +96,8 @@ def _tf(err, key, v):
         seq = v[part]
         if not isinstance(seq, list) or not seq:
             raise err(f'{key}.{part}', 'expected a non-empty list of numbers')
+        if len(seq) > MAX_COEFFS:
+            raise err(f'{key}.{part}', f'{len(seq)} coefficients, at most {MAX_COEFFS}')
         out[part] = [_num(err, f'{key}.{part}', x, positive=False) for x in seq]
     if not any(out['den']):
         raise err(f'{key}.den', 'denominator is zero')
@@ -144,17 +163,24 @@ def validate_spec(raw, path='<spec>'):
          'points': points}
     if g['lo'] >= g['hi'] or g['points'] < 50:
         raise err('design.grid', 'need lo < hi and points >= 50')
+    if g['points'] > MAX_GRID_POINTS:
+        raise err('design.grid.points', f'{points} points, at most {MAX_GRID_POINTS}')
+    if len(str(raw.get('source', ''))) > MAX_SOURCE:
+        raise err('source', f'longer than {MAX_SOURCE} characters')
     margin = _num(err, 'design.margin', design.get('margin', 0.02))
     if margin >= 0.5:
         raise err('design.margin', 'must be < 0.5')
     joints_raw = raw.get('joints')
     if not isinstance(joints_raw, dict) or not joints_raw:
         raise err('joints', 'expected a non-empty mapping of joint name -> joint spec')
+    if len(joints_raw) > MAX_JOINTS:
+        raise err('joints', f'{len(joints_raw)} joints, at most {MAX_JOINTS}')
     joints = []
     for name, j in joints_raw.items():
-        key = f'joints.{name}'
-        if not isinstance(name, str) or not name.isidentifier():
-            raise err(key, 'joint name must be an identifier-like string')
+        key = f'joints.{str(name)[:MAX_NAME]}'
+        if not isinstance(name, str) or not name.isidentifier() or len(name) > MAX_NAME:
+            raise err(key, f'joint name must be an identifier-like string of at most '
+                      f'{MAX_NAME} characters')
         if not isinstance(j, dict):
             raise err(key, 'expected a mapping')
         _known(err, key, j, _JOINT_KEYS)
@@ -206,9 +232,15 @@ def validate_spec(raw, path='<spec>'):
         bc = j.get('binomial_cutoff', 'max')
         out['binomial_cutoff'] = 'max' if bc == 'max' else _num(
             err, f'{key}.binomial_cutoff', bc)
+        if bc != 'max' and not g['lo'] <= out['binomial_cutoff'] <= g['hi']:
+            raise err(f'{key}.binomial_cutoff', f'{bc!r} rad/s lies outside design.grid '
+                      f'[{g["lo"]:g}, {g["hi"]:g}]')
         refs = j.get('reference_filters', {}) or {}
         if not isinstance(refs, dict):
             raise err(f'{key}.reference_filters', 'expected a mapping name -> {num, den}')
+        if len(refs) > MAX_REFERENCE_FILTERS:
+            raise err(f'{key}.reference_filters', f'{len(refs)} filters, at most '
+                      f'{MAX_REFERENCE_FILTERS}')
         out['reference_filters'] = {rn: _tf(err, f'{key}.reference_filters.{rn}', rv)
                                     for rn, rv in refs.items()}
         joints.append(out)
@@ -219,13 +251,7 @@ def validate_spec(raw, path='<spec>'):
 def load_spec(path):
     """Load and validate a design spec YAML file; ``ValueError`` names the file and key."""
     try:
-        with open(path, 'r', encoding='utf-8') as fh:
-            raw = yaml.safe_load(fh)
-    except OSError as exc:
-        raise ValueError(f'{path}: cannot read: {exc.strerror or exc}') from exc
-    except UnicodeDecodeError as exc:
-        raise ValueError(f'{path}: not a text file: {exc}') from exc
-    except yaml.YAMLError as exc:
-        why = ' '.join(str(exc).split())
-        raise ValueError(f'{path}: not valid YAML: {why}') from exc
+        raw = load_yaml(path)
+    except InputFileError as exc:
+        raise ValueError(str(exc)) from None
     return validate_spec(raw, path)

@@ -95,13 +95,13 @@ def simulator_joints(run):
         from ament_index_python.packages import get_package_share_directory
         path = os.path.join(get_package_share_directory('flexible_arm_sim'), 'config',
                             'paper_arm.yaml')
+    from dob_common.files import InputFileError, load_yaml
     try:
-        with open(path, encoding='utf-8') as f:
-            arm = yaml.safe_load(f)
+        arm = load_yaml(path)
         return [str(j['name']) for j in arm['joints']]
-    except OSError as err:
-        raise PlanError(f'{run["name"]}: arm config {path}: {err.strerror}') from None
-    except (yaml.YAMLError, KeyError, TypeError):
+    except InputFileError as err:
+        raise PlanError(f'{run["name"]}: arm config {err}') from None
+    except (KeyError, TypeError):
         raise PlanError(f'{run["name"]}: arm config {path}: no joints[].name') from None
 
 

@@ -5,6 +5,7 @@ Usage::
 
     run_experiments FILE [FILE ...] --out DIR [--set NAME=VALUE] [--jobs N] [--only NAME]
                     [--rate HZ] [--timing lockstep|realtime] [--domain-base ID] [--list]
+                    [--overwrite]
 
 Every run is executed by a worker process of its own, in a ROS domain of its own
 (``--domain-base`` + index), with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``; ``--jobs N``
@@ -29,6 +30,10 @@ deadline fails the run with its reason. Each run writes ``DIR/<name>/`` (the bag
 ``DIR/<name>.json`` (the sidecar, JSON: the run's entry, the processes and their arguments and
 exit statuses, the live parameters at start and end, the first stamp and count of every
 recorded topic) and ``DIR/logs/<name>/*.log``; ``DIR/experiments.json`` lists all runs.
+An ``--out`` that already holds results (``experiments.json``, a run's bag or sidecar) is
+refused unless ``--overwrite`` is given; the sidecars and the index are written all or nothing
+(temporary file, fsync, rename), so a full or read-only disk ends with one line and leaves no
+file that claims success.
 """
 
 import argparse
@@ -40,6 +45,8 @@ import subprocess
 import sys
 import threading
 import time
+
+from dob_common.files import check_regular, InputFileError, MAX_YAML_BYTES, write_atomic
 
 from dob_tools.experiments.plan import (controller_args, controller_joints, PlanError,
                                         recorder_args, simulator_args, simulator_joints)
@@ -376,8 +383,7 @@ def run_one(run, out_dir, domain, attempts=ATTEMPTS):
         rclpy.try_shutdown(context=ctx)
     car['attempts'] = history
     car['wall_s'] = time.monotonic() - t0
-    with open(car_path, 'w', encoding='utf-8') as f:
-        json.dump(car, f, indent=1, default=str)
+    write_atomic(car_path, json.dumps(car, indent=1, default=str))
     return car
 
 
@@ -623,6 +629,37 @@ class _Scheduler:
             return [f.result() for f in futures]
 
 
+def _unreadable(paths):
+    """Return ``'<path>: reason'`` of the first path that is not a readable regular file."""
+    for path in paths:
+        try:
+            check_regular(path, MAX_YAML_BYTES)
+        except InputFileError as err:
+            return str(err)
+    return None
+
+
+def _check_out(out, runs, overwrite):
+    """Return why ``out`` cannot take these runs' results (None: it can; it then exists)."""
+    if os.path.lexists(out) and not os.path.isdir(out):
+        return f'{out}: exists and is not a directory'
+    held = [n for n in ('experiments.json',) if os.path.lexists(os.path.join(out, n))]
+    for r in runs:
+        held += [n for n in (r['name'], f'{r["name"]}.json')
+                 if os.path.lexists(os.path.join(out, n))]
+    if held and not overwrite:
+        more = f' and {len(held) - 4} more' if len(held) > 4 else ''
+        return (f'{out}: holds results ({", ".join(held[:4])}{more}); give --overwrite to '
+                'replace them, or another --out')
+    try:
+        os.makedirs(out, exist_ok=True)
+    except OSError as err:
+        return f'{out}: cannot create ({err.strerror or err})'
+    if not os.access(out, os.W_OK | os.X_OK):
+        return f'{out}: not writable'
+    return None
+
+
 def main(argv=None):
     """Entry point of ``run_experiments``; returns the exit status.
 
@@ -652,6 +689,8 @@ def main(argv=None):
                         help='attempts of a run whose bag misses the start or samples of the '
                              f'loop (default {ATTEMPTS})')
     parser.add_argument('--list', action='store_true', help='print the runs and exit')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace the results an --out already holds (refused without)')
     args = parser.parse_args(argv)
     variables = {}
     for item in args.set:
@@ -701,10 +740,9 @@ def main(argv=None):
     if not args.out:
         print('run_experiments: error: --out DIR is required', file=sys.stderr)
         return 2
-    missing = sorted({p for r in runs for p in r['controller_params'] if not os.path.isfile(p)})
-    if missing:
-        print(f'run_experiments: error: parameter file(s) not found: {", ".join(missing)}',
-              file=sys.stderr)
+    bad = _unreadable(sorted({p for r in runs for p in r['controller_params']}))
+    if bad:
+        print(f'run_experiments: error: parameter file {bad}', file=sys.stderr)
         return 2
     base = args.domain_base
     if base is None:
@@ -717,7 +755,10 @@ def main(argv=None):
               file=sys.stderr)
         return 2
     out = os.path.abspath(args.out)
-    os.makedirs(out, exist_ok=True)
+    refused = _check_out(out, runs, args.overwrite)
+    if refused:
+        print(f'run_experiments: error: --out {refused}', file=sys.stderr)
+        return 2
     jobs = min(args.jobs, len(runs))
     print(f'run_experiments: {len(runs)} run(s) from {", ".join(doc["sources"])}, {jobs} side by '
           f'side, ROS domains {_domain(base, 0)}..{_domain(base, len(runs) - 1)}, '
@@ -727,13 +768,17 @@ def main(argv=None):
     t0 = time.monotonic()
     try:
         results = sched.run()
+        wall = time.monotonic() - t0
+        write_atomic(os.path.join(out, 'experiments.json'), json.dumps(
+            {'format': 'dob_experiment_index/1', 'sources': doc['sources'], 'jobs': jobs,
+             'wall_s': wall, 'runs': results}, indent=1))
+    except OSError as err:
+        print(f'run_experiments: error: {err.filename or out}: {err.strerror or err} (no '
+              'index written)', file=sys.stderr)
+        return 1
     finally:
         for s, h in old.items():
             signal.signal(s, h)
-    wall = time.monotonic() - t0
-    with open(os.path.join(out, 'experiments.json'), 'w', encoding='utf-8') as f:
-        json.dump({'format': 'dob_experiment_index/1', 'sources': doc['sources'], 'jobs': jobs,
-                   'wall_s': wall, 'runs': results}, f, indent=1)
     failed = [r for r in results if r['status'] != 'ok']
     print(f'run_experiments: {len(results) - len(failed)}/{len(results)} ok in {wall:.0f} s '
           f'wall ({jobs} side by side)', flush=True)

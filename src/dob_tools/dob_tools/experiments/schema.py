@@ -41,6 +41,13 @@ refused with the run key to use instead), ``metrics`` (list: ``{type: amplitude,
 periods}``, ``{type: max_deviation, t_step}``, ``{type: swap, frequency, window}``) and
 ``compare`` (``{group, filter}``: runs of one group with ``filter`` binomial and optimal form the
 binomial/optimal ratio rows of the report).
+
+Bounds (checked before any run is planned; refusals name the key): the file at most 4 MiB and
+200000 YAML nodes once its aliases are expanded (:func:`dob_common.files.load_yaml`); at most
+1000 runs; ``description`` (file or run) a string of at most 4000 characters; a run ``name`` a
+plain name of at most 100 characters (letters, digits, ``_``, ``-``; starting with a letter or
+digit) and not one of the runner's own files in ``--out`` (``experiments``, ``logs``,
+``report``, case-insensitive).
 """
 
 import math
@@ -63,6 +70,11 @@ RUN_KEYS = ('name', 'figure', 'description', 'profile', 'duration', 'rate_hz', '
             'controller', 'simulator', 'metrics', 'compare')
 TOP_KEYS = ('format', 'description', 'variables', 'parameter_files', 'defaults', 'runs')
 _NAME = re.compile(r'^[A-Za-z0-9][A-Za-z0-9_.-]*$')
+_RUN_NAME = re.compile(r'^[A-Za-z0-9][A-Za-z0-9_-]{0,99}$')
+#: Names in a runner's --out that a run (its bag directory, its sidecar) must not take.
+RESERVED_RUN_NAMES = ('experiments', 'logs', 'report')
+MAX_RUNS = 1000
+MAX_DESCRIPTION = 4000
 _PARAM = re.compile(r'^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$')
 _VAR = re.compile(r'\$\{([A-Za-z_][A-Za-z0-9_]*)\}')
 
@@ -311,17 +323,34 @@ def _metrics(chk, where, value, run):
     return out
 
 
+def _description(chk, where, value):
+    if value is None:
+        return None
+    if not isinstance(value, str) or len(value) > MAX_DESCRIPTION:
+        chk.bad(where, f'must be a string of at most {MAX_DESCRIPTION} characters')
+        return None
+    return value
+
+
 def _run(chk, where, entry, defaults, files, variables, base_dir):
     entry = chk.mapping(where, entry)
     merged = dict(defaults)
     merged.update(entry)
-    name = chk.string(f'{where}.name', entry.get('name'), pattern=_NAME, required=True)
+    name = chk.string(f'{where}.name', entry.get('name'), required=True)
+    if name and not _RUN_NAME.match(name):
+        chk.bad(f'{where}.name', f'{name[:100]!r} is not a plain name (letters, digits, _ '
+                'and -, at most 100 characters)')
+        name = None
+    elif name and name.lower() in RESERVED_RUN_NAMES:
+        chk.bad(f'{where}.name', f'{name!r} is taken by a file of the runner in --out '
+                f'({", ".join(RESERVED_RUN_NAMES)})')
+        name = None
     if name:
         where = f'{where} ({name})'
     chk.unknown(where, merged, RUN_KEYS)
     run = {'name': name}
     run['figure'] = chk.string(f'{where}.figure', merged.get('figure'), pattern=_NAME)
-    run['description'] = merged.get('description')
+    run['description'] = _description(chk, f'{where}.description', merged.get('description'))
     run['profile'] = chk.string(f'{where}.profile', merged.get('profile'), pattern=_PARAM,
                                 required=True)
     run['duration'] = chk.number(f'{where}.duration', merged.get('duration'), lo=0.0,
@@ -448,6 +477,9 @@ def validate_document(doc, source='<experiments>', variables=None, base_dir='.')
     if not isinstance(runs, list) or not runs:
         chk.bad('runs', 'must be a non-empty list of runs')
         runs = []
+    elif len(runs) > MAX_RUNS:
+        chk.bad('runs', f'{len(runs)} runs, at most {MAX_RUNS}')
+        runs = []
     out, seen = [], {}
     for i, entry in enumerate(runs):
         run = _run(chk, f'runs[{i}]', entry, defaults, files, var, base_dir)
@@ -457,9 +489,10 @@ def validate_document(doc, source='<experiments>', variables=None, base_dir='.')
         elif run['name']:
             seen[run['name']] = i
         out.append(run)
+    description = _description(chk, 'description', doc.get('description'))
     if chk.problems:
         raise ExperimentFileError(chk.problems)
-    return {'source': source, 'description': doc.get('description'), 'variables': var,
+    return {'source': source, 'description': description, 'variables': var,
             'parameter_files': files, 'runs': out}
 
 
@@ -471,18 +504,11 @@ def load_experiment_file(path, variables=None):
     ExperimentFileError
         If the file cannot be read, is not YAML or is malformed (one line per problem).
     """
-    import yaml
-
+    from dob_common.files import InputFileError, load_yaml
     try:
-        with open(path, encoding='utf-8') as f:
-            doc = yaml.safe_load(f)
-    except OSError as err:
-        raise ExperimentFileError([f'{path}: cannot read: {err.strerror}']) from None
-    except yaml.YAMLError as err:
-        mark = getattr(err, 'problem_mark', None)
-        where = f' (line {mark.line + 1})' if mark is not None else ''
-        raise ExperimentFileError([f'{path}: not valid YAML{where}: '
-                                   f'{getattr(err, "problem", None) or err}']) from None
+        doc = load_yaml(path)
+    except InputFileError as err:
+        raise ExperimentFileError([str(err)]) from None
     return validate_document(doc, source=path, variables=variables,
                              base_dir=os.path.dirname(os.path.abspath(path)))
 

@@ -180,19 +180,45 @@ def read_recording(bag_dir, topic=CONTROLLER_STATE_TOPIC):
         No message on ``topic``, messages without the ``excitation`` field (a controller
         older than the identification support), or joints missing from a message.
     """
-    find_mcap(bag_dir)       # FileNotFoundError (one line) for a folder without a bag
-    store, msgtype, raws = _raw_messages(bag_dir, topic)
-    if not raws:
-        raise ValueError(f'{bag_dir}: no message on {topic}')
+    _check_bag(bag_dir)
     try:
-        names, stamps, data = _rows_as_columns(bag_dir, topic, store, msgtype, raws)
-    except Irregular:
-        names, stamps, data = _rows_one_by_one(bag_dir, topic, store, msgtype, raws)
+        store, msgtype, raws = _raw_messages(bag_dir, topic)
+        if not raws:
+            raise ValueError(f'{bag_dir}: no message on {topic}')
+        try:
+            names, stamps, data = _rows_as_columns(bag_dir, topic, store, msgtype, raws)
+        except Irregular:
+            names, stamps, data = _rows_one_by_one(bag_dir, topic, store, msgtype, raws)
+    except _decode_errors() as err:
+        text = str(err).splitlines()[0] if str(err) else ''
+        raise ValueError(f'{bag_dir}: cannot decode {topic} ({type(err).__name__}'
+                         + (f': {text}' if text else '') + ')') from None
     order = np.argsort(stamps, kind='stable')
     data = data[order]
     t = stamps[order]
     return Recording(tuple(names), t - t[0], *(data[:, :, k].copy() for k in range(6)),
                      meta={'bag': str(bag_dir)})
+
+
+def _check_bag(bag_dir):
+    """Refuse, in one line, a bag that is missing, not a bag, confined badly or damaged."""
+    from dob_tools.bag.reader import BagError, check_integrity, open_bag
+    try:
+        find_mcap(bag_dir)       # FileNotFoundError (one line) for a folder without a bag
+        damage = check_integrity(open_bag(bag_dir))
+    except BagError as err:
+        raise ValueError(str(err)) from None
+    if damage:
+        raise ValueError(f'{bag_dir}: damaged bag: {damage} (dob_bag recover salvages it)')
+
+
+def _decode_errors():
+    """Return what decoding a bag's messages raises on bytes that are not what they claim."""
+    from mcap.exceptions import McapError
+    from rosbags.rosbag2 import ReaderError
+    from rosbags.typesys import TypesysError
+    return (McapError, ReaderError, TypesysError, struct.error, EOFError, IndexError,
+            KeyError, UnicodeDecodeError, AttributeError, TypeError)
 
 
 def excited_joint(rec):

@@ -14,6 +14,7 @@ import os
 import sys
 import time
 
+from dob_common.files import InputFileError, load_yaml
 import numpy as np
 import yaml
 
@@ -28,14 +29,18 @@ def controller_from_params(path, profile=None):
 
     ``profile``: the profile the runs had active (default the file's ``active_profile``).
     """
-    with open(path, 'r', encoding='utf-8') as fh:
-        raw = yaml.safe_load(fh)
+    try:
+        raw = load_yaml(path)
+    except InputFileError as err:
+        raise ValueError(str(err)) from None
     if not isinstance(raw, dict) or not raw:
         raise ValueError(f'{path}: expected a ROS parameter file (<node>: ros__parameters:)')
     node = next(iter(raw.values()))
     p = node.get('ros__parameters') if isinstance(node, dict) else None
     if not isinstance(p, dict) or 'joints' not in p:
         raise ValueError(f'{path}: no ros__parameters with joints')
+    if not isinstance(p['joints'], list) or not all(isinstance(j, str) for j in p['joints']):
+        raise ValueError(f'{path}: key joints: expected a list of joint names')
     names = list(p['joints'])
     active = (p.get('active_profile') or '') if profile is None else profile
     if active and active not in (p.get('profiles') or []):
@@ -48,11 +53,16 @@ def controller_from_params(path, profile=None):
             v = p.get(f'{j}.{name}')
             if v is None:
                 raise ValueError(f'{path}: key {j}.{name} missing')
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ValueError(f'{path}: key {j}.{name}: expected a number, got {v!r:.40}')
             ctrl[key].append(float(v))
         stem = f'profile.{active}.{j}' if active else j
         num, den = p.get(f'{stem}.q_num'), p.get(f'{stem}.q_den')
         if num is None or den is None:
             raise ValueError(f'{path}: key {stem}.q_num/q_den missing')
+        if not all(isinstance(c, list) and 0 < len(c) <= 20 for c in (num, den)):
+            raise ValueError(f'{path}: key {stem}.q_num/q_den: expected lists of at most 20 '
+                             'coefficients')
         ctrl['filters'].append((list(num), list(den)))
     return names, ctrl
 
