@@ -7,11 +7,13 @@ import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from ros_harness import closed_after, domain_id, next_domain, NodeProcess  # noqa: E402
+from ros_harness import (closed_after, domain_id, next_domain, NodeProcess,  # noqa: E402
+                         ros_env)
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_LOCALHOST_ONLY', None)
 os.environ['ROS_DOMAIN_ID'] = str(domain_id())
+os.environ.update(ros_env())        # LOCALHOST bound to loopback, also for rclpy in here
 
 
 @pytest.hookimpl(hookwrapper=True)

@@ -109,11 +109,26 @@ def test_env_sh_keeps_the_users_domain_and_discovery_range():
 
 
 def test_isolation_is_explicit_for_tests():
-    """dob_ros_isolation (run_tests.sh) sets LOCALHOST and keeps a domain given to it."""
-    env = {k: v for k, v in os.environ.items() if k != 'ROS_DISTRO'}
+    """dob_ros_isolation (run_tests.sh): LOCALHOST bound to loopback, a given domain kept.
+
+    With Fast DDS, LOCALHOST is the shipped loopback profile under the range SYSTEM_DEFAULT
+    (the same environment as dob_common.dds.loopback_env); another RMW gets plain LOCALHOST.
+    """
+    from dob_common.dds import loopback_env
+    env = {k: v for k, v in os.environ.items()
+           if k not in ('ROS_DISTRO', 'RMW_IMPLEMENTATION', 'FASTRTPS_DEFAULT_PROFILES_FILE')}
     env.update({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET', 'ROS_DOMAIN_ID': '7'})
-    script = (f'. {LIB}; dob_ros_isolation; '
-              'echo "$ROS_DOMAIN_ID $ROS_AUTOMATIC_DISCOVERY_RANGE"')
+    script = (f'. {LIB}; dob_ros_isolation; echo "$ROS_DOMAIN_ID '
+              '$ROS_AUTOMATIC_DISCOVERY_RANGE ${FASTRTPS_DEFAULT_PROFILES_FILE-unset}"')
     res = subprocess.run(['bash', '-c', script], env=env, capture_output=True, text=True,
                          timeout=30)
-    assert res.stdout.split() == ['7', 'LOCALHOST']
+    shipped = os.path.join(WORKSPACE, 'src', 'dob_common', 'dob_common', 'fastdds_loopback.xml')
+    domain, rng, profile = res.stdout.split()
+    assert (domain, rng) == ('7', 'SYSTEM_DEFAULT') and os.path.samefile(profile, shipped)
+    want = loopback_env({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
+    assert want['ROS_AUTOMATIC_DISCOVERY_RANGE'] == rng
+    assert os.path.samefile(want['FASTRTPS_DEFAULT_PROFILES_FILE'], shipped)
+    env['RMW_IMPLEMENTATION'] = 'rmw_cyclonedds_cpp'
+    res = subprocess.run(['bash', '-c', script], env=env, capture_output=True, text=True,
+                         timeout=30)
+    assert res.stdout.split() == ['7', 'LOCALHOST', 'unset']

@@ -6,7 +6,8 @@
 #   dob_activate       put the chosen ROS, the project venv and the built workspace on the
 #                      environment of the calling shell (after scripts/setup_env.sh has run)
 #   dob_share PKG      print the installed share directory of package PKG (after dob_activate)
-#   dob_ros_isolation  LOCALHOST discovery and a ROS_DOMAIN_ID of this process unless one is
+#   dob_ros_isolation  LOCALHOST discovery bound to loopback (dob_loopback_profile) and a
+#                      ROS_DOMAIN_ID of this process unless one is
 #                      set: for tests and benchmarks only (run_tests.sh); the experiment runner
 #                      sets its own per run. dob_activate leaves both variables as they are, so
 #                      a user's shells share ROS's defaults (domain 0, SUBNET) or what they chose.
@@ -43,10 +44,26 @@ dob_choose_ros() {
 dob_ros_isolation() {
   export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
   unset ROS_LOCALHOST_ONLY
+  dob_loopback_profile
   if [ -z "${ROS_DOMAIN_ID:-}" ]; then
     # a domain per test run (1..100) so concurrent test runs on one machine do not see each other
     export ROS_DOMAIN_ID=$(( ($$ % 100) + 1 ))
   fi
+}
+
+dob_loopback_profile() {
+  # LOCALHOST bound to 127.0.0.1 only: with Fast DDS, the workspace's participant profile
+  # (src/dob_common/dob_common/fastdds_loopback.xml) and the range SYSTEM_DEFAULT, because under
+  # LOCALHOST rmw_fastrtps adds a UDP transport that binds 0.0.0.0 and every interface address
+  # (same logic as dob_common.dds.loopback_env). Other RMWs: left as they are.
+  [ "${ROS_AUTOMATIC_DISCOVERY_RANGE:-}" = "LOCALHOST" ] || return 0
+  case "${RMW_IMPLEMENTATION:-}" in
+    ""|rmw_fastrtps_cpp|rmw_fastrtps_dynamic_cpp) ;;
+    *) return 0 ;;
+  esac
+  export FASTRTPS_DEFAULT_PROFILES_FILE="$DOB_ROOT/src/dob_common/dob_common/fastdds_loopback.xml"
+  export FASTDDS_DEFAULT_PROFILES_FILE="$FASTRTPS_DEFAULT_PROFILES_FILE"
+  export ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT
 }
 
 dob_share() {

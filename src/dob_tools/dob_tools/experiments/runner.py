@@ -8,7 +8,8 @@ Usage::
                     [--overwrite]
 
 Every run is executed by a worker process of its own, in a ROS domain of its own
-(``--domain-base`` + index), with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``; ``--jobs N``
+(``--domain-base`` + index), this host only and bound to loopback only
+(:func:`dob_common.dds.loopback_env`: LOCALHOST through the shipped Fast DDS profile); ``--jobs N``
 runs N of them side by side (default: the number of cores). A worker starts the recorder, the
 controller and the simulator, each as a process group of its own, and waits for readiness on the
 ROS graph (never on log wording):
@@ -46,6 +47,7 @@ import sys
 import threading
 import time
 
+from dob_common.dds import loopback_env
 from dob_common.files import check_regular, InputFileError, MAX_YAML_BYTES, write_atomic
 
 from dob_tools.experiments.plan import (controller_args, controller_joints, PlanError,
@@ -577,8 +579,8 @@ class _Scheduler:
         with open(plan, 'w', encoding='utf-8') as f:
             json.dump({'run': run, 'out': self.out, 'domain': domain,
                        'attempts': self.attempts}, f, indent=1)
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain),
-                   ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
+        env = loopback_env(dict(os.environ, ROS_DOMAIN_ID=str(domain),
+                                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1'))
         env.pop('ROS_LOCALHOST_ONLY', None)
         env.pop('ROS_STATIC_PEERS', None)
         t0 = time.monotonic()
