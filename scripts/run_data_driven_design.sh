@@ -69,7 +69,7 @@ if [ "${REUSE_BAGS:-0}" = 1 ]; then
   for b in "${bags[@]}"; do [ -d "$b" ] || fail "REUSE_BAGS=1: no bag $b"; done
   echo "   reusing $id_bags"
 else
-  "$here/ros_run.sh" dob_tools run_experiments "$id_file" "${only[@]}" --out "$id_bags" \
+  "$here/ros_run.sh" dob_tools run_experiments "$id_file" "${only[@]}" --out "$id_bags" --overwrite \
     "${opts[@]}" || fail "an identification run failed (reasons above, logs in $id_bags/logs)"
 fi
 
@@ -132,7 +132,7 @@ fi
 
 echo "== 6/7 Figs. 10/11: $runs_file"
 runs_ok=1
-"$here/ros_run.sh" dob_tools run_experiments "$runs_file" "${only[@]}" --out "$fig_bags" \
+"$here/ros_run.sh" dob_tools run_experiments "$runs_file" "${only[@]}" --out "$fig_bags" --overwrite \
   --set "dd_dir=${deployed:-$nominal}" "${opts[@]}" || runs_ok=0
 analysis_ok=1
 "$here/ros_run.sh" dob_tools analyse_experiments "$fig_bags" --out "$report/analysis" \

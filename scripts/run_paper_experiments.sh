@@ -58,7 +58,7 @@ python -m dob_tools.experiments.deploy "$design/design_record.json" \
 echo "== 4/5 experiments: $experiments ${extra[*]}"
 # a failed run fails the job - after the analysis, which reports it beside the others
 runs_ok=1
-"$here/ros_run.sh" dob_tools run_experiments "$experiments" "${extra[@]}" --out "$bags" \
+"$here/ros_run.sh" dob_tools run_experiments "$experiments" "${extra[@]}" --out "$bags" --overwrite \
   --set "design_dir=$design" "${opts[@]}" || runs_ok=0
 
 echo "== 5/5 analysis"

@@ -14,7 +14,7 @@ import os
 import sys
 import time
 
-from dob_common.files import InputFileError, load_yaml
+from dob_common.files import InputFileError, load_yaml, write_atomic
 import numpy as np
 import yaml
 
@@ -161,9 +161,8 @@ def run(bags, params_path, out_dir, period, wu_order=4, wu_margin=0.1, structure
     paths = {'spec': os.path.join(out_dir, 'identified_design.yaml'),
              'record': os.path.join(out_dir, 'identification.json'),
              'frfs': os.path.join(out_dir, 'frfs.npz')}
-    with open(paths['spec'], 'w', encoding='utf-8') as fh:
-        fh.write('# Design spec identified from data by identify_joints (dob_tools.identify)\n')
-        yaml.safe_dump(design['spec'], fh, sort_keys=False)
+    write_atomic(paths['spec'], '# Design spec identified from data by identify_joints '
+                 '(dob_tools.identify)\n' + yaml.safe_dump(design['spec'], sort_keys=False))
     record = {'conditions': [[r.meta.get('bag') for r in g] for g in groups],
               'payloads': payloads, 'dt': dt, 'controller': ctrl,
               'fits': [d['fit'] for d in idents],
@@ -177,8 +176,7 @@ def run(bags, params_path, out_dir, period, wu_order=4, wu_margin=0.1, structure
                           'eq11_ok': r['eq11_ok'], 'notes': r['notes']}
                          for r in design['joints']]}
     _save_frfs(paths['frfs'], idents, groups)
-    with open(paths['record'], 'w', encoding='utf-8') as fh:
-        json.dump(record, fh, indent=1)
+    write_atomic(paths['record'], json.dumps(record, indent=1))
     seconds = time.perf_counter() - t0
     if study:
         from dob_tools.identify.study import find_certifying_scale
@@ -193,13 +191,12 @@ def run(bags, params_path, out_dir, period, wu_order=4, wu_margin=0.1, structure
                 spec = dict(found['design']['spec'])
                 spec['source'] = (spec.get('source', '') + f"; PD gains x {found['scale']:g} "
                                   '(no filter certifies at the gains of the runs)')
-                with open(paths['certified_spec'], 'w', encoding='utf-8') as fh:
-                    fh.write(f"# Identified spec at the PD gains x {found['scale']:g} of the "
+                write_atomic(paths['certified_spec'],
+                             f"# Identified spec at the PD gains x {found['scale']:g} of the "
                              'runs: the largest tried scale at which design_qfilter '
-                             'certifies (identify_joints --certify-scales)\n')
-                    yaml.safe_dump(spec, fh, sort_keys=False)
-        with open(paths['record'], 'w', encoding='utf-8') as fh:
-            json.dump(record, fh, indent=1)
+                             'certifies (identify_joints --certify-scales)\n'
+                             + yaml.safe_dump(spec, sort_keys=False))
+        write_atomic(paths['record'], json.dumps(record, indent=1))
     if not quiet:
         for r in design['joints']:
             print(f"{r['name']}: J_n = {r['J_n']:.4g}, B_n = {r['B_n']:.4g}, W_U over-bound "
