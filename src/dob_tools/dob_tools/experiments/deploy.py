@@ -37,11 +37,11 @@ def deploy(record_path, out_path, profiles=None, active='optimal'):
         If the record cannot be read or lacks a joint's filter (one line, names the key).
     """
     profiles = dict(profiles or PAPER_PAIR)
+    from dob_common.files import InputFileError, read_regular
     try:
-        with open(record_path, encoding='utf-8') as f:
-            record = json.load(f)
-    except OSError as err:
-        raise ValueError(f'{record_path}: cannot read: {err.strerror}') from None
+        record = json.loads(read_regular(record_path, 64 * 1024 * 1024))
+    except InputFileError as err:
+        raise ValueError(str(err)) from None
     except ValueError as err:
         raise ValueError(f'{record_path}: not JSON: {err}') from None
     joints_rec = record.get('joints') if isinstance(record, dict) else None
