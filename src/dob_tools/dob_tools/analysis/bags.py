@@ -71,12 +71,13 @@ def load_controller_state(bag_dir, topic=CONTROLLER_STATE_TOPIC):
 
     fields = {'error': 'error', 'reference': 'reference', 'position': 'position',
               'd_hat': 'disturbance_estimate', 'tau': 'total_torque', 'pd_torque': 'pd_torque'}
-    from dob_tools.bag.reader import check_integrity, open_bag
-    damage = check_integrity(open_bag(bag_dir))   # BagError: missing, outside, not regular
+    from dob_tools.bag.reader import file_damage
+    path = find_mcap(bag_dir)
+    damage = file_damage(path)      # BagError: not a regular file, not MCAP
     if damage:
-        raise ValueError(f'{bag_dir}: damaged bag: {damage}')
+        raise ValueError(f'damaged bag: {damage}')
     stamps, profiles, enabled, rows, joints = [], [], [], [], None
-    for item in read_ros2_messages(find_mcap(bag_dir), topics=[topic]):
+    for item in read_ros2_messages(path, topics=[topic]):
         msg = item.ros_msg
         stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
         profiles.append(str(msg.active_profile))

@@ -16,7 +16,7 @@ from dob_common.files import check_regular, InputFileError, load_yaml
 import yaml
 
 __all__ = ['Bag', 'BagError', 'MAX_MCAP_BYTES', 'MAX_METADATA_BYTES', 'check_integrity',
-           'open_bag', 'TopicInfo']
+           'file_damage', 'open_bag', 'TopicInfo']
 
 MAX_METADATA_BYTES = 4 * 1024 * 1024        # a bag's metadata.yaml
 MAX_MCAP_BYTES = 64 * 1024 ** 3             # one storage file of a bag
@@ -336,15 +336,26 @@ def open_bag(path):
 def check_integrity(bag):
     """Return what the MCAP files of an open bag hold that cannot be read (``''`` if none).
 
-    Every record is read and every chunk's CRC checked (:func:`dob_tools.bag.scan.scan_mcap`);
-    SQLite 3 storage is not checked (``''``).
+    Every record is read and every chunk's CRC checked (:func:`file_damage`); SQLite 3 storage
+    is not checked (``''``).
     """
     if bag.storage != 'mcap':
         return ''
+    return '; '.join(filter(None, (file_damage(path) for path in bag.files)))
+
+
+def file_damage(path):
+    """Return what one MCAP file holds that cannot be read (``''`` if nothing).
+
+    Raises
+    ------
+    BagError
+        Not a regular file, too large, unreadable, not MCAP.
+
+    """
     from dob_tools.bag.scan import scan_mcap
-    found = []
-    for path in bag.files:
-        scan = scan_mcap(path)
-        if not (scan.intact and scan.complete):
-            found.append(f'{path}: {scan.problems() or "no footer"}')
-    return '; '.join(found)
+    _regular(path)
+    scan = scan_mcap(path)
+    if scan.intact and scan.complete:
+        return ''
+    return f'{path}: {scan.problems() or "no footer (writer killed?)"}'

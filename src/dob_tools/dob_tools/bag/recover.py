@@ -233,10 +233,12 @@ def recover_bag(bag_dir, keep_original=False):
 
     The original file is replaced only when everything it holds was read (killed at a record
     boundary, or only the summary or ``metadata.yaml`` missing or stale). A torn tail (a record
-    cut off by the kill) is not readable but not proven empty either: the file is replaced and
-    the original kept as ``<file>.orig`` (a hard link). A file with a corrupt chunk or region
-    is never replaced: every intact chunk, also those after the bad one, is written to a new
-    bag ``<bag>.recovered`` next to it and the original bag is left unchanged.
+    cut off by the kill) or a damaged summary after the data section is not readable but not
+    proven empty either: the file is replaced and the original kept as ``<file>.orig`` (a hard
+    link). A file with a corrupt chunk or region in its data section, or whose statistics count
+    more messages than could be read, is never replaced: every intact chunk, also those after
+    the bad one, is written to a new bag ``<bag>.recovered`` next to it and the original bag is
+    left unchanged.
 
     Parameters
     ----------
@@ -268,10 +270,10 @@ def recover_bag(bag_dir, keep_original=False):
         raise BagError(f'{mcap_path}: no complete channel or chunk to recover'
                        + (f' ({scan.problems()})' if scan.problems() else '')
                        + '; left unchanged')
-    lossy = bool(scan.bad) or (scan.statistics is not None
-                               and scan.statistics.message_count != scan.message_count)
     problems = scan.problems()
-    if lossy:
+    stats_differ = scan.statistics is not None and \
+        scan.statistics.message_count != scan.message_count
+    if any(b.in_data for b in scan.bad) or stats_differ:
         return _salvage_beside(bag_dir, file_name, mcap_path, old, scan, topic_counts,
                                digest, t0, t1)
     tmp_dir = os.path.join(bag_dir, f'.recover-{os.getpid()}-{time.monotonic_ns()}')
@@ -280,7 +282,7 @@ def recover_bag(bag_dir, keep_original=False):
         _write_copy(tmp_dir, file_name, mcap_path, old, scan.complete and scan.intact,
                     sum(topic_counts.values()), t0, t1, problems)
         _verify(os.path.join(tmp_dir, file_name), topic_counts, digest)
-        if keep_original or scan.torn_at is not None:
+        if keep_original or not scan.intact:
             original = mcap_path + '.orig'
             if os.path.exists(original):
                 original = f'{mcap_path}.orig.{time.strftime("%Y%m%d-%H%M%S")}'

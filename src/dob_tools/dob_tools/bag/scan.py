@@ -46,13 +46,14 @@ _CLASSES = {Opcode.ATTACHMENT: Attachment, Opcode.ATTACHMENT_INDEX: AttachmentIn
 class BadRegion:
     """Bytes of the file that could not be read: offset, length, reason, messages lost."""
 
-    __slots__ = ('offset', 'length', 'reason', 'messages')
+    __slots__ = ('offset', 'length', 'reason', 'messages', 'in_data')
 
-    def __init__(self, offset, length, reason, messages=None):
+    def __init__(self, offset, length, reason, messages=None, in_data=True):
         self.offset = offset
         self.length = length
         self.reason = reason
         self.messages = messages      # messages the chunk held (its message indexes), or None
+        self.in_data = in_data        # False: after the data section's end (summary, index)
 
     def describe(self):
         """Return ``'bytes A..B (reason, N messages)'``."""
@@ -210,7 +211,8 @@ def _walk(mm, size, result, on_message):
             try:
                 records = breakup_chunk(record, validate_crc=True)
             except Exception as err:     # noqa: B902 - CRC, decompression, torn inner record
-                result.bad.append(BadRegion(pos, end - pos, f'chunk {_reason(err)}', 0))
+                result.bad.append(BadRegion(pos, end - pos, f'chunk {_reason(err)}', 0,
+                                            not result.data_end))
                 last_bad, pos = result.bad[-1], end
                 continue
         if why is not None:
@@ -219,10 +221,10 @@ def _walk(mm, size, result, on_message):
                 if length is None or end > size:
                     result.torn_at = pos
                 else:
-                    result.bad.append(BadRegion(pos, size - pos, why))
+                    result.bad.append(BadRegion(pos, size - pos, why, None, not result.data_end))
                 return
             nxt, records, end = found
-            result.bad.append(BadRegion(pos, nxt - pos, why))
+            result.bad.append(BadRegion(pos, nxt - pos, why, None, not result.data_end))
             last_bad, record = None, None
         if isinstance(record, MessageIndex):
             if last_bad is not None and last_bad.messages is not None:
