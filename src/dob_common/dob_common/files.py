@@ -22,7 +22,7 @@ import stat
 import tempfile
 
 __all__ = ['InputFileError', 'MAX_YAML_BYTES', 'MAX_YAML_NODES', 'check_regular',
-           'load_yaml', 'read_regular', 'write_atomic']
+           'load_yaml', 'parse_yaml', 'read_regular', 'write_atomic']
 
 MAX_YAML_BYTES = 4 * 1024 * 1024    # a spec, experiment, parameter or metadata file
 MAX_YAML_NODES = 200_000            # YAML nodes after alias expansion
@@ -163,22 +163,30 @@ def load_yaml(path, max_bytes=MAX_YAML_BYTES, max_nodes=MAX_YAML_NODES, loader=N
         Not a regular file, too large, not UTF-8, not YAML, too many nodes, recursive alias.
 
     """
+    return parse_yaml(read_regular(path, max_bytes), path, max_nodes, loader)
+
+
+def parse_yaml(text, where, max_nodes=MAX_YAML_NODES, loader=None):
+    """Return the one YAML document of ``text``, its expanded node count bounded first.
+
+    For YAML that arrives inside another file (a bag's channel metadata); ``where`` names it
+    in the refusal (:class:`InputFileError`, as :func:`load_yaml`).
+    """
     import yaml
-    text = read_regular(path, max_bytes)
     inst = (loader or yaml.SafeLoader)(text)
     try:
         node = inst.get_single_node()
         if node is None:
             return None
-        _expanded_size(node, max_nodes, path)
+        _expanded_size(node, max_nodes, where)
         return inst.construct_document(node)
     except yaml.YAMLError as err:
         mark = getattr(err, 'problem_mark', None)
-        where = f' (line {mark.line + 1})' if mark is not None else ''
+        at = f' (line {mark.line + 1})' if mark is not None else ''
         why = getattr(err, 'problem', None) or ' '.join(str(err).split())
-        raise InputFileError(f'{path}: not valid YAML{where}: {why}') from None
+        raise InputFileError(f'{where}: not valid YAML{at}: {why}') from None
     except RecursionError:
-        raise InputFileError(f'{path}: YAML nested too deeply; refused') from None
+        raise InputFileError(f'{where}: YAML nested too deeply; refused') from None
     finally:
         inst.dispose()
 

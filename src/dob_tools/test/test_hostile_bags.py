@@ -207,3 +207,20 @@ def test_analysis_refuses_a_fifo_sidecar_and_a_bag_as_report_dir(tmp_path):
     before = tree_digest(other)
     assert_refused(run_cli(ANALYSIS_CLI, [other]), 2, 'is a bag directory', other / 'report')
     assert tree_digest(other) == before
+
+
+def test_an_alias_chain_in_a_channels_qos_text_is_not_expanded(tmp_path):
+    from mcap.writer import Writer
+    laughs = 'a0: &a0 [x, x, x, x, x, x, x, x, x, x]\n' + ''.join(
+        f'a{i}: &a{i} [' + ', '.join([f'*a{i - 1}'] * 10) + ']\n' for i in range(1, 9))
+    path = tmp_path / 'qos.mcap'
+    with open(path, 'wb') as f:
+        writer = Writer(f)
+        writer.start(profile='ros2')
+        sid = writer.register_schema('std_msgs/msg/String', 'ros2msg', b'string data')
+        cid = writer.register_channel('/s', 'cdr', sid, {'offered_qos_profiles': laughs})
+        writer.add_message(cid, T0, b'\x00\x01\x00\x00\x02\x00\x00\x00a\x00', T0)
+        writer.finish()
+    code, out, err = run_cli(BAG_CLI, ['info', path], timeout=60)
+    assert code == 0 and 'Traceback' not in err, err
+    assert 'Topic: /s | Type: std_msgs/msg/String | Count: 1' in out and 'QoS: -' in out

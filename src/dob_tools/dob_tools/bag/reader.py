@@ -12,8 +12,7 @@ Every problem with the input (missing path, not a bag, torn or corrupt file) is 
 
 import os
 
-from dob_common.files import check_regular, InputFileError, load_yaml
-import yaml
+from dob_common.files import check_regular, InputFileError, load_yaml, parse_yaml
 
 __all__ = ['Bag', 'BagError', 'MAX_MCAP_BYTES', 'MAX_METADATA_BYTES', 'check_integrity',
            'file_damage', 'open_bag', 'TopicInfo']
@@ -50,9 +49,9 @@ def _parse_qos(text):
     if not text:
         return []
     try:
-        value = yaml.safe_load(text)
-    except yaml.YAMLError:
-        return []
+        value = parse_yaml(str(text), 'offered_qos_profiles', max_nodes=10_000)
+    except InputFileError:
+        return []           # unreadable or oversized QoS text: shown as unknown ('-')
     return value if isinstance(value, list) else []
 
 
@@ -240,11 +239,12 @@ def _read_mcap_summary(path):
                 for record in reader.iter_metadata():
                     if record.name == 'rosbag2':
                         distro = record.metadata.get('ROS_DISTRO', '')
-                        meta = yaml.safe_load(record.metadata.get('serialized_metadata', ''))
-                        if isinstance(meta, dict):
-                            custom = meta.get('custom_data') or {}
-            except (McapError, yaml.YAMLError, ValueError):
-                pass
+                        meta = parse_yaml(record.metadata.get('serialized_metadata', ''),
+                                          f'{path}: rosbag2 metadata record')
+                        if isinstance(meta, dict) and isinstance(meta.get('custom_data'), dict):
+                            custom = meta['custom_data']
+            except (McapError, ValueError):
+                pass        # no usable metadata record: the bag has no custom_data
             return topics, start, end, custom, distro
     except BagError:
         raise

@@ -31,8 +31,7 @@ import shutil
 import sys
 import time
 
-from dob_common.files import check_regular, InputFileError, load_yaml
-import yaml
+from dob_common.files import check_regular, InputFileError, load_yaml, parse_yaml
 
 from dob_tools.bag.loss import COMPLETE_KEY, RECOVERED_KEY
 from dob_tools.bag.reader import BagError, MAX_MCAP_BYTES, MAX_METADATA_BYTES
@@ -340,8 +339,9 @@ def _write_copy(tmp_dir, file_name, mcap_path, old, whole, n, t0, t1, problems):
             if not writer.has_topic(topic):
                 qos_text = channel.metadata.get('offered_qos_profiles', '')
                 try:
-                    qos = yaml.safe_load(qos_text) if qos_text else []
-                except yaml.YAMLError:
+                    qos = parse_yaml(qos_text, 'offered_qos_profiles', 10_000) if qos_text \
+                        else []
+                except InputFileError:
                     qos = []        # an unreadable QoS text: the topic is kept without it
                 writer.add_topic(topic, schema.name, qos if isinstance(qos, list) else [],
                                  type_hash=channel.metadata.get('topic_type_hash', ''),
