@@ -13,8 +13,7 @@ import json
 import math
 import os
 
-from dob_common.files import InputFileError, read_regular
-import yaml
+from dob_common.files import InputFileError, parse_yaml, read_regular
 
 __all__ = ['AnalysisError', 'SIDECAR_FORMAT', 'load_sidecars', 'simulator_parameters']
 
@@ -137,7 +136,7 @@ def simulator_parameters(sidecar):
         if flag == '-p' and ':=' in str(arg):
             name, text = str(arg).split(':=', 1)
             try:
-                out[name] = yaml.safe_load(text)
-            except yaml.YAMLError:
-                out[name] = text
+                out[name] = parse_yaml(text, f'simulator argument {name}', 10_000)
+            except InputFileError:
+                out[name] = text        # not YAML (or an alias chain): the text as given
     return out

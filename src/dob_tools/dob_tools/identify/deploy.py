@@ -11,6 +11,7 @@ so in the report, and *not* certified.
 
 import sys
 
+from dob_common.files import load_yaml, write_atomic
 import yaml
 
 __all__ = ['main', 'nominal_params']
@@ -38,13 +39,11 @@ def main(argv=None):
         print('usage: python -m dob_tools.identify.deploy SPEC OUT', file=sys.stderr)
         return 2
     try:
-        with open(argv[0], encoding='utf-8') as fh:
-            params = nominal_params(yaml.safe_load(fh))
-        with open(argv[1], 'w', encoding='utf-8') as fh:
-            fh.write(f'# Identified nominal model of {argv[0]} (not a certified design: the '
-                     'filters are those of the file this one is layered over)\n')
-            yaml.safe_dump({'/**': {'ros__parameters': params}}, fh, sort_keys=False)
-    except (OSError, ValueError, yaml.YAMLError) as exc:
+        params = nominal_params(load_yaml(argv[0]))
+        write_atomic(argv[1], f'# Identified nominal model of {argv[0]} (not a certified '
+                     'design: the filters are those of the file this one is layered over)\n'
+                     + yaml.safe_dump({'/**': {'ros__parameters': params}}, sort_keys=False))
+    except (OSError, ValueError) as exc:
         print(f'deploy: error: {exc}', file=sys.stderr)
         return 1
     return 0
