@@ -13,7 +13,7 @@ import json
 import math
 import os
 
-import yaml
+from dob_common.files import InputFileError, parse_yaml, read_regular
 
 __all__ = ['AnalysisError', 'SIDECAR_FORMAT', 'load_sidecars', 'simulator_parameters']
 
@@ -23,6 +23,7 @@ class AnalysisError(ValueError):
 
 
 SIDECAR_FORMAT = 'dob_experiment_sidecar/1'
+MAX_SIDECAR_BYTES = 64 * 1024 * 1024     # one sidecar <name>.json
 _METRIC_FIELDS = {'amplitude': ('frequency', 'periods'), 'max_deviation': ('t_step',),
                   'swap': ('frequency', 'window')}
 
@@ -89,10 +90,9 @@ def load_sidecars(out_dir):
     for path in sorted(glob.glob(os.path.join(out_dir, '*.json'))):
         stem = os.path.splitext(path)[0]
         try:
-            with open(path, encoding='utf-8') as f:
-                car = json.load(f)
-        except OSError as err:
-            raise AnalysisError(f'{path}: cannot read: {err.strerror}') from None
+            car = json.loads(read_regular(path, MAX_SIDECAR_BYTES))
+        except InputFileError as err:
+            raise AnalysisError(str(err)) from None
         except ValueError as err:
             if os.path.isdir(stem):
                 raise AnalysisError(f'{path}: not JSON: {err}') from None
@@ -136,7 +136,7 @@ def simulator_parameters(sidecar):
         if flag == '-p' and ':=' in str(arg):
             name, text = str(arg).split(':=', 1)
             try:
-                out[name] = yaml.safe_load(text)
-            except yaml.YAMLError:
-                out[name] = text
+                out[name] = parse_yaml(text, f'simulator argument {name}', 10_000)
+            except InputFileError:
+                out[name] = text        # not YAML (or an alias chain): the text as given
     return out

@@ -14,6 +14,7 @@ import os
 import sys
 import time
 
+from dob_common.files import InputFileError, load_yaml, write_atomic
 import numpy as np
 import yaml
 
@@ -28,14 +29,18 @@ def controller_from_params(path, profile=None):
 
     ``profile``: the profile the runs had active (default the file's ``active_profile``).
     """
-    with open(path, 'r', encoding='utf-8') as fh:
-        raw = yaml.safe_load(fh)
+    try:
+        raw = load_yaml(path)
+    except InputFileError as err:
+        raise ValueError(str(err)) from None
     if not isinstance(raw, dict) or not raw:
         raise ValueError(f'{path}: expected a ROS parameter file (<node>: ros__parameters:)')
     node = next(iter(raw.values()))
     p = node.get('ros__parameters') if isinstance(node, dict) else None
     if not isinstance(p, dict) or 'joints' not in p:
         raise ValueError(f'{path}: no ros__parameters with joints')
+    if not isinstance(p['joints'], list) or not all(isinstance(j, str) for j in p['joints']):
+        raise ValueError(f'{path}: key joints: expected a list of joint names')
     names = list(p['joints'])
     active = (p.get('active_profile') or '') if profile is None else profile
     if active and active not in (p.get('profiles') or []):
@@ -48,11 +53,16 @@ def controller_from_params(path, profile=None):
             v = p.get(f'{j}.{name}')
             if v is None:
                 raise ValueError(f'{path}: key {j}.{name} missing')
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ValueError(f'{path}: key {j}.{name}: expected a number, got {v!r:.40}')
             ctrl[key].append(float(v))
         stem = f'profile.{active}.{j}' if active else j
         num, den = p.get(f'{stem}.q_num'), p.get(f'{stem}.q_den')
         if num is None or den is None:
             raise ValueError(f'{path}: key {stem}.q_num/q_den missing')
+        if not all(isinstance(c, list) and 0 < len(c) <= 20 for c in (num, den)):
+            raise ValueError(f'{path}: key {stem}.q_num/q_den: expected lists of at most 20 '
+                             'coefficients')
         ctrl['filters'].append((list(num), list(den)))
     return names, ctrl
 
@@ -158,9 +168,8 @@ def run(bags, params_path, out_dir, period, wu_order=4, wu_margin=0.1, structure
     paths = {'spec': os.path.join(out_dir, 'identified_design.yaml'),
              'record': os.path.join(out_dir, 'identification.json'),
              'frfs': os.path.join(out_dir, 'frfs.npz')}
-    with open(paths['spec'], 'w', encoding='utf-8') as fh:
-        fh.write('# Design spec identified from data by identify_joints (dob_tools.identify)\n')
-        yaml.safe_dump(design['spec'], fh, sort_keys=False)
+    write_atomic(paths['spec'], '# Design spec identified from data by identify_joints '
+                 '(dob_tools.identify)\n' + yaml.safe_dump(design['spec'], sort_keys=False))
     record = {'conditions': [[r.meta.get('bag') for r in g] for g in groups],
               'payloads': payloads, 'dt': dt, 'controller': ctrl,
               'fits': [d['fit'] for d in idents],
@@ -174,8 +183,7 @@ def run(bags, params_path, out_dir, period, wu_order=4, wu_margin=0.1, structure
                           'eq11_ok': r['eq11_ok'], 'notes': r['notes']}
                          for r in design['joints']]}
     _save_frfs(paths['frfs'], idents, groups)
-    with open(paths['record'], 'w', encoding='utf-8') as fh:
-        json.dump(record, fh, indent=1)
+    write_atomic(paths['record'], json.dumps(record, indent=1))
     seconds = time.perf_counter() - t0
     if study:
         from dob_tools.identify.study import find_certifying_scale
@@ -190,13 +198,12 @@ def run(bags, params_path, out_dir, period, wu_order=4, wu_margin=0.1, structure
                 spec = dict(found['design']['spec'])
                 spec['source'] = (spec.get('source', '') + f"; PD gains x {found['scale']:g} "
                                   '(no filter certifies at the gains of the runs)')
-                with open(paths['certified_spec'], 'w', encoding='utf-8') as fh:
-                    fh.write(f"# Identified spec at the PD gains x {found['scale']:g} of the "
+                write_atomic(paths['certified_spec'],
+                             f"# Identified spec at the PD gains x {found['scale']:g} of the "
                              'runs: the largest tried scale at which design_qfilter '
-                             'certifies (identify_joints --certify-scales)\n')
-                    yaml.safe_dump(spec, fh, sort_keys=False)
-        with open(paths['record'], 'w', encoding='utf-8') as fh:
-            json.dump(record, fh, indent=1)
+                             'certifies (identify_joints --certify-scales)\n'
+                             + yaml.safe_dump(spec, sort_keys=False))
+        write_atomic(paths['record'], json.dumps(record, indent=1))
     if not quiet:
         for r in design['joints']:
             print(f"{r['name']}: J_n = {r['J_n']:.4g}, B_n = {r['B_n']:.4g}, W_U over-bound "
