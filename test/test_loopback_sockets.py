@@ -1,12 +1,13 @@
-"""LOCALHOST binds loopback only: the sockets of nodes started with the shipped Fast DDS profile.
+"""``DOB_DDS_LOOPBACK=1`` binds loopback only: the sockets of nodes under the shipped profile.
 
-The simulator and the controller (and the controller's parameter process) start as the test
-harness starts every node (:func:`ros_harness.ros_env`: LOCALHOST through
-``dob_common/fastdds_loopback.xml``); once the controller's state has crossed DDS into this
-process, every UDP socket those processes hold is read from ``/proc/<pid>/fd`` and
-``/proc/net/udp{,6}`` (and checked against ``ss -uapn`` where ``ss`` is installed): each must
-be bound to 127.0.0.1. A control run of a plain rclpy node under rmw's own LOCALHOST shows
-that the check sees non-loopback sockets where they exist.
+The simulator and the controller start as the test harness starts every node
+(:func:`ros_harness.ros_env`), with the opt-in ``DOB_DDS_LOOPBACK=1`` (LOCALHOST through
+``dob_common/fastdds_loopback.xml``, :func:`dob_common.dds.loopback_env`); once the
+controller's state has crossed DDS into this process (plain LOCALHOST: the two kinds meet),
+every UDP socket those processes hold is read from ``/proc/<pid>/fd`` and ``/proc/net/udp{,6}``
+(and checked against ``ss -uapn`` where ``ss`` is installed): each must be bound to 127.0.0.1.
+A control run of a plain rclpy node under rmw's own LOCALHOST shows that the check sees
+non-loopback sockets where they exist (rmw_fastrtps binds 0.0.0.0 and every interface).
 """
 
 import ipaddress
@@ -21,7 +22,6 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from helpers.proc_tree import parameter_process
 from ros_harness import installed_executable, NodeProcess, wait_for, WORKSPACE
 
 pytestmark = pytest.mark.ros
@@ -78,7 +78,8 @@ def _has_other_interface():
     return any(name != 'lo' for _, name in socket.if_nameindex())
 
 
-def test_nodes_under_localhost_bind_loopback_only(rclpy_context):
+def test_nodes_with_the_loopback_profile_bind_loopback_only(rclpy_context, monkeypatch):
+    monkeypatch.setenv('DOB_DDS_LOOPBACK', '1')        # read by ros_harness.ros_env
     sim = NodeProcess([installed_executable('flexible_arm_sim', 'sim_node'), '--ros-args',
                        '-p', 'timing_mode:=lockstep', '-p', 'lockstep_timeout:=10.0'],
                       name='sim')
@@ -97,14 +98,13 @@ def test_nodes_under_localhost_bind_loopback_only(rclpy_context):
         executor.spin_once(timeout_sec=0.05)
         return len(states) >= 5
     assert wait_for(spin, 120.0, period=0.0), (sim.log()[-2000:], ctl.log()[-2000:])
-    pids = {'sim': sim.pid, 'controller': ctl.pid, 'this test': os.getpid()}
-    pids.update({f'parameter process {p}': p for p in parameter_process(ctl.pid)})
+    pids = {'sim': sim.pid, 'controller': ctl.pid}
     for name, pid in pids.items():
         sockets = udp_sockets(pid)
         assert sockets, f'{name}: no UDP socket at all (is it a DDS participant?)'
         outside = [s for s in sockets if not _loopback(s[0])]
         assert not outside, f'{name} binds outside loopback: {outside} (all: {sockets})'
-        if shutil.which('ss') and name != 'this test':
+        if shutil.which('ss'):
             listed = _ss_sockets(pid)
             assert listed and all(a.startswith(('127.', '[::1]')) for a in listed), listed
     executor.shutdown()
@@ -117,7 +117,8 @@ def test_the_check_sees_sockets_outside_loopback_without_the_profile():
     if not _has_other_interface():
         pytest.skip('this host has no interface but loopback')
     env = {k: v for k, v in os.environ.items()
-           if k not in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')}
+           if k not in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE',
+                        'DOB_DDS_LOOPBACK')}
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     code = ('import rclpy, sys; rclpy.init(); n = rclpy.create_node("plain_localhost"); '
             'print("up", flush=True); sys.stdin.readline()')

@@ -6,8 +6,8 @@
 #   dob_activate       put the chosen ROS, the project venv and the built workspace on the
 #                      environment of the calling shell (after scripts/setup_env.sh has run)
 #   dob_share PKG      print the installed share directory of package PKG (after dob_activate)
-#   dob_ros_isolation  LOCALHOST discovery bound to loopback (dob_loopback_profile) and a
-#                      ROS_DOMAIN_ID of this process unless one is
+#   dob_ros_isolation  LOCALHOST discovery (bound to loopback with DOB_DDS_LOOPBACK=1:
+#                      dob_loopback_profile) and a ROS_DOMAIN_ID of this process unless one is
 #                      set: for tests and benchmarks only (run_tests.sh); the experiment runner
 #                      sets its own per run. dob_activate leaves both variables as they are, so
 #                      a user's shells share ROS's defaults (domain 0, SUBNET) or what they chose.
@@ -52,10 +52,11 @@ dob_ros_isolation() {
 }
 
 dob_loopback_profile() {
-  # LOCALHOST bound to 127.0.0.1 only: with Fast DDS, the workspace's participant profile
+  # DOB_DDS_LOOPBACK=1: LOCALHOST bound to 127.0.0.1 only: with Fast DDS, the workspace's profile
   # (src/dob_common/dob_common/fastdds_loopback.xml) and the range SYSTEM_DEFAULT, because under
   # LOCALHOST rmw_fastrtps adds a UDP transport that binds 0.0.0.0 and every interface address
   # (same logic as dob_common.dds.loopback_env). Other RMWs: left as they are.
+  [ "${DOB_DDS_LOOPBACK:-0}" = "1" ] || return 0
   [ "${ROS_AUTOMATIC_DISCOVERY_RANGE:-}" = "LOCALHOST" ] || return 0
   case "${RMW_IMPLEMENTATION:-}" in
     ""|rmw_fastrtps_cpp|rmw_fastrtps_dynamic_cpp) ;;
