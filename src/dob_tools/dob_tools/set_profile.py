@@ -4,12 +4,17 @@
 Examples::
 
     set_profile --profile optimal                     # active_profile := optimal, now
-    set_profile --profile optimal --at-time 15.0      # ... when /clock reaches 15 s
+    set_profile --profile optimal --at-time 15.0      # ... sent when /clock reaches 15 s
+    set_profile --profile optimal --switch-at 15.0    # sent now, live at the state of 15 s
     set_profile --params-file design/dob_params.yaml  # load a designed YAML atomically
     set_profile --get                                 # print the live filters
 
 Each request is one ``set_parameters_atomically`` call: the controller validates it as a whole
 and applies it bumplessly or refuses it with the reason, which is printed (exit status 1).
+``--at-time`` waits for the simulated time, then sends the request (a live request, as on a
+real arm: it goes live when it reaches the loop); ``--switch-at`` sends it at once with the
+controller's ``switch_at``, which holds it back to the first state stamped at or after that
+time (the same instant in every run).
 
 ``--params-file`` takes any ROS parameter file of the controller: the designer's (``/**``
 key), ``config/paper_dob.yaml``, a ``ros2 param dump`` (``/dob_controller`` key); the ``/**``
@@ -162,8 +167,12 @@ def _main(argv):
     group.add_argument('--profile', help='profile to activate (e.g. binomial, optimal)')
     group.add_argument('--params-file', help='parameter YAML to load atomically')
     group.add_argument('--get', action='store_true', help='print the live filters')
-    parser.add_argument('--at-time', type=_time, default=None,
-                        help='wait until /clock reaches this simulated time [s]')
+    when = parser.add_mutually_exclusive_group()
+    when.add_argument('--at-time', type=_time, default=None,
+                      help='wait until /clock reaches this simulated time [s], then send')
+    when.add_argument('--switch-at', type=_time, default=None,
+                      help="send now with the controller's switch_at: live at the first "
+                      'state stamped at or after this time [s]')
     parser.add_argument('--timeout', type=_positive, default=30.0, help='[s] for each wait')
     args, ros_args = parser.parse_known_args(argv if argv is not None else sys.argv[1:])
     try:
@@ -208,12 +217,16 @@ def _run(args, ros_args):
         else:
             request = [Parameter.from_parameter_msg(p) for p in _request_from_file(
                 node, client, args.params_file, args.node, args.timeout)]
+        if args.switch_at is not None:
+            request.insert(0, Parameter('switch_at', value=float(args.switch_at)))
         result = _spin_until(node, client.set_parameters_atomically(request),
                              args.timeout).result
         if not result.successful:
             raise _Fail(f'set_profile: refused: {result.reason}', status=1)
         what = ('active_profile = ' + args.profile if args.profile
                 else f'{args.params_file} ({len(request)} parameters)')
+        if args.switch_at is not None:
+            what += f', live from the state stamped {args.switch_at:g} s'
         print(f'set_profile: {args.node} accepted {what}'
               + (f' ({result.reason})' if result.reason else ''))
         return 0
