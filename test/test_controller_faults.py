@@ -21,7 +21,7 @@ from rclpy.qos import qos_profile_parameters
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
-from helpers.controller_rig import controller_argv, NAMES, PAPER_PARAMS, stamp
+from helpers.controller_rig import controller_argv, NAMES, PAPER_PARAMS, PERIOD_NS, stamp
 from ros_harness import installed_executable, NodeProcess, ros_env
 
 pytestmark = pytest.mark.ros
@@ -452,6 +452,47 @@ def test_simulator_killed_and_restarted_controller_resumes(rig):
     err = max(abs(j.error) for j in r.states[-1].joints)
     assert err < 0.5, err
     assert r.ctl.stop() == 0 and sim2.stop() == 0
+
+
+def test_a_rogue_peer_can_neither_reset_nor_stall_the_loop(rig):
+    """One outlier state does not restart the observers; a too-close stamp costs nothing."""
+    r = rig()
+    r.wait_ready()
+    assert r.send_good()
+    base = r.last_state()
+    restarts, refused = base.restarts, base.states_refused
+    # the stream pauses (longer than state_timeout), then one state stamped 0 arrives - from
+    # a second publisher, as a rogue peer would send it - and the stream goes on where it was
+    r.spin(0.5)
+    rogue = r.node.create_publisher(JointState, 'joint_states', 10)
+    rogue_m = r.node.create_publisher(JointState, 'motor_states', 10)
+    header = Header(stamp=stamp(0))
+    names = list(NAMES)
+    rogue_m.publish(JointState(header=header, name=names, position=[0.0] * 2,
+                               velocity=[0.0] * 2))
+    rogue.publish(JointState(header=header, name=names, position=[0.0] * 2,
+                             velocity=[0.0] * 2, effort=[0.0] * 2))
+    assert r.spin(30.0, lambda: r.answered(0)), r.ctl.log()       # answered, tentatively
+    state = r.last_state()                    # the accepted stream goes on: the outlier undone
+    assert state.restarts == restarts, (state.restarts, restarts, r.ctl.log())
+    assert state.states_refused == refused + 1 and 'outlier' in state.last_refusal
+    # a state 1 ns after the accepted one is refused; the stream goes on unharmed
+    ns = r.k * PERIOD_NS
+    r.publish_state(ns + 1)
+    state = r.last_state()
+    assert state.states_refused == refused + 2 and 'half a control period' in state.last_refusal
+    assert not r.answered(ns + 1) and state.restarts == restarts
+    # the second publisher of joint_states is reported
+    assert r.spin(30.0, lambda: r.states and r.states[-1].state_publishers >= 2) or \
+        r.last_state().state_publishers >= 2, r.ctl.log()
+    TALLY['tried'] += 3
+    TALLY['refused'] += 3
+    # a real restart (the stream itself starts again at 0) is still followed
+    r.spin(0.5)
+    r.k = 0
+    assert r.send_good(5), r.ctl.log()
+    assert r.last_state().restarts == restarts + 1
+    assert r.ctl.stop() == 0
 
 
 def test_zz_tally():

@@ -22,6 +22,7 @@ into the cycle's next update) and the cycle takes the update by one reference sw
 start: filters swapped bumplessly, never half a request.
 """
 
+import copy
 import time
 
 from dob_common import params as common
@@ -50,6 +51,7 @@ _QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 # Depth plays no part in QoS matching.
 _QOS_PUB = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 _WATCHDOG_PERIOD = 0.02     # [s] of the steady clock
+_PUBLISHER_CHECK = 50       # watchdog ticks between two counts of the state publishers (1 s)
 
 
 def _stamp_ns(stamp):
@@ -142,7 +144,9 @@ class ControllerNode(Node):
         self.needs_motor = 'motor' in (CHOSEN_PD_VELOCITY, CHOSEN_DOB_VELOCITY)
         self.pub_cmd = self.create_publisher(JointState, 'effort_command', _QOS_PUB)
         self.pub_state = self.create_publisher(ControllerState, '~/controller_state', _QOS_PUB)
-        self.create_subscription(JointState, 'joint_states', self.on_joint_state, _QOS)
+        sub = self.create_subscription(JointState, 'joint_states', self.on_joint_state, _QOS)
+        self._state_topic = sub.topic_name
+        self._ticks = 0
         self.create_subscription(JointState, 'motor_states', self.on_motor_state, _QOS)
         self.create_subscription(JointState, '~/reference', self.on_reference, 10)
         # the watchdog runs on the steady clock: with use_sim_time a dead simulator stops /clock
@@ -164,6 +168,9 @@ class ControllerNode(Node):
         self.last_state_ns = None
         self.last_state_wall = None
         self.stopped = False
+        self._before_restart = None       # (law, t0, last stamp) until a restart is confirmed
+        self._outlier = None
+        self._min_step_ns = int(0.5e9 / float(values['rate_hz']))
         self.override = None              # (r, r_dot, wall time) from ~/reference
         self.q_m = np.full(n, np.nan)
         self.qd_m = np.full(n, np.nan)
@@ -417,18 +424,38 @@ class ControllerNode(Node):
                          f'{P.STATE_VELOCITY_LIMIT:g} rad/s)')
             return
         now = time.monotonic()
+        held = self._before_restart
+        if held is not None:
+            # the state after a followed discontinuity decides it: the new stream goes on (a
+            # restarted simulator), or the old one does (one outlier state: restored)
+            self._before_restart = None
+            old_law, old_t0, old_last = held
+            continues_new = last < ns <= last + self.state_timeout_ns
+            if not continues_new and old_last < ns <= old_last + self.state_timeout_ns:
+                self.law, self.t0_ns, self.last_state_ns, last = old_law, old_t0, old_last, \
+                    old_last
+                self.diag.restarts -= 1
+                self._refuse('joint_states', f'the state stamped {self._outlier * 1e-9:.9f} s '
+                             'was an outlier (the accepted stream went on): observers restored')
         restart = last is None
         if restart:
             self.t0_ns = ns
+        elif 0 < ns - last < self._min_step_ns:
+            self._refuse('joint_states', f'stamp {ns * 1e-9:.9f} s is only {ns - last} ns after '
+                         'the accepted state (less than half a control period)')
+            return
         elif ns < last or ns - last > self.state_timeout_ns:
             # a stamp discontinuity: followed only once the accepted stream has been silent for
-            # state_timeout (a restarted simulator), never while it goes on (a bogus stamp)
+            # state_timeout (a restarted simulator), never while it goes on (a bogus stamp); and
+            # undone if the next state continues the old stream
             if now - self.last_state_wall <= self.state_timeout:
                 self._refuse('joint_states', f'stamp {ns * 1e-9:.9f} s is '
                              f'{(ns - last) * 1e-9:+.6g} s from the accepted stream (followed '
                              'once that stream has been silent for state_timeout)')
                 return
             restart = True
+            self._before_restart = (copy.deepcopy(self.law), self.t0_ns, last)
+            self._outlier = ns
             self.diag.restarts += 1
             if ns < last:
                 self.t0_ns = ns
@@ -508,7 +535,18 @@ class ControllerNode(Node):
             law.dob.initialise(omega, hold, hold)
 
     def on_watchdog(self):
-        """Say so when joint states stop (steady clock): no state, no command."""
+        """Say so when joint states stop (steady clock): no state, no command.
+
+        Once a second it also counts the publishers of ``joint_states``
+        (``ControllerState.state_publishers``): more than one is a second source of states.
+        """
+        self._ticks += 1
+        if self._ticks % _PUBLISHER_CHECK == 0:
+            count = self.count_publishers(self._state_topic)
+            if count > 1 and self.diag.state_publishers <= 1:
+                self.get_logger().warning(f'{count} publishers of {self._state_topic}: a second '
+                                          'source of joint states')
+            self.diag.state_publishers = count
         if self.last_state_wall is None or self.stopped:
             return
         if time.monotonic() - self.last_state_wall > self.state_timeout:

@@ -12,3 +12,4 @@ string last_refusal                     # reason of the latest refusal ('' = non
 uint32 restarts                         # stamp discontinuities followed (simulator restarts, gaps)
 string[] staged_filters                 # filter pairs staged incomplete (not live): '<joint>' or 'profile.<p>.<joint>'
 uint32 filter_swaps                     # filter / nominal-model swaps made live since start
+uint32 state_publishers                 # publishers of joint_states (more than 1: a second source)
