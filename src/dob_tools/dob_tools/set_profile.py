@@ -19,9 +19,9 @@ time (the same instant in every run).
 ``--params-file`` takes any ROS parameter file of the controller: the designer's (``/**``
 key), ``config/paper_dob.yaml``, a ``ros2 param dump`` (``/dob_controller`` key); the ``/**``
 section and the section of the node (with or without the leading ``/``) are merged, the node's
-winning. Read-only parameters (``joints``, ``rate_hz``, ``profiles``, limits) that equal the
-running values are left out of the request; one that differs is refused with the reason (it
-can only change with a restart). A bad argument, file or answer ends with one line on stderr
+winning. The controller accepts its fixed parameters (``joints``, ``rate_hz``, ``profiles``,
+limits) at their running values and refuses a different one by name (it can only change with a
+restart). A bad argument, file or answer ends with one line on stderr
 and a non-zero status: 2 for usage, files and communication, 1 for a refusal. SIGINT or SIGTERM
 at any moment (also while it waits) ends it at once with 130 or 143: the change was not made,
 or its outcome is unknown (:func:`dob_common.spinning.run_tool`).
@@ -34,7 +34,7 @@ import time
 
 from dob_common.spinning import run_tool
 
-from dob_tools.param_file import node_sections, ParamFileError
+from dob_tools.param_file import ParamFileError, read_parameters
 
 __all__ = ['main']
 
@@ -78,59 +78,32 @@ def file_parameters(path, node_name):
 
     Returns
     -------
-    list of rcl_interfaces.msg.Parameter
+    list of rclpy.parameter.Parameter
 
     Raises
     ------
     _Fail
-        Unreadable file, not YAML, not a ROS parameter file, no section for the node.
+        Unreadable file, not YAML, not a ROS parameter file, no section for the node, a
+        value that is no parameter value.
     """
+    from rclpy.parameter import Parameter
     try:
-        sections = node_sections(path, node_name)
+        values = read_parameters([path], node_name)
     except ParamFileError as err:
         raise _Fail(f'set_profile: {err}') from None
-    from rclpy.parameter import _unpack_parameter_dict    # what parameter_dict_from_yaml_file
-    merged = {}                                              # does with each node section
-    for key, params in sections:
+    out = []
+    for name, value in values.items():
         try:
-            merged.update(_unpack_parameter_dict('', params))
-        except Exception as err:  # noqa: B902 - rclpy re-parses each value with yaml
-            raise _Fail(f'set_profile: {path}: unusable value under {key!r}: {err}') from None
-    return list(merged.values())
+            out.append(Parameter(name, value=value))
+        except (TypeError, ValueError) as err:
+            raise _Fail(f'set_profile: {path}: key {name}: not a parameter value '
+                        f'({err})') from None
+    return out
 
 
 def _python(value):
     from rclpy.parameter import parameter_value_to_python
     return parameter_value_to_python(value)
-
-
-def _request_from_file(node, client, path, node_name, timeout):
-    """Return the parameters to send: the file's, less read-only ones equal to the live value."""
-    params = file_parameters(path, node_name)
-    if not params:
-        raise _Fail(f'set_profile: {path} holds no parameters')
-    names = [p.name for p in params]
-    listed = set(_spin_until(node, client.list_parameters(), timeout).result.names)
-    unknown = [n for n in names if n not in listed]
-    if unknown:
-        raise _Fail(f'set_profile: refused: {path}: {node_name} has no parameter(s) '
-                    f'{", ".join(unknown)}', status=1)
-    descriptors = _spin_until(node, client.describe_parameters(names), timeout).descriptors
-    values = _spin_until(node, client.get_parameters(names), timeout).values
-    send, differ = [], []
-    for param, desc, live in zip(params, descriptors, values):
-        if desc.read_only:
-            want, have = _python(param.value), _python(live)
-            if param.name == 'profiles' and isinstance(want, list) and isinstance(have, list):
-                want, have = sorted(want), sorted(have)     # a set of names: order is free
-            if want != have:
-                differ.append(f'{param.name} = {want!r} (running: {have!r})')
-            continue
-        send.append(param)
-    if differ:
-        raise _Fail('set_profile: refused: read-only parameter(s) differ from the running '
-                    f'controller and need a restart: {"; ".join(differ)}', status=1)
-    return send
 
 
 class _Parser(argparse.ArgumentParser):
@@ -215,8 +188,9 @@ def _run(args, ros_args):
         if args.profile is not None:
             request = [Parameter('active_profile', value=args.profile)]
         else:
-            request = [Parameter.from_parameter_msg(p) for p in _request_from_file(
-                node, client, args.params_file, args.node, args.timeout)]
+            request = file_parameters(args.params_file, args.node)
+            if not request:
+                raise _Fail(f'set_profile: {args.params_file} holds no parameters')
         if args.switch_at is not None:
             request.insert(0, Parameter('switch_at', value=float(args.switch_at)))
         result = _spin_until(node, client.set_parameters_atomically(request),

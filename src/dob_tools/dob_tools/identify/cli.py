@@ -14,12 +14,13 @@ import os
 import sys
 import time
 
-from dob_common.files import InputFileError, load_yaml, write_atomic
+from dob_common.files import write_atomic
 import numpy as np
 import yaml
 
 from dob_tools.identify import pipeline as PL
 from dob_tools.identify.bags import excited_joint, read_recording
+from dob_tools.param_file import ParamFileError, read_parameters
 
 __all__ = ['main', 'controller_from_params', 'group_conditions']
 
@@ -30,14 +31,10 @@ def controller_from_params(path, profile=None):
     ``profile``: the profile the runs had active (default the file's ``active_profile``).
     """
     try:
-        raw = load_yaml(path)
-    except InputFileError as err:
+        p = read_parameters([path], 'dob_controller')
+    except ParamFileError as err:
         raise ValueError(str(err)) from None
-    if not isinstance(raw, dict) or not raw:
-        raise ValueError(f'{path}: expected a ROS parameter file (<node>: ros__parameters:)')
-    node = next(iter(raw.values()))
-    p = node.get('ros__parameters') if isinstance(node, dict) else None
-    if not isinstance(p, dict) or 'joints' not in p:
+    if 'joints' not in p:
         raise ValueError(f'{path}: no ros__parameters with joints')
     if not isinstance(p['joints'], list) or not all(isinstance(j, str) for j in p['joints']):
         raise ValueError(f'{path}: key joints: expected a list of joint names')
