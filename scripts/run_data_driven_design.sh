@@ -8,7 +8,8 @@
 #
 # Usage: scripts/run_data_driven_design.sh [OUT_DIR]          (default results_data_driven/)
 # Environment: QUICK=1 (2 conditions - 0 kg q2 = pi and 20 kg q2 = pi/2 - instead of 9, and the
-#              Fig. 10/11 runs at the motor side only), JOBS (runs side by side, default 1),
+#              Fig. 10/11 runs at the motor side only), JOBS (runs side by side, default: the
+#              number of cores),
 #              ATTEMPTS (of a run whose bag misses samples, default 3),
 #              SCALES (PD gain scales tried when no filter certifies at the gains of the runs,
 #              comma separated; default 0.5,...,0.025; empty: no search),
@@ -23,7 +24,7 @@ set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/.." && pwd)"
 out="$(mkdir -p "${1:-$root/results_data_driven}" && cd "${1:-$root/results_data_driven}" && pwd)"
-opts=(--jobs "${JOBS:-1}" --domain-base "${DOB_DOMAIN_BASE:-${ROS_DOMAIN_ID:-100}}")
+opts=(--jobs "${JOBS:-$(nproc)}" --domain-base "${DOB_DOMAIN_BASE:-${ROS_DOMAIN_ID:-100}}")
 [ -n "${ATTEMPTS:-}" ] && opts+=(--attempts "$ATTEMPTS")
 scales="${SCALES-0.5,0.3,0.2,0.15,0.1,0.07,0.05,0.035,0.025}"
 t_start=$(date +%s)

@@ -7,8 +7,8 @@
 # Usage: scripts/run_paper_experiments.sh [OUT_DIR [EXTRA_EXPERIMENT_FILE ...]]   (default results/)
 # Environment: RATE (control/simulation rate [Hz] of every run, default: the file's, 1000),
 #              REALTIME=1 (wall-clock timing instead of lockstep),
-#              JOBS (runs side by side, each in its own ROS domain; default 1: on 2 cores two
-#              recorded 1 kHz loops side by side made the recorder lose DDS samples),
+#              JOBS (runs side by side, each in its own ROS domain; default: the number of
+#              cores; lockstep runs are composed, one process each),
 #              ATTEMPTS (of a run whose bag misses the loop's start or samples; default 3),
 #              DOB_DOMAIN_BASE (ROS domain of the first run, default $ROS_DOMAIN_ID, else 100).
 # A failing step (design, a run, the analysis) fails the job with its reason.
@@ -21,7 +21,7 @@ extra=("$@")
 opts=()
 [ -n "${RATE:-}" ] && opts+=(--rate "$RATE")
 [ "${REALTIME:-0}" = 1 ] && opts+=(--timing realtime)
-opts+=(--jobs "${JOBS:-1}")
+[ -n "${JOBS:-}" ] && opts+=(--jobs "$JOBS")
 [ -n "${ATTEMPTS:-}" ] && opts+=(--attempts "$ATTEMPTS")
 opts+=(--domain-base "${DOB_DOMAIN_BASE:-${ROS_DOMAIN_ID:-100}}")
 t_start=$(date +%s)

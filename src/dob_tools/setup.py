@@ -26,7 +26,7 @@ setup(
     tests_require=['pytest'],
     # plain scripts, not console_scripts: they install the signal handlers before any slow
     # import (see scripts/recorder_node); installed to lib/dob_tools like console scripts
-    scripts=['scripts/recorder_node', 'scripts/set_profile'],
+    scripts=['scripts/compose', 'scripts/recorder_node', 'scripts/set_profile'],
     entry_points={
         'console_scripts': [
             'design_qfilter = dob_tools.design.cli:main',

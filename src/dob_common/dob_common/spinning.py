@@ -10,7 +10,19 @@ executable can install the signal handlers before anything else happens::
 
 Every executable of the workspace uses it: the simulator, ``command_echo`` and the controller
 (:func:`run_node`), the recorder (:func:`run_node` with its own executor, event polling and
-close), and the command-line tool ``set_profile`` (:func:`run_tool`).
+close), the container ``compose`` (:func:`dob_common.compose.run_nodes`: several
+of these nodes in one process) and the command-line tool ``set_profile`` (:func:`run_tool`).
+
+A node class tells the container how it is run (all optional; its standalone entry point
+passes the same to :func:`run_node` as ``done``, ``executor``/``period``, ``between`` and
+``finish``):
+
+- ``finished``: an ``rclpy.task.Future`` attribute; once done, the node's work is over
+  (``compose`` destroys it, the others go on);
+- ``EXECUTOR`` (``'single'``) and ``EXECUTOR_PERIOD`` [s]: the node needs an executor of its
+  own, spun in bounded spins of that period (``compose``: by a thread of its own);
+- ``between(executor) -> bool``: run after each bounded spin; true ends the process;
+- ``finish() -> int``: destroys the node and returns its exit status (default: status 0).
 """
 
 import importlib
@@ -109,8 +121,8 @@ _RCLPY_VALUE = re.compile(
     r'^Invalid parameter value \((.*)\) for parameter\. Reason: (.*): (\S+)$')
 
 
-def refuse(err, status=2):
-    """Print one line (program: reason) and end with ``status`` (default 2)."""
+def _reason(err):
+    """Return the one-line reason of a refused start (rclpy's wordings made readable)."""
     text = ' '.join(str(err).split()) or type(err).__name__
     match = _RCLPY_VALUE.match(text)          # rclpy's wording for a descriptor refusal
     if match:
@@ -118,6 +130,12 @@ def refuse(err, status=2):
         text = f"parameter '{name}' = {value} refused: {reason}"
     elif text.startswith('Trying to set parameter') and ': ' in text:
         text = text.rsplit(': ', 1)[0]        # rclpy appends the name a second time
+    return text
+
+
+def refuse(err, status=2, what=None):
+    """Print one line (program: [what: ]reason) and end with ``status`` (default 2)."""
+    text = _reason(err) if what is None else f'{what}: {_reason(err)}'
     print(f'{os.path.basename(sys.argv[0] or "node")}: {text}', file=sys.stderr, flush=True)
     raise SystemExit(status)
 

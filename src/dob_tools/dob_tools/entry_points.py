@@ -6,9 +6,25 @@ SIGTERM are handled from the first line: a signal while rclpy loads ends ``recor
 cleanly with status 0 and ``set_profile`` at once with 128 + the signal number.
 """
 
-from dob_common.spinning import run_entry
+import os
+import sys
 
-__all__ = ['recorder_node', 'set_profile']
+from dob_common.spinning import install_signal_handlers, run_entry
+
+__all__ = ['compose', 'recorder_node', 'set_profile']
+
+
+def compose(argv=None):
+    """Run several nodes in one process (:func:`dob_common.compose.run_nodes`).
+
+    ``compose pkg.mod:Class [--ros-args ...] [-- pkg.mod:Class [--ros-args ...]] ...``
+    """
+    install_signal_handlers()
+    # one BLAS thread before numpy is imported (as controller_node): small matrices, and idle
+    # OpenBLAS workers spin
+    os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+    from dob_common.compose import run_nodes        # imports nothing slow
+    return run_nodes(sys.argv[1:] if argv is None else argv)
 
 
 def recorder_node(args=None):

@@ -177,6 +177,12 @@ def _node_class():
 
         """
 
+        #: its own executor (also in the container ``compose``: the EventsExecutor ignores
+        #: callback groups and would take the recorded messages itself), spun in bounded
+        #: spins of EVENT_POLL_PERIOD, each followed by :meth:`between`
+        EXECUTOR = 'single'
+        EXECUTOR_PERIOD = EVENT_POLL_PERIOD
+
         def __init__(self, **kwargs):
             super().__init__(NODE_NAME, **kwargs)
             stamp = time.strftime('%Y_%m_%d-%H_%M_%S')
@@ -235,6 +241,20 @@ def _node_class():
                                    + (f' (topics {sorted(self._only)})' if self._only else ''))
             self._on_discovery_timer()
             self.publish_status()
+
+        def between(self, executor):
+            """Run the event callbacks after a bounded spin; True: a write error, stop."""
+            self.poll_events(executor)
+            return self._error is not None
+
+        def finish(self):
+            """Finish the bag (also after a signal); return the exit status (0, or 1)."""
+            error = self.close()
+            if error is None:
+                return 0
+            print(f'recorder_node: write error, recording stopped: {error}', file=sys.stderr,
+                  flush=True)
+            return 1
 
         def poll_events(self, executor):
             """Run the subscriptions' ready event callbacks (main thread, between spins).
@@ -569,22 +589,6 @@ def __getattr__(name):
     raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
 
 
-def _poll(node, executor):
-    """Run the subscriptions' event callbacks after each bounded spin; stop on a write error."""
-    node.poll_events(executor)
-    return node.error is not None
-
-
-def _close(node):
-    """Finish the bag (also after a signal); return the exit status."""
-    error = node.close()
-    if error is None:
-        return 0
-    print(f'recorder_node: write error, recording stopped: {error}', file=sys.stderr,
-          flush=True)
-    return 1
-
-
 def main(args=None):
     """Run the recorder until SIGINT/SIGTERM, then finish the bag; return the exit status.
 
@@ -593,13 +597,14 @@ def main(args=None):
 
     The node runs under :func:`dob_common.spinning.run_node` like every node of the
     workspace: a SingleThreadedExecutor in bounded spins of ``EVENT_POLL_PERIOD``, each
-    followed by :meth:`RecorderNode.poll_events`; a signal during the construction lets the
+    followed by :meth:`RecorderNode.between`; a signal during the construction lets the
     bag be created and closed (a complete, empty bag).
     """
     # first thing: also replaces an inherited SIG_IGN (background job of a non-interactive shell)
     install_signal_handlers()
     return run_node('dob_tools.recorder_node:RecorderNode', args, executor='single',
-                    period=EVENT_POLL_PERIOD, between=_poll, finish=_close,
+                    period=EVENT_POLL_PERIOD, between=lambda node, ex: node.between(ex),
+                    finish=lambda node: node.finish(),
                     user_errors=(OSError,), shield_construction=True)
 
 

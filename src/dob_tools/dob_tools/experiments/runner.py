@@ -4,13 +4,16 @@
 Usage::
 
     run_experiments FILE [FILE ...] --out DIR [--set NAME=VALUE] [--jobs N] [--only NAME]
-                    [--rate HZ] [--timing lockstep|realtime] [--domain-base ID] [--list]
+                    [--rate HZ] [--timing lockstep|realtime] [--composition composed|separate]
+                    [--domain-base ID] [--list]
 
 Every run is executed by a worker process of its own, in a ROS domain of its own
 (``--domain-base`` + index), with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``; ``--jobs N``
 runs N of them side by side (default: the number of cores). A worker starts the recorder, the
-controller and the simulator, each as a process group of its own, and waits for readiness on the
-ROS graph (never on log wording):
+controller and the simulator: composed (default for lockstep runs) in one process and one
+executor (``ros2 run dob_tools compose``), separate (default for real-time runs) each as a
+process of its own; every node process is a process group of its own and ends when the worker
+dies, even by SIGKILL. The worker waits for readiness on the ROS graph (never on log wording):
 
 1. the recorder's node is in the graph;
 2. the controller's parameter services answer; its live parameters are dumped (GetParameters)
@@ -59,6 +62,11 @@ SIDECAR_FORMAT = 'dob_experiment_sidecar/1'
 CONTROLLER = '/dob_controller'
 SIMULATOR = '/flexible_arm_sim'
 RECORDER = '/dob_recorder'
+RECORDER_CLASS = 'dob_tools.recorder_node:RecorderNode'
+CONTROLLER_CLASS = 'dob_controller.controller_node:ControllerNode'
+SIMULATOR_CLASS = 'flexible_arm_sim.sim_node:SimNode'
+#: The controller's parameter services in a composed run: served in the container's process
+COMPOSED_CONTROLLER = ['-p', 'parameter_services:=thread']
 #: Topics whose first recorded message must carry the run's first stamp (0 s).
 LOOP_TYPES = ('sensor_msgs/msg/JointState', 'rosgraph_msgs/msg/Clock',
               'dob_msgs/msg/ControllerState')
@@ -82,8 +90,32 @@ def _executable(package, name):
     return path
 
 
+def _ends_with_parent():
+    """Return a ``preexec_fn``: the child gets SIGTERM when this process dies, even by SIGKILL.
+
+    ``prctl(PR_SET_PDEATHSIG)`` in the child between fork and exec (kept across exec); libc
+    and the function are looked up here, before the fork. A parent that died before the
+    call is seen by the pid the child now has as parent: the child ends at once.
+    """
+    import ctypes
+    prctl = ctypes.CDLL(None, use_errno=True).prctl
+    parent = os.getpid()
+
+    def preexec():
+        prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+        if os.getppid() != parent:
+            os._exit(1)
+    return preexec
+
+
+PR_SET_PDEATHSIG = 1
+
+
 class _Proc:
-    """A node as a child process: own process group, own log file, stopped by its PID."""
+    """A node as a child process: own process group, own log file, stopped by its PID.
+
+    It gets SIGTERM (a clean end) when the runner dies, even by SIGKILL (PR_SET_PDEATHSIG).
+    """
 
     def __init__(self, label, argv, log_path):
         self.label = label
@@ -93,7 +125,7 @@ class _Proc:
         env = dict(os.environ, PYTHONUNBUFFERED='1')
         self.popen = subprocess.Popen(self.argv, stdout=self._log, stderr=subprocess.STDOUT,
                                       stdin=subprocess.DEVNULL, env=env,
-                                      start_new_session=True)
+                                      start_new_session=True, preexec_fn=_ends_with_parent())
         self.started = time.monotonic()
 
     @property
@@ -402,37 +434,47 @@ def _attempt(node, run, out_dir, domain):
     logs = os.path.join(out_dir, 'logs', name)
     shutil.rmtree(bag, ignore_errors=True)
     os.makedirs(logs, exist_ok=True)
+    composed = composition(run) == 'composed'
     car = {'format': SIDECAR_FORMAT, 'name': name, 'figure': run['figure'],
            'profile': run['profile'], 'side': run['side'], 'run': run,
            'source': run.get('source'), 'domain': domain,
            'discovery_range': os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE'),
            'controller_params': run['controller_params'], 'bag': bag, 'status': 'failed',
            'reason': None, 'processes': {}, 'live_parameters': {}, 'swap_result': None,
-           'topics': {}, 'start_order': None}
+           'topics': {}, 'start_order': None, 'composition': composition(run)}
     t0 = time.monotonic()
     procs = {}
     try:
         sim_joints = simulator_joints(run)
         ctl_joints = controller_joints(run)
         car['joints'] = {'controller': ctl_joints, 'simulator': sim_joints}
-        ctl_argv = [_executable('dob_controller', 'controller_node')] + controller_args(
-            run, ctl_joints)
-        sim_argv = [_executable('flexible_arm_sim', 'sim_node')] + simulator_args(
-            run, sim_joints)
-        rec_argv = [_executable('dob_tools', 'recorder_node')] + recorder_args(bag)
+        ctl_args = controller_args(run, ctl_joints)
+        # the simulator waits for ~/start (start_on_trigger): no state, no /clock and no step
+        # before the recorder has matched every publisher of both loop nodes, so the first
+        # recorded message of every loop topic is the run's first
+        sim_args = simulator_args(run, sim_joints) + ['-p', 'start_on_trigger:=true']
+        rec_args = recorder_args(bag)
 
         def start(label, argv):
-            # the loop's nodes run at a lower priority than the recorder: on a loaded machine
-            # the lockstep loop slows down instead of the recorder falling behind it (results
-            # do not depend on it; the recorder keeps every message)
-            if label != 'recorder' and LOOP_NICE and shutil.which('nice'):
+            # separate processes: the loop's nodes run at a lower priority than the recorder:
+            # on a loaded machine the lockstep loop slows down instead of the recorder falling
+            # behind it (results do not depend on it; the recorder keeps every message)
+            if label in ('controller', 'simulator') and LOOP_NICE and shutil.which('nice'):
                 argv = ['nice', '-n', str(LOOP_NICE)] + argv
             procs[label] = _Proc(label, argv, os.path.join(logs, f'{label}.log'))
             if label == 'recorder':
                 car['recorder_priority'] = _raise_priority(procs[label].popen.pid)
             return procs[label]
 
-        start('recorder', rec_argv)
+        if composed:
+            # one process, one executor: the recorder (built first, finished last), the
+            # controller (its parameter services answered in this process) and the simulator
+            start('nodes', [_executable('dob_tools', 'compose'), RECORDER_CLASS] + rec_args
+                  + ['--', CONTROLLER_CLASS] + ctl_args + COMPOSED_CONTROLLER
+                  + ['--', SIMULATOR_CLASS] + sim_args)
+            car['start_order'] = ['recorder', 'controller', 'simulator', 'trigger']
+        else:
+            start('recorder', [_executable('dob_tools', 'recorder_node')] + rec_args)
         _wait(lambda: _split(RECORDER) in node.get_node_names_and_namespaces(), 60.0,
               'the recorder node', list(procs.values()))
         car['recorded_before_start'] = {}
@@ -442,18 +484,21 @@ def _attempt(node, run, out_dir, domain):
             start('set_profile', [_executable('dob_tools', 'set_profile'), '--node',
                                   CONTROLLER, '--profile', sw['to'], '--at-time',
                                   repr(float(sw['at'])), '--timeout', '120'])
-        # the simulator waits for ~/start (start_on_trigger): no state, no /clock and no step
-        # before the recorder has matched every publisher of both loop nodes, so the first
-        # recorded message of every loop topic is the run's first
-        start('controller', ctl_argv)
+        if not composed:
+            start('controller', [_executable('dob_controller', 'controller_node')] + ctl_args)
         car['live_parameters']['start'] = _wait_params(node, procs)
-        start('simulator', sim_argv + ['-p', 'start_on_trigger:=true'])
-        car['start_order'] = ['controller', 'simulator', 'trigger']
+        if not composed:
+            start('simulator', [_executable('flexible_arm_sim', 'sim_node')] + sim_args)
+            car['start_order'] = ['controller', 'simulator', 'trigger']
         for label, fqn in (('controller', CONTROLLER), ('simulator', SIMULATOR)):
             car['recorded_before_start'][label] = _wait_recorded(
                 node, fqn, list(procs.values()), 60.0)
         car['start'] = _trigger(node, SIMULATOR + '/start', list(procs.values()), 60.0)
-        _supervise(run, procs)
+        car['startup_s'] = time.monotonic() - t0
+        if composed:
+            _supervise_composed(node, run, procs)
+        else:
+            _supervise(run, procs)
         if 'set_profile' in procs:
             sp = procs['set_profile']
             try:
@@ -467,14 +512,11 @@ def _attempt(node, run, out_dir, domain):
                 raise RunFailed(f'swap to {run["swap"]["to"]!r} failed (set_profile exit '
                                 f'{sp.returncode}): {sp.last_line()}')
         car['live_parameters']['end'] = _dump_parameters(node, CONTROLLER)
-        code = procs['controller'].stop()
-        if code != 0:
-            raise RunFailed(f'controller ended with status {code} on SIGINT: '
-                            f'{procs["controller"].last_line()}')
-        code = procs['recorder'].stop(timeout=30.0)
-        if code != 0:
-            raise RunFailed(f'recorder ended with status {code} on SIGINT: '
-                            f'{procs["recorder"].last_line()}')
+        for label in ('nodes',) if composed else ('controller', 'recorder'):
+            code = procs[label].stop(timeout=30.0)
+            if code != 0:
+                raise RunFailed(f'{label} ended with status {code} on SIGINT: '
+                                f'{procs[label].last_line()}')
         car['topics'] = bag_summary(bag)
         car['loop_start'] = _loop_start(car['topics'])
         car['status'] = 'ok'
@@ -492,6 +534,32 @@ def _attempt(node, run, out_dir, domain):
         car['processes'] = {k: p.record() for k, p in procs.items()}
         car['wall_s'] = time.monotonic() - t0
     return car
+
+
+def composition(run):
+    """``composed`` or ``separate``: the run's key, else composed for lockstep runs."""
+    return run.get('composition') or ('composed' if run['timing'] == 'lockstep' else 'separate')
+
+
+def _supervise_composed(node, run, procs):
+    """Wait for the simulator to finish (it leaves the graph); fail if the container dies."""
+    limit = 120.0 + 20.0 * float(run['duration'])
+    deadline = time.monotonic() + limit
+    nodes = procs['nodes']
+    while _split(SIMULATOR) in node.get_node_names_and_namespaces():
+        if not nodes.alive():
+            raise RunFailed(f'the composed nodes died (status {nodes.returncode}) during the '
+                            f'run: {nodes.last_line()}')
+        sp = procs.get('set_profile')
+        if sp is not None and not sp.alive() and sp.returncode != 0:
+            raise RunFailed(f'swap to {run["swap"]["to"]!r} failed (set_profile exit '
+                            f'{sp.returncode}): {sp.last_line()}')
+        if time.monotonic() > deadline:
+            raise RunFailed(f'the simulator did not end the run within {limit:g} s wall')
+        time.sleep(0.2)
+    if not nodes.alive():
+        raise RunFailed(f'the composed nodes ended with status {nodes.returncode} before the '
+                        f'end of the run: {nodes.last_line()}')
 
 
 def _wait_params(node, procs):
@@ -583,7 +651,7 @@ class _Scheduler:
             proc = subprocess.Popen(
                 [sys.executable, '-m', 'dob_tools.experiments.runner', '--worker', plan],
                 env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                start_new_session=True)
+                start_new_session=True, preexec_fn=_ends_with_parent())
             self.live[proc.pid] = proc
         output = proc.communicate()[0]
         with self.lock:
@@ -645,6 +713,10 @@ def main(argv=None):
     parser.add_argument('--rate', type=float, default=None, help='rate_hz of every run')
     parser.add_argument('--timing', choices=('lockstep', 'realtime'), default=None,
                         help='timing of every run')
+    parser.add_argument('--composition', choices=('composed', 'separate'), default=None,
+                        help='composition of every run: its nodes in one process (composed) '
+                             "or a process each (default: the run's, else composed for "
+                             'lockstep, separate for realtime)')
     parser.add_argument('--domain-base', type=int, default=None,
                         help='ROS domain of the first run; run i gets base + i (default: '
                              '$ROS_DOMAIN_ID, else 100)')
@@ -692,6 +764,8 @@ def main(argv=None):
             r['rate_hz'] = args.rate
         if args.timing is not None:
             r['timing'] = args.timing
+        if args.composition is not None:
+            r['composition'] = args.composition
     if args.list:
         for r in runs:
             print(f'{r["name"]}: figure {r["figure"]}, profile {r["profile"]}, '

@@ -30,6 +30,8 @@ Run keys (all validated, every problem reported as ``FILE: runs[i] (name).key: r
 
 ``name`` (required), ``figure``, ``description``, ``profile`` (required), ``duration``
 (required, > 0 s), ``rate_hz`` (default 1000), ``timing`` (``lockstep`` | ``realtime``),
+``composition`` (``composed``: the recorder, controller and simulator in one process;
+``separate``: a process each; default composed for lockstep runs, separate for real time),
 ``controller_params`` (list of ``parameter_files`` names or paths), ``reference``
 (``{joint or '*': {type, amplitude, frequency, offset, phase, step_time, step_value}}`` ->
 ``<joint>.reference.*``), ``disturbance`` (``{side, terms: [{joint, type: step|sinusoid,
@@ -58,8 +60,9 @@ TERM_TYPES = ('step', 'sinusoid')
 TERM_FIELDS = ('joint', 'type', 'amplitude', 'frequency', 't0', 'phase')
 SIDES = ('link', 'motor')
 TIMINGS = ('lockstep', 'realtime')
+COMPOSITIONS = ('composed', 'separate')
 RUN_KEYS = ('name', 'figure', 'description', 'profile', 'duration', 'rate_hz', 'timing',
-            'controller_params', 'reference', 'disturbance', 'swap', 'excitation',
+            'composition', 'controller_params', 'reference', 'disturbance', 'swap', 'excitation',
             'controller', 'simulator', 'metrics', 'compare')
 TOP_KEYS = ('format', 'description', 'variables', 'parameter_files', 'defaults', 'runs')
 _NAME = re.compile(r'^[A-Za-z0-9][A-Za-z0-9_.-]*$')
@@ -331,6 +334,8 @@ def _run(chk, where, entry, defaults, files, variables, base_dir):
     run['rate_hz'] = chk.number(f'{where}.rate_hz', merged.get('rate_hz', 1000.0), lo=1.0,
                                 hi=20000.0)
     run['timing'] = chk.string(f'{where}.timing', merged.get('timing', 'lockstep'), TIMINGS)
+    run['composition'] = chk.string(f'{where}.composition', merged.get('composition'),
+                                    COMPOSITIONS)
     params = merged.get('controller_params', [])
     if isinstance(params, str):
         params = [params]
