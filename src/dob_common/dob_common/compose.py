@@ -80,6 +80,8 @@ def _spin_alone(node, halt, failed, errors):
         errors.append(err)
         failed.set()
     finally:
+        for wake in list(_STATE['wake']):      # end the main thread's spin
+            wake()
         executor.shutdown()
 
 
@@ -189,8 +191,13 @@ def _spin_shared(shared, built, failed, period):
     from rclpy.task import Future
     current = [Future()]
 
-    def wake(_):
+    def wake(_=None):
         current[0].done() or current[0].set_result(True)
+
+    # the lockstep loop of nodes in one executor never lets it idle, and a bounded spin of
+    # this EventsExecutor ends only when idle or stopped: a signal or a failing node's thread
+    # completes the future the spin waits on
+    _STATE['wake'].append(wake)
 
     def finished(entry):
         fut = getattr(entry['node'], 'finished', None)

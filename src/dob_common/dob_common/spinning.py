@@ -34,7 +34,8 @@ import sys
 __all__ = ['Interrupted', 'install_signal_handlers', 'make_executor', 'refuse', 'run_entry',
            'run_node', 'run_tool', 'stop_requested']
 
-_STATE = {'installed': False, 'spinning': False, 'stop': []}
+#: ``wake``: callables run at every signal while spinning (they end a spin that never idles)
+_STATE = {'installed': False, 'spinning': False, 'stop': [], 'wake': []}
 
 
 class Interrupted(BaseException):
@@ -45,6 +46,8 @@ def _on_signal(signum, frame):
     _STATE['stop'].append(signum)
     if not _STATE['spinning']:
         raise Interrupted(signum)     # abort the start-up at once; run_node exits with 0
+    for wake in _STATE['wake']:
+        wake()
 
 
 def _interrupted_start():
