@@ -11,10 +11,9 @@ import signal
 import subprocess
 
 import pytest
+from ros_harness import installed_executable, NodeProcess, ros_env, wait_for, WORKSPACE
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores
-
-from ros_harness import installed_executable, NodeProcess, ros_env, wait_for, WORKSPACE
 
 pytestmark = pytest.mark.ros
 

@@ -6,6 +6,7 @@ domain (from this test's domain) with LOCALHOST discovery; bags read back with t
 
 import json
 import os
+import signal
 import subprocess
 import sys
 
@@ -13,7 +14,7 @@ from dob_tools.analysis import analyse, write_report
 from dob_tools.experiments.runner import bag_summary
 import pytest
 
-from ros_harness import domain_id, ros_env, WORKSPACE
+from ros_harness import domain_id, ros_env, wait_for, WORKSPACE
 
 DATA = os.path.join(os.path.dirname(__file__), 'data')
 SHORT = os.path.join(DATA, 'experiments_short.yaml')
@@ -86,8 +87,143 @@ def test_a_controller_that_refuses_to_start_fails_the_run(tmp_path):
     assert res.returncode == 1
     car = json.loads((tmp_path / 'refused_start.json').read_text())
     assert car['status'] == 'failed'
+    # composed (the default of a lockstep run): the container names the refusing node
+    assert car['reason'].startswith('nodes exited with status 2'), car['reason']
+    assert 'ControllerNode' in car['reason'] and 'kp' in car['reason'], car['reason']
+    res = _run([SHORT, '--out', tmp_path / 'sep', '--only', 'refused_start',
+                '--composition', 'separate'], domain_id() + 1)
+    assert res.returncode == 1
+    car = json.loads((tmp_path / 'sep' / 'refused_start.json').read_text())
     assert car['reason'].startswith('controller exited with status'), car['reason']
     assert 'kp' in car['reason']
+
+
+def _descendants(pid):
+    """Return the PIDs of every living descendant of ``pid`` (from /proc; not zombies)."""
+    children = {}
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f'/proc/{entry}/stat') as f:
+                fields = f.read().rsplit(')', 1)[1].split()
+        except OSError:
+            continue
+        if fields[0] != 'Z':
+            children.setdefault(int(fields[1]), []).append(int(entry))
+    out, todo = [], [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            out.append(child)
+            todo.append(child)
+    return out
+
+
+def _alive(pid):
+    try:
+        with open(f'/proc/{pid}/stat') as f:
+            return f.read().rsplit(')', 1)[1].split()[0] != 'Z'
+    except OSError:
+        return False
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('composition, node', [('composed', 'compose'),
+                                               ('separate', 'sim_node')])
+def test_the_nodes_of_a_run_end_when_the_runner_is_killed(tmp_path, composition, node):
+    """SIGKILL of run_experiments: its worker and every node it started end (PDEATHSIG)."""
+    # an hour of simulated time: the run cannot end by itself within the test
+    long_run = tmp_path / 'long.yaml'
+    long_run.write_text('format: dob_experiments/1\nparameter_files:\n'
+                        '  paper: package://dob_controller/config/paper_dob.yaml\n'
+                        'runs:\n  - {name: long, profile: binomial, duration: 3600.0, '
+                        'rate_hz: 500.0, controller_params: [paper]}\n')
+    cmd = [sys.executable, '-m', 'dob_tools.experiments.runner', long_run, '--out',
+           tmp_path / 'out', '--composition', composition, '--domain-base', str(domain_id())]
+    runner = subprocess.Popen([str(c) for c in cmd], env=ros_env(), stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL, start_new_session=True)
+    pids = []
+    try:
+        def started():
+            pids = _descendants(runner.pid)
+            for pid in pids:
+                try:
+                    with open(f'/proc/{pid}/cmdline', 'rb') as f:
+                        if node.encode() in f.read():
+                            return pids
+                except OSError:
+                    pass
+            return None
+        pids = wait_for(started, 120.0, period=0.1) or []
+        assert pids, 'the nodes of the run did not start'
+        assert len(pids) >= 2                       # the worker and the nodes it started
+        os.kill(runner.pid, signal.SIGKILL)
+        runner.wait(10.0)
+        assert wait_for(lambda: not any(_alive(p) for p in pids), 60.0), \
+            [p for p in pids if _alive(p)]
+    finally:                                        # what is left (a failure): by PID
+        for pid in [runner.pid] + _descendants(runner.pid) + [p for p in pids if _alive(p)]:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
+def _messages(bag):
+    """``topic -> [raw CDR of each message]`` of the loop topics, read with rosbags.
+
+    A message equal to the one before it is left out: the simulator re-offers its first state
+    until the controller answers (lockstep), and a controller in a process of its own answers
+    it a few milliseconds later than one in the simulator's process. The controller's
+    ``compute_time`` (wall time of its cycle) is set to 0.
+    """
+    from dob_msgs.msg import ControllerState
+    from rclpy.serialization import deserialize_message, serialize_message
+    from rosbags.rosbag2 import Reader
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic in LOOP]
+        out = {t: [] for t in LOOP}
+        for conn, _, raw in reader.messages(connections=conns):
+            raw = bytes(raw)
+            if conn.msgtype == 'dob_msgs/msg/ControllerState':
+                msg = deserialize_message(raw, ControllerState)
+                msg.compute_time = 0.0
+                raw = serialize_message(msg)
+            if not out[conn.topic] or out[conn.topic][-1] != raw:
+                out[conn.topic].append(raw)
+    return out
+
+
+@pytest.mark.slow
+def test_composed_and_separate_runs_give_identical_metrics_and_bags(tmp_path):
+    """Lockstep: the nodes in one process or a process each - the same numbers, bit for bit."""
+    comp, sep = tmp_path / 'composed', tmp_path / 'separate'
+    res = _run([SHORT, '--out', comp, '--jobs', '1', '--only', 'step_motor_binomial'],
+               domain_id())
+    assert res.returncode == 0, res.stdout + res.stderr
+    res = _run([SHORT, '--out', sep, '--jobs', '1', '--only', 'step_motor_binomial',
+                '--composition', 'separate'], domain_id() + 2)
+    assert res.returncode == 0, res.stdout + res.stderr
+    cars = {m: json.loads((d / 'step_motor_binomial.json').read_text())
+            for m, d in (('composed', comp), ('separate', sep))}
+    assert [c['composition'] for c in cars.values()] == ['composed', 'separate']
+    assert set(cars['composed']['processes']) == {'nodes'}
+    assert {'recorder', 'controller', 'simulator'} <= set(cars['separate']['processes'])
+    # the controller's parameter services answered in the composed process too (served by a
+    # thread of that process there, by a process of their own in the separate run)
+    live = {m: {k: {n: v for n, v in p.items() if n != 'parameter_services'}
+                for k, p in c['live_parameters'].items()} for m, c in cars.items()}
+    assert live['composed'] == live['separate'] and set(live['composed']) == {'start', 'end'}
+    assert cars['composed']['live_parameters']['end']['active_profile'] == 'binomial'
+    mc, ms = _metrics(comp), _metrics(sep)
+    assert mc['step_motor_binomial']['joint1']['max_deviation'] > 1e-6
+    assert mc == ms                                         # identical, not just close
+    # the bags hold the same loop messages, byte for byte, complete from the first stamp
+    bc = _messages(str(comp / 'step_motor_binomial'))
+    bs = _messages(str(sep / 'step_motor_binomial'))
+    for topic in LOOP:
+        assert len(bc[topic]) == 2 * 500 + 1, topic
+        assert bc[topic] == bs[topic], topic
 
 
 @pytest.mark.slow
