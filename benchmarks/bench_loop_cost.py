@@ -7,7 +7,11 @@ Measured in one run, side by side, on this machine, each in lockstep at ``--rate
    ``--pinger``: publish a JointState, wait for the answer, publish the next) against
    ``command_echo`` (a bare subscriber that answers every state with one JointState);
 2. ``sim_node`` + ``controller_node``;
-3. ``sim_node`` + ``controller_node`` + ``recorder_node`` (all topics).
+3. ``sim_node`` + ``controller_node`` + ``recorder_node`` (all topics);
+
+2 and 3 once more as one process (``ros2 run dob_tools compose``: the same node classes, one
+EventsExecutor, the recorder on an executor thread of its own), and two recorded runs side by
+side in each mode (unless ``--no-pair``): a table of separate vs composed.
 
 For each: the real-time factor (simulated steps per wall second over the window, from the
 simulator's ``~/status``), and the CPU per cycle of every process from its own CPU time
@@ -33,10 +37,10 @@ Every process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and this run's R
 """
 
 import argparse
-import os
 import collections
-import subprocess
+import os
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -126,19 +130,37 @@ def pinger(rate, seconds):
 
 # ---- one configuration -----------------------------------------------------------------------
 class Run:
-    """Processes of one configuration, started in this run's fresh domain."""
+    """Processes of one configuration, started in this run's fresh domain.
 
-    def __init__(self, label, rate, record):
+    ``composed``: the same nodes in one process (``compose``: one EventsExecutor for the
+    simulator and the controller, the recorder on its own executor thread), else a process each.
+    """
+
+    def __init__(self, label, rate, record, composed=False):
         self.label = label
         self.rate = rate
         self.procs = {}
         self.bag_dir = None
-        next_domain()
+        self.domain = next_domain()
         exe = installed_executable
 
         def start(name, argv):
             self.procs[name] = NodeProcess(argv, f'loopcost-{name}')
 
+        if composed:
+            argv = [exe('dob_tools', 'compose')]
+            if record:
+                self.bag_dir = tempfile.mkdtemp(prefix='dob-loopcost-bag-')
+                argv += ['dob_tools.recorder_node:RecorderNode', '--ros-args', '-p',
+                         f'output:={os.path.join(self.bag_dir, "bag")}', '--']
+            argv += ['dob_controller.controller_node:ControllerNode', '--ros-args',
+                     '--params-file', PARAMS, '-p', f'rate_hz:={rate}',
+                     '-p', 'parameter_services:=thread',
+                     '--', 'flexible_arm_sim.sim_node:SimNode', '--ros-args',
+                     '-p', 'timing_mode:=lockstep', '-p', f'rate_hz:={rate}',
+                     '-p', 'lockstep_timeout:=5.0']
+            start('composed', argv)
+            return
         if record:
             self.bag_dir = tempfile.mkdtemp(prefix='dob-loopcost-bag-')
             start('recorder', [exe('dob_tools', 'recorder_node'), '--ros-args', '-p',
@@ -150,17 +172,18 @@ class Run:
                       'timing_mode:=lockstep', '-p', f'rate_hz:={rate}',
                       '-p', 'lockstep_timeout:=5.0'])
 
-    def measure(self, seconds, profile_dir=None):
+    def measure(self, seconds, profile_dir=None, barrier=None):
         """Return (rtf, {process: cpu ms per cycle}) over a window of ``seconds``.
 
         With ``profile_dir``, every process is sampled by py-spy over the window into
-        ``<profile_dir>/<process>.txt`` (collapsed stacks).
+        ``<profile_dir>/<process>.txt`` (collapsed stacks). With ``barrier`` (runs side by
+        side, each measured by a thread), the window starts when every loop runs.
         """
         import rclpy
         from dob_msgs.msg import SimulatorStatus
         from rclpy.executors import SingleThreadedExecutor
         ctx = rclpy.context.Context()
-        rclpy.init(context=ctx, domain_id=domain_id())
+        rclpy.init(context=ctx, domain_id=self.domain)
         node = rclpy.create_node('bench_loop_cost', context=ctx)
         status = []
         node.create_subscription(SimulatorStatus, '/flexible_arm_sim/status', status.append, 10)
@@ -177,6 +200,8 @@ class Run:
         if not ok:
             raise RuntimeError(f'{self.label}: the loop did not start; logs: ' + ', '.join(
                 p.log_path for p in self.procs.values()))
+        if barrier is not None:
+            barrier.wait()
         n0 = len(status)
         spin_until(lambda: len(status) > n0, 5.0)
         s0, w0 = status[-1].steps, time.monotonic()
@@ -208,11 +233,39 @@ class Run:
 
     def close(self):
         """Stop every process by PID (SIGINT first) and remove the bag."""
-        for name in ('sim', 'controller', 'recorder'):
+        for name in ('sim', 'controller', 'recorder', 'composed'):
             if name in self.procs:
                 self.procs[name].close()
         if self.bag_dir:
             shutil.rmtree(self.bag_dir, ignore_errors=True)
+
+
+def side_by_side(label, rate, seconds, composed, n=2):
+    """Return [(rtf, cpu)] of ``n`` recorded runs side by side, each in its own domain."""
+    import threading
+    runs = [Run(f'{label} #{i + 1}', rate, True, composed=composed) for i in range(n)]
+    barrier = threading.Barrier(n)
+    out = [None] * n
+
+    def one(i):
+        try:
+            out[i] = runs[i].measure(seconds, barrier=barrier)
+        except Exception as err:  # noqa: B902 - reported below with the run's label
+            barrier.abort()
+            out[i] = err
+    try:
+        threads = [threading.Thread(target=one, args=(i,)) for i in range(n)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        for run in runs:
+            run.close()
+    for res in out:
+        if isinstance(res, Exception):
+            raise res
+    return out
 
 
 def floor_run(rate, seconds):
@@ -332,6 +385,8 @@ def main():
     ap.add_argument('--seconds', type=float, default=15.0, help='measurement window [s]')
     ap.add_argument('--rate', type=float, default=1000.0, help='[Hz]')
     ap.add_argument('--no-profile', action='store_true', help='skip the py-spy breakdown')
+    ap.add_argument('--no-pair', action='store_true',
+                    help='skip the two recorded runs side by side (each mode)')
     ap.add_argument('--no-latency', action='store_true',
                     help='skip the real-time state-to-command latency runs')
     ap.add_argument('--latency-only', action='store_true',
@@ -352,16 +407,25 @@ def main():
     rows.append(('raw ping-pong (pinger + command_echo)', rtf_f, cpu_f))
     print(f'  floor: RTF {rtf_f:.2f}, round trip {rt_ms:.3f} ms', flush=True)
     results = {}
-    for label, record in (('sim + controller', False),
-                          ('sim + controller + recorder (all topics)', True)):
-        run = Run(label, args.rate, record)
-        try:
-            rtf, cpu = run.measure(args.seconds)
-        finally:
-            run.close()
-        results[record] = (rtf, cpu)
-        rows.append((label, rtf, cpu))
-        print(f'  {label}: RTF {rtf:.2f}', flush=True)
+    for composed in (False, True):
+        mode = 'composed' if composed else 'separate'
+        for label, record in (('sim + controller', False),
+                              ('sim + controller + recorder (all topics)', True)):
+            run = Run(label, args.rate, record, composed=composed)
+            try:
+                rtf, cpu = run.measure(args.seconds)
+            finally:
+                run.close()
+            results[record, composed] = [(rtf, cpu)]
+            if not composed:
+                rows.append((label, rtf, cpu))
+            print(f'  {mode}, {label}: RTF {rtf:.2f}, {sum(cpu.values()):.3f} ms CPU per '
+                  'cycle', flush=True)
+        if not args.no_pair:
+            label = 'two recorded runs side by side'
+            results['pair', composed] = side_by_side(label, args.rate, args.seconds, composed)
+            print(f'  {mode}, {label}: RTF ' + ', '.join(
+                f'{r:.2f}' for r, _ in results['pair', composed]), flush=True)
 
     print()
     print('| run | real-time factor | CPU per cycle: sim | controller | recorder | total |')
@@ -374,6 +438,23 @@ def main():
                      f'{cpu["recorder"]:.2f} ms' if 'recorder' in cpu else '-')
         print(f'| {label} | {rtf:.2f}x | ' + ' | '.join(cells) +
               f' | {sum(cpu.values()):.2f} ms |')
+
+    print()
+    print('separate processes vs one composed process (``compose``), the same nodes; CPU per '
+          'cycle: all processes of a run together')
+    print('| configuration | separate: RTF | separate: CPU per cycle | composed: RTF | '
+          'composed: CPU per cycle |')
+    print('|---|---|---|---|---|')
+    configs = [('sim + controller', False), ('sim + controller + recorder (all topics)', True)]
+    if not args.no_pair:
+        configs.append(('two recorded runs side by side (each)', 'pair'))
+    for label, key in configs:
+        cells = []
+        for composed in (False, True):
+            got = results[key, composed]
+            cells.append(' / '.join(f'{r:.2f}x' for r, _ in got))
+            cells.append(' / '.join(f'{sum(c.values()):.3f} ms' for _, c in got))
+        print(f'| {label} | ' + ' | '.join(cells) + ' |')
 
     if not args.no_profile:
         prof_dir = tempfile.mkdtemp(prefix='dob-loopcost-prof-')
@@ -409,10 +490,12 @@ def main():
     if not args.no_latency:
         latency_table(args)
 
-    rtf_rec, cpu_rec = results[True]
+    rtf_rec, cpu_rec = results[True, False][0]
+    rtf_comp, cpu_comp = results[True, True][0]
     print()
     print(f'loop cost: total {sum(cpu_rec.values()):.2f} ms/cycle, RTF {rtf_rec:.2f} '
-          f'(recorded), floor {rt_ms:.3f} ms/cycle (RTF {rtf_f:.2f})')
+          f'(recorded), floor {rt_ms:.3f} ms/cycle (RTF {rtf_f:.2f}); composed recorded: '
+          f'{sum(cpu_comp.values()):.3f} ms/cycle, RTF {rtf_comp:.2f}')
 
 
 if __name__ == '__main__':
