@@ -184,7 +184,7 @@ class Run:
         from rclpy.executors import SingleThreadedExecutor
         ctx = rclpy.context.Context()
         rclpy.init(context=ctx, domain_id=self.domain)
-        node = rclpy.create_node('bench_loop_cost', context=ctx)
+        node = rclpy.create_node(f'bench_loop_cost_{self.domain}', context=ctx)
         status = []
         node.create_subscription(SimulatorStatus, '/flexible_arm_sim/status', status.append, 10)
         ex = SingleThreadedExecutor(context=ctx)

@@ -32,6 +32,15 @@ def parse_compose_args(argv):
     ValueError
         One line: no node, an empty node between two ``--``, a malformed target, or
         arguments of a node that do not start with ``--ros-args``.
+
+    Examples
+    --------
+    >>> parse_compose_args(['a.b:C', '--ros-args', '-p', 'x:=1', '--', 'd.e:F'])
+    [('a.b:C', ['--ros-args', '-p', 'x:=1']), ('d.e:F', [])]
+    >>> parse_compose_args(['a.b:C', '-p', 'x:=1'])
+    Traceback (most recent call last):
+    ...
+    ValueError: a.b:C: '-p': the arguments of a node start with --ros-args
     """
     nodes, current = [], []
     for token in list(argv) + ['--']:
