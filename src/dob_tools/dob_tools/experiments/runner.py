@@ -90,6 +90,9 @@ def _executable(package, name):
     return path
 
 
+PR_SET_PDEATHSIG = 1      # <linux/prctl.h>
+
+
 def _ends_with_parent():
     """Return a ``preexec_fn``: the child gets SIGTERM when this process dies, even by SIGKILL.
 
@@ -106,9 +109,6 @@ def _ends_with_parent():
         if os.getppid() != parent:
             os._exit(1)
     return preexec
-
-
-PR_SET_PDEATHSIG = 1
 
 
 class _Proc:
@@ -672,7 +672,9 @@ class _Scheduler:
             note = f' (first stamps late: {car.get("loop_start", {}).get("late")})'
         print(f'   [{done}/{len(self.runs)}] {run["name"]}: '
               f'{status if status == "ok" else "FAILED: " + str(car.get("reason"))} '
-              f'({wall:.0f} s wall){note}', flush=True)
+              f'({wall:.0f} s wall, {car.get("composition", "?")}'
+              + (f', start-up {car["startup_s"]:.1f} s' if car.get('startup_s') else '')
+              + f'){note}', flush=True)
         return {'name': run['name'], 'status': status, 'reason': car.get('reason'),
                 'domain': domain, 'wall_s': wall, 'sidecar': car_path}
 
