@@ -12,7 +12,7 @@ group, and are signalled by PID:
 - ``set_profile`` (a command, not a node) ends at once with 128 + the signal number.
 
 The nodes are the simulator, the controller and the recorder (all run by
-``dob_common.spinning.run_node``).
+``dob_common.spinning.run_node``), and the three in one process (``compose``).
 
 Only a signal sent before the interpreter can run any Python code (the first ~30 ms) cannot be
 honoured; the early moments therefore wait, besides the time after spawn, until the process has
@@ -36,12 +36,20 @@ CONTROLLER_PARAMS = os.path.join(WORKSPACE, 'src', 'dob_controller', 'config', '
 DEADLINE = 10.0          # generous bound on the exit after the signal [s] (target: 2 s)
 
 
-NODES = ['sim_node', 'controller_node', 'recorder_node']
+NODES = ['sim_node', 'controller_node', 'recorder_node', 'compose']
 MARKERS = {'sim_node': 'simulation of', 'controller_node': 'dob_controller',
-           'recorder_node': 'recording to'}
+           'recorder_node': 'recording to', 'compose': 'simulation of'}
 
 
 def _argv(node):
+    if node == 'compose':               # the three in one process (the simulator built last)
+        bag = os.path.join(tempfile.mkdtemp(prefix='dob_signals_'), 'bag')
+        return [installed_executable('dob_tools', 'compose'),
+                'dob_tools.recorder_node:RecorderNode', '--ros-args', '-p', f'output:={bag}',
+                '--', 'dob_controller.controller_node:ControllerNode', '--ros-args',
+                '--params-file', CONTROLLER_PARAMS, '-p', 'parameter_services:=thread',
+                '--', 'flexible_arm_sim.sim_node:SimNode', '--ros-args',
+                '-p', 'timing_mode:=lockstep']
     if node == 'sim_node':
         return [installed_executable('flexible_arm_sim', 'sim_node'), '--ros-args',
                 '-p', 'timing_mode:=lockstep']

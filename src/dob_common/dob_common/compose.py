@@ -167,6 +167,9 @@ def run_nodes(argv, period=0.25):
             _spin_shared(shared, built, failed, period)
     except Interrupted:
         pass
+    except Exception:
+        if not _interrupted_start():
+            raise           # a real error (the nodes built so far are finished first)
     finally:
         _STATE['spinning'] = True       # from here on a signal only sets the flag
         halt.set()

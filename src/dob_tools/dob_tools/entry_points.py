@@ -23,8 +23,7 @@ def compose(argv=None):
     # one BLAS thread before numpy is imported (as controller_node): small matrices, and idle
     # OpenBLAS workers spin
     os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
-    from dob_common.compose import run_nodes        # imports nothing slow
-    return run_nodes(sys.argv[1:] if argv is None else argv)
+    return run_entry('dob_common.compose:run_nodes', sys.argv[1:] if argv is None else argv)
 
 
 def recorder_node(args=None):
