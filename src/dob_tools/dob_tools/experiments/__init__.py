@@ -5,5 +5,6 @@
 ``dob_experiments/1``, e.g. ``config/experiments/paper.yaml``);
 :mod:`dob_tools.experiments.plan` turns one run into the command lines of its processes;
 :mod:`dob_tools.experiments.runner` (console script ``run_experiments``) executes the runs,
-side by side with ``--jobs N``, each in its own ROS domain.
+side by side with ``--jobs N``, each in its own ROS domain; a lockstep run's nodes in one
+process (``compose``, :mod:`dob_common.compose`) unless ``composition: separate``.
 """
