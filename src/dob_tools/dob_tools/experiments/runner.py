@@ -361,9 +361,10 @@ ATTEMPTS = 3
 def run_one(run, out_dir, domain, attempts=ATTEMPTS):
     """Execute one run in this process's ROS domain; write its sidecar; return it.
 
-    A run whose bag lacks the loop's first stamp or some controller states (a recorder that
-    matched late or fell behind) is run again, up to ``attempts`` times in all, and fails if it
-    never records completely; the sidecar lists every attempt and why it was repeated.
+    A run whose bag lacks the loop's first stamp or some messages of a loop topic (a recorder
+    that matched late, fell behind or lost a tail) is run again, up to ``attempts`` times in
+    all, and fails if it never records completely; the sidecar lists every attempt and why it
+    was repeated.
 
     Parameters
     ----------
@@ -419,9 +420,12 @@ def _incomplete(run, car):
     if not car['loop_start']['complete']:
         why.append(f'first recorded stamps {car["loop_start"]["late"]} s instead of 0')
     expected = int(round(float(run['duration']) * float(run['rate_hz']))) + 1
-    got = car['topics'].get(CONTROLLER + '/controller_state', {}).get('count', 0)
-    if got < expected:
-        why.append(f'{got} of {expected} controller states recorded')
+    # every loop topic, not only the controller's: a simulator process that ends at once after
+    # its last state can take the tail of its topics with it before the recorder has it (seen:
+    # 985 of 1001 states recorded, nothing counted lost - a missing tail has no gap)
+    for topic, entry in sorted(car['topics'].items()):
+        if entry['type'] in LOOP_TYPES and entry['count'] < expected:
+            why.append(f'{entry["count"]} of {expected} {topic} messages recorded')
     return '; '.join(why) or None
 
 
