@@ -23,6 +23,7 @@ import json
 import os
 import sys
 
+from dob_controller import paper
 import numpy as np
 
 from dob_tools.design._lti import freqresp
@@ -32,17 +33,14 @@ from dob_tools.identify.frf import FRF
 
 __all__ = ['main', 'load_identification', 'PAPER_WU']
 
-#: The paper's uncertainty weights, eqs. (21)/(22) (config/design/paper_design.yaml).
-PAPER_WU = [([3.5, 175.0, 2100.0, 0.0], [1.0, 50.4, 6020.0, 2400.0]),
-            ([2.0, 120.0, 1200.0, 0.0], [1.0, 30.4, 6012.0, 2400.0])]
-#: The paper's filters: profiles optimal ((25)/(26)) and binomial of paper_dob.yaml.
+#: The paper's uncertainty weights, eqs. (21)/(22), per joint (dob_controller.paper.W_U).
+PAPER_WU = [paper.W_U[j] for j in paper.JOINTS]
+#: The paper's filters per joint: optimal ((25)/(26)) and binomial (dob_controller.paper).
 PAPER_FILTERS = {
-    'optimal': [([8.2, 28.8476, 48.2734], [1.0, 8.2, 28.8476, 48.2734]),
-                ([6.2, 16.6408, 21.2412], [1.0, 6.2, 16.6408, 21.2412])],
-    'binomial': [([8.2, 22.413333333333334, 20.421037037037038],
-                  [1.0, 8.2, 22.413333333333334, 20.421037037037038]),
-                 ([6.2, 12.813333333333333, 8.826962962962963],
-                  [1.0, 6.2, 12.813333333333333, 8.826962962962963])]}
+    'optimal': [paper.Q_OPT[j] for j in paper.JOINTS],
+    'binomial': [paper.binomial_filter(paper.STRUCTURE['n'], paper.STRUCTURE['k'],
+                                       paper.STRUCTURE['q'], paper.BINOMIAL_CUTOFF[j])
+                 for j in paper.JOINTS]}
 
 
 def load_identification(folder):
