@@ -78,9 +78,9 @@ def params_yaml(joints, profiles, active='optimal', node=DEFAULT_NODE):
     The order is chosen for ``ros2 param load``, which sets the parameters one by one in file
     order: the structure (``joints``, ``profiles``, fixed after start-up: a running node
     accepts them unchanged), then every profile's filters (staged by the controller while a
-    pair is half set), the gains and live filters, and ``active_profile`` **last**, so that the designed
-    profile is (re)activated with all its filters in place. As ``--params-file`` the order
-    does not matter.
+    pair is half set), the gains and live filters, and ``active_profile`` **last**, so that
+    the designed profile is (re)activated with all its filters in place. As ``--params-file``
+    the order does not matter.
     """
     if active not in profiles:
         raise ValueError(f'active profile {active!r} not among {list(profiles)}')

@@ -348,11 +348,11 @@ def write_report(identified, out, design_dir=None, analysis=None, scaled_design_
           ':mod:`dob_tools.identify.study`. < 1: certified on the data.', '',
           '| joint | filter | kp / kd | paper loop max abs(Delta T) | deployed loop max abs(M) |',
           '|---|---|---|---|---|']
-    for name, label, kp, kd, paper, dep in rows:
+    for name, label, kp, kd, literal, dep in rows:
         if 'scaled' in label:
             continue
-        L.append(f'| {name} | {label} | {kp:g} / {kd:g} | {paper[0]:.3f} '
-                 f"({'holds' if paper[0] < 1 else 'fails'}) | {dep['peak']:.3f} at "
+        L.append(f'| {name} | {label} | {kp:g} / {kd:g} | {literal[0]:.3f} '
+                 f"({'holds' if literal[0] < 1 else 'fails'}) | {dep['peak']:.3f} at "
                  f"{dep['w']:.4g} rad/s ({'holds' if dep['holds'] else 'fails'}) |")
     L += ['', f"![filters]({os.path.basename(figs['filters'])})", '']
     if analysis and os.path.isfile(analysis):
