@@ -1,24 +1,27 @@
 #!/usr/bin/env bash
 # The data-driven design loop as one command: identification runs (recorded as MCAP
 # bags through the experiment runner: src/dob_tools/config/experiments/identification.yaml)
-# -> FRFs -> design spec (identify_joints) -> design_qfilter -> certificates (on the fitted
-# weights and on the measured data) -> deploy the data-driven profile (the designer's
-# dob_params.yaml) -> Figs. 10/11 with it beside the paper's filters
+# -> FRFs -> design spec (identify_joints) -> design_qfilter --certify -> the certificate of
+# each designed profile (`certify --model` on the model workspace decides; the lines-only
+# `certify --data` verdict on the measured matrices is reported beside it) -> when no designed
+# profile is certified, the certified binomial search (python -m dob_tools.certify.search:
+# cutoff x factor, J_n x scale, from the designed binomial profile) -> deploy only the
+# certified profile(s) -> Figs. 10/11 with them beside the paper's filters
 # (config/experiments/data_driven.yaml) -> report (Markdown + PNG).
 #
 # Usage: scripts/run_data_driven_design.sh [OUT_DIR]          (default results_data_driven/)
 # Environment: QUICK=1 (2 conditions - 0 kg q2 = pi and 20 kg q2 = pi/2 - instead of 9, and the
 #              Fig. 10/11 runs at the motor side only), JOBS (runs side by side, default 1),
 #              ATTEMPTS (of a run whose bag misses samples, default 3),
-#              SCALES (PD gain scales tried when no filter certifies at the gains of the runs,
-#              comma separated; default 0.5,...,0.025; empty: no search),
+#              SCALES (PD gain scales of identify_joints' study of the paper's conditions,
+#              comma separated; default 0.5,...,0.025; empty: no study),
 #              DOB_DOMAIN_BASE (ROS domain of the first run, default $ROS_DOMAIN_ID, else 100),
 #              REUSE_BAGS=1 (keep the identification bags of an earlier call in OUT_DIR and
 #              start from step 3).
-# Exit status: 0 when a certified data-driven filter was designed, deployed and run; 1 when a
-# step failed (its reason is printed); 3 when the loop ran through but no filter certifies for
-# the measured family (the report says why, with the numbers) - the runs labelled "data" then
-# use the identified nominal model with the paper's filters (not certified).
+# Exit status: 0 when a data-driven filter that certify passes on the model was designed (or
+# found by the search), deployed and run; 1 when a step failed (its reason is printed); 3 when
+# the loop ran through but no filter is certified (only the paper's filters ran; the
+# certificate tables say why).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/.." && pwd)"
@@ -45,12 +48,11 @@ id_file="$share/config/experiments/identification.yaml"
 runs_file="$share/config/experiments/data_driven.yaml"
 params="$ctrl_share/config/paper_dob.yaml"
 id_bags="$out/identification_bags"; identified="$out/identified"; design="$out/design"
-scaled="$out/design_scaled"; fig_bags="$out/bags"; report="$out/report"
-nominal="$out/nominal_only"
+fig_bags="$out/bags"; report="$out/report"
 if [ "${REUSE_BAGS:-0}" = 1 ]; then
-  rm -rf "$identified" "$design" "$scaled" "$nominal" "$fig_bags" "$report"
+  rm -rf "$identified" "$design" "$fig_bags" "$report"
 else
-  rm -rf "$id_bags" "$identified" "$design" "$scaled" "$nominal" "$fig_bags" "$report"
+  rm -rf "$id_bags" "$identified" "$design" "$fig_bags" "$report"
 fi
 mkdir -p "$id_bags" "$identified" "$report"
 
@@ -80,72 +82,90 @@ echo "== 3/7 identification: FRFs, fits, W_U, E, W_Q -> design spec"
   || fail "identify_joints failed (see $out/identify.log):" "$out/identify.log"
 sed -e 's/^/   /' "$out/identify.log"
 
-# design_strict SPEC DIR LOG NAME WHERE: design_qfilter --strict on SPEC into DIR (output in
-# LOG). Status 0: certified; 2: the designer refused (DIR removed, "refused WHERE: <its last
-# line>" printed); any other status of the designer ends the script with its log (fail).
-design_strict() {
-  local rc=0
-  "$here/ros_run.sh" dob_tools design_qfilter "$1" --out-dir "$2" --strict --quiet \
-    > "$3" 2>&1 || rc=$?
-  [ "$rc" = 0 ] && return 0
-  [ "$rc" = 2 ] || fail "design_qfilter failed on the $4 spec (see $3):" "$3"
-  rm -rf "$2" || fail "cannot remove $2"
-  echo "   refused $5: $(tail -n 1 "$3" | cut -c1-240)"
-  return 2
+# certify_profile FILE PROFILE NAME: the model certificate (certify --model, the default
+# workspace) of one profile into $certs/NAME.{json,txt}, and its lines-only data verdict
+# (certify --data $identified) into $certs/NAME_data.{json,txt}. Status 0: certified on the
+# model; 1: not; any other status of certify ends the script (fail).
+certify_profile() {
+  local rc=0 rd=0
+  "$here/ros_run.sh" dob_tools certify "$1" --profile "$2" --model --json "$certs/$3.json" \
+    > "$certs/$3.txt" 2>&1 || rc=$?
+  [ "$rc" = 0 ] || [ "$rc" = 1 ] || fail "certify failed on $1 profile $2 (see $certs/$3.txt):" \
+    "$certs/$3.txt"
+  "$here/ros_run.sh" dob_tools certify "$1" --profile "$2" --data "$identified" \
+    --json "$certs/$3_data.json" > "$certs/$3_data.txt" 2>&1 || rd=$?
+  [ "$rd" = 0 ] || [ "$rd" = 1 ] || fail "certify --data failed on $1 profile $2 (see" \
+    "$certs/$3_data.txt):" "$certs/$3_data.txt"
+  echo "   $3 on the model: $(tail -n 1 "$certs/$3.txt" | cut -c1-150)"
+  echo "   $3 on the data:  $(tail -n 1 "$certs/$3_data.txt" | cut -c1-150)"
+  return "$rc"
 }
 
-echo "== 4/7 Q-filter design on the identified spec (certificate on the fitted weights)"
-deployed=""
-if design_strict "$identified/identified_design.yaml" "$design" "$out/design.log" \
-    identified "at the gains of the runs"; then
-  deployed="$design"
-  echo "   certified at the gains of the runs: $design/certificate.txt"
-elif [ -f "$identified/identified_design_scaled.yaml" ]; then
-  if design_strict "$identified/identified_design_scaled.yaml" "$scaled" \
-      "$out/design_scaled.log" scaled "at the scaled gains too"; then
-    deployed="$scaled"
-    echo "   certified at scaled PD gains (labelled 'scaled gains'): $scaled/certificate.txt"
+echo "== 4/7 Q-filter design on the identified spec, each profile certified on the model"
+certs="$out/certificates"; searched="$out/design_searched"
+rm -rf "$certs" "$searched"; mkdir -p "$certs"
+deployed=""; dd_profiles=(); cert_args=()
+"$here/ros_run.sh" dob_tools design_qfilter "$identified/identified_design.yaml" \
+  --out-dir "$design" --certify --quiet > "$out/design.log" 2>&1 \
+  || fail "design_qfilter failed on the identified spec (see $out/design.log):" "$out/design.log"
+for profile in binomial optimal; do
+  if certify_profile "$design/dob_params.yaml" "$profile" "designed_$profile"; then
+    dd_profiles+=("$profile"); cert_args+=(--certificate "$certs/designed_$profile.json")
   fi
+done
+if [ "${#dd_profiles[@]}" -gt 0 ]; then
+  deployed="$design"
 else
-  echo "   no PD gain scale of [$scales] certifies (identification.json: study.certify_search)"
+  echo "   no designed profile is certified: search the binomial family (cutoff x factor,"
+  echo "   J_n x scale) from the designed binomial profile (python -m dob_tools.certify.search)"
+  mkdir -p "$searched"
+  rc=0
+  python -m dob_tools.certify.search "$design/dob_params.yaml" --profile binomial \
+    --out "$searched/dob_params.yaml" --json "$searched/search.json" \
+    > "$searched/search.log" 2>&1 || rc=$?
+  [ "$rc" = 0 ] || [ "$rc" = 1 ] || fail "the certified search failed (see" \
+    "$searched/search.log):" "$searched/search.log"
+  echo "   $(tail -n 1 "$searched/search.log" | cut -c1-200)"
+  if [ "$rc" = 0 ] && certify_profile "$searched/dob_params.yaml" binomial searched_binomial; then
+    deployed="$searched"; dd_profiles=(binomial)
+    cert_args+=(--certificate "$certs/searched_binomial.json")
+  fi
 fi
 
-echo "== 5/7 deploy the data-driven profile"
+echo "== 5/7 deploy the data-driven profile (only what certify passes on the model)"
 only=()
 if [ "${QUICK:-0}" = 1 ]; then sides=(motor); else sides=(motor link); fi
 for side in "${sides[@]}"; do
   for f in binomial optimal; do
     for fig in fig10 fig11; do
-      only+=(--only "${fig}_${side}_paper_$f" --only "${fig}_${side}_data_$f")
+      only+=(--only "${fig}_${side}_paper_$f")
+      for g in "${dd_profiles[@]}"; do
+        [ "$g" = "$f" ] && only+=(--only "${fig}_${side}_data_$f")
+      done
     done
   done
 done
 if [ -n "$deployed" ]; then
-  echo "   $deployed/dob_params.yaml (profiles binomial, optimal; gains and nominal model of the spec)"
+  echo "   $deployed/dob_params.yaml, certified profiles: ${dd_profiles[*]}"
 else
-  mkdir -p "$nominal"
-  python -m dob_tools.identify.deploy "$identified/identified_design.yaml" \
-    "$nominal/dob_params.yaml" || fail "could not write the identified nominal model"
-  echo "   no certified data-driven filter: the 'data' runs use the identified nominal model"
-  echo "   with the paper's filters, NOT certified: $nominal/dob_params.yaml"
+  echo "   no certified data-driven filter: only the paper's filters run (no 'data' runs)"
 fi
 
 echo "== 6/7 Figs. 10/11: $runs_file"
 runs_ok=1
 "$here/ros_run.sh" dob_tools run_experiments "$runs_file" "${only[@]}" --out "$fig_bags" --overwrite \
-  --set "dd_dir=${deployed:-$nominal}" "${opts[@]}" || runs_ok=0
+  --set "dd_dir=${deployed:-$design}" "${opts[@]}" || runs_ok=0
 analysis_ok=1
 "$here/ros_run.sh" dob_tools analyse_experiments "$fig_bags" --out "$report/analysis" \
-  > "$out/analysis.log" 2>&1 || analysis_ok=0
+  "${cert_args[@]}" > "$out/analysis.log" 2>&1 || analysis_ok=0
 
 echo "== 7/7 report"
 rep=(--identified "$identified" --out "$report" --analysis "$report/analysis/results.json")
-[ -z "$deployed" ] && rep+=(--nominal-only "$nominal/dob_params.yaml")
-[ "$deployed" = "$design" ] && [ -n "$deployed" ] && rep+=(--design "$design")
-[ "$deployed" = "$scaled" ] && [ -n "$deployed" ] && rep+=(--scaled-design "$scaled")
+rep+=(--design "$design")
 python -m dob_tools.identify.report "${rep[@]}" > "$out/report.log" 2>&1 \
   || fail "the report failed (see $out/report.log):" "$out/report.log"
-echo "report:   $report/data_driven_report.md (figures beside it; runs: $report/analysis/report.md)"
+echo "report:   $report/data_driven_report.md (figures beside it; runs and the model certificates"
+echo "          of the deployed profiles: $report/analysis/report.md; certify output: $certs)"
 echo "bags:     $id_bags (identification), $fig_bags (Figs. 10/11)"
 echo "done in $(( $(date +%s) - t_start )) s"
 if [ "$runs_ok" = 0 ] || [ "$analysis_ok" = 0 ]; then
@@ -153,7 +173,7 @@ if [ "$runs_ok" = 0 ] || [ "$analysis_ok" = 0 ]; then
   exit 1
 fi
 if [ -z "$deployed" ]; then
-  echo "no certified data-driven filter exists for the measured family at the tried gains;" \
-       "the 'data' runs used the identified nominal model, not certified (exit 3; why: the report)" >&2
+  echo "no certified data-driven filter: neither a designed profile nor the binomial search" \
+       "passes certify on the model (exit 3; the tables: $certs, $searched/search.log)" >&2
   exit 3
 fi

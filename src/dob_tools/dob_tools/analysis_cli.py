@@ -1,7 +1,10 @@
 # dob_tools/analysis_cli.py - console script `analyse_experiments` (ROS-free).
 """Analyse recorded DOB experiments and write the paper comparison report.
 
-Usage: ``analyse_experiments <bags_dir> [--out REPORT_DIR]``
+Usage: ``analyse_experiments <bags_dir> [--out REPORT_DIR] [--certificate CERT.json ...]``
+
+``--certificate``: a ``certify --json`` record of a deployed parameter file; the report gets a
+section with its verdict and per-condition table (it does not change the exit status).
 
 Exit status: 0 when every run was analysed; 1 when a run failed or its metrics were refused,
 or a comparison group was refused (two runs of one filter in it; the report is still written
@@ -15,6 +18,7 @@ import os
 import sys
 
 from dob_tools.analysis import analyse, AnalysisError, format_table, write_report
+from dob_tools.analysis.certificates import read_certificate
 
 __all__ = ['main']
 
@@ -45,7 +49,15 @@ def main(argv=None):
     parser.add_argument('bags_dir', help='directory of the sidecars <name>.json and bags <name>/')
     parser.add_argument('--out', default=None,
                         help='report directory (default: <bags_dir>/report)')
+    parser.add_argument('--certificate', action='append', default=[], metavar='CERT.json',
+                        help='certify --json record of a deployed parameter file: its verdict '
+                             'and table go into the report (repeatable)')
     args = parser.parse_args(argv)
+    try:
+        certificates = [read_certificate(p) for p in args.certificate]
+    except ValueError as exc:
+        print(f'analyse_experiments: error: --certificate {exc}', file=sys.stderr)
+        return 2
     out = args.out or f'{args.bags_dir.rstrip("/")}/report'
     if os.path.isdir(out) and (os.path.lexists(os.path.join(out, 'metadata.yaml'))
                                or glob.glob(os.path.join(out, '*.mcap'))):
@@ -57,6 +69,7 @@ def main(argv=None):
     except AnalysisError as exc:
         print(f'analyse_experiments: error: {exc}', file=sys.stderr)
         return 2
+    results['certificates'] = certificates
     print(format_table(results))
     errors = [e for e in results['experiments'].values() if 'error' in e]
     for name, b in results['linear_bound'].items():

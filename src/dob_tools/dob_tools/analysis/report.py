@@ -10,6 +10,7 @@ import os
 
 import numpy as np
 
+from dob_tools.analysis.certificates import certificates_markdown
 from dob_tools.analysis.compare import PAPER, PROFILES
 from dob_tools.analysis.figures import plot_grid, plot_swap
 
@@ -195,6 +196,8 @@ def _report_md(results, figures):
                 lines.append(f'| {name} | {e.get("side")} | {n} | {e.get("profile")} '
                              f'| {e["metric"]} | {_fmt(v["predicted"])} | {_fmt(sim)} '
                              f'| {_fmt(ratio, ".3f")} |')
+    if results.get('certificates'):
+        lines += [''] + certificates_markdown(results['certificates'])
     if figures:
         lines += ['', '## Figures', '']
         lines += [f'![{os.path.basename(p)}]({os.path.basename(p)})' for p in figures]

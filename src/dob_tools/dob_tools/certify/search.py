@@ -1,0 +1,210 @@
+# dob_tools/certify/search.py - the certified binomial filter that rejects a disturbance best
+r"""Design against the certificate: a grid search over the binomial family and ``J_n``.
+
+Starting from a candidate whose filters are binomial (``Q = 1 - s^n/(s + w_c)^n`` for the
+class ``(3, 1, 2)``, :func:`dob_controller.paper.binomial_filter`), each grid point scales
+every joint's cutoff by ``factor`` and its nominal inertia ``J_n`` by ``scale`` (gains and
+``B_n`` unchanged), and is certified on the model (:func:`.model_form.certify_model`: no
+unstable closed-loop pole and disk margin ``alpha >= min_alpha`` at every condition).
+
+Rejection is measured by the sensitivity of the observer loop, :math:`|1 - Q(j\omega_d)|`
+per joint at the disturbance frequency (default 0.5 rad/s, Fig. 10): the fraction of a
+disturbance the observer leaves. The ratio of a candidate is, per joint, the start's value
+over the candidate's; a candidate's score is its smallest joint ratio. The chosen one is the
+certified candidate with the best score (then the largest margin).
+
+Per ``scale`` the factors are tried in increasing order and the row stops at the first that
+fails (a wider filter was never certified where a narrower one failed on the paper's arm;
+the table says which points were not evaluated).
+
+Usage: ``python -m dob_tools.certify.search PARAMS [--profile binomial] [--model WS.yaml]
+[--factors 1,1.2,...] [--scales 1,1.5,...] [--out OUT.yaml] [--json OUT.json]``;
+exit 0 a certified candidate was found (and written), 1 none, 2 bad input.
+"""
+
+import argparse
+import dataclasses
+import json
+import sys
+
+from dob_controller.paper import binomial_cutoff, binomial_filter
+import numpy as np
+
+from dob_tools.certify.inputs import (CertifyInputError, default_workspace_path, load_candidate,
+                                      load_workspace)
+from dob_tools.certify.model_form import certify_model, DEFAULT_MIN_ALPHA
+
+__all__ = ['rejection', 'binomial_class', 'candidate', 'search', 'main']
+
+DEFAULT_FACTORS = (1.0, 1.2, 1.4, 1.6, 1.8, 2.0, 2.25, 2.5)
+DEFAULT_SCALES = (1.0, 1.5, 2.0, 3.0)
+DISTURBANCE_FREQUENCY = 0.5   # [rad/s], Fig. 10
+
+
+def rejection(num, den, w=DISTURBANCE_FREQUENCY):
+    """Return :math:`|1 - Q(j w)| = |den - num| / |den|` at ``j w`` (highest power first)."""
+    s = 1j * float(w)
+    n = np.asarray(num, dtype=float)
+    d = np.asarray(den, dtype=float)
+    diff = np.polysub(d, n)
+    return float(abs(np.polyval(diff, s)) / abs(np.polyval(d, s)))
+
+
+def binomial_class(num, den, rtol=1e-6):
+    """Return ``(n, k, q, wc)`` of a binomial filter, or ``None`` if it is not one."""
+    n, p = len(den) - 1, len(num) - 1
+    if n < 1 or not 0 <= p < n or not den[0]:
+        return None
+    wc = binomial_cutoff(den)
+    if not wc > 0.0:
+        return None
+    bn, bd = binomial_filter(n, n - p, p, wc)
+    scale = float(den[0])
+    if np.allclose(np.asarray(num) / scale, bn, rtol=rtol, atol=0.0) and np.allclose(
+            np.asarray(den) / scale, bd, rtol=rtol, atol=0.0):
+        return n, n - p, p, wc
+    return None
+
+
+def candidate(base, classes, factor, scale):
+    """Return ``base`` (a :class:`.loop.Controller`) with cutoffs x ``factor``, J_n x ``scale``."""
+    filters = tuple(tuple(binomial_filter(n, k, q, wc * factor)) for n, k, q, wc in classes)
+    return dataclasses.replace(base, filters=filters,
+                               j_n=tuple(j * scale for j in base.j_n))
+
+
+def _row(base, classes, factor, scale, result, w):
+    ctrl = candidate(base, classes, factor, scale)
+    rej = [rejection(*f, w) for f in ctrl.filters]
+    ref = [rejection(*f, w) for f in base.filters]
+    rows = result['conditions'] if result else []
+    return {'factor': factor, 'scale': scale, 'evaluated': result is not None,
+            'certified': bool(result and result['certified']),
+            'min_alpha': min(r['alpha'] for r in rows) if rows else None,
+            'unstable_conditions': sum(r['unstable_poles'] > 0 for r in rows),
+            'cutoffs': [wc * factor for *_, wc in classes], 'J_n': list(ctrl.j_n),
+            'rejection': rej, 'ratio': [a / b for a, b in zip(ref, rej)],
+            'score': min(a / b for a, b in zip(ref, rej)), '_ctrl': ctrl, '_result': result}
+
+
+def search(base, arm, conditions, factors=DEFAULT_FACTORS, scales=DEFAULT_SCALES,
+           min_alpha=DEFAULT_MIN_ALPHA, w=DISTURBANCE_FREQUENCY):
+    """Return ``(rows, best)``: every grid point (a dict) and the chosen one (or ``None``).
+
+    Raises
+    ------
+    CertifyInputError
+        A filter of ``base`` is not binomial.
+
+    """
+    classes = []
+    for joint, f in zip(base.joints, base.filters):
+        cls = None if f is None else binomial_class(*f)
+        if cls is None:
+            raise CertifyInputError(f'{joint}: the filter is not binomial (1 - s^n/(s + wc)^n '
+                                    'family); the search starts from a binomial profile')
+        classes.append(cls)
+    rows = []
+    for scale in scales:
+        failed = False
+        for factor in sorted(factors):
+            result = None if failed else certify_model(
+                candidate(base, classes, factor, scale), arm, conditions, min_alpha)
+            rows.append(_row(base, classes, factor, scale, result, w))
+            failed = failed or not rows[-1]['certified']
+    ok = [r for r in rows if r['certified']]
+    best = max(ok, key=lambda r: (r['score'], r['min_alpha'])) if ok else None
+    return rows, best
+
+
+def format_rows(rows, joints):
+    """Return the candidate table as text."""
+    head = (f"{'factor':>7}{'J_n scale':>10}{'min alpha':>10}{'unstable':>9}  "
+            + ''.join(f'{"1-Q " + j:>14}' for j in joints) + f"{'ratio':>8}  verdict")
+    out = [head, '-' * len(head)]
+    for r in rows:
+        alpha = f"{r['min_alpha']:>10.3f}" if r['evaluated'] else f"{'-':>10}"
+        unst = f"{r['unstable_conditions']:>9d}" if r['evaluated'] else f"{'-':>9}"
+        verdict = ('certified' if r['certified'] else 'fails' if r['evaluated']
+                   else 'not evaluated (a narrower filter failed)')
+        out.append(f"{r['factor']:>7.3g}{r['scale']:>10.3g}{alpha}{unst}  "
+                   + ''.join(f'{v:>14.4g}' for v in r['rejection'])
+                   + f"{r['score']:>8.3f}  {verdict}")
+    return '\n'.join(out)
+
+
+def _floats(text):
+    try:
+        vals = [float(v) for v in text.split(',') if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected comma-separated numbers, got {text!r}')
+    if not vals or not all(np.isfinite(v) and v > 0 for v in vals):
+        raise argparse.ArgumentTypeError(f'expected numbers > 0, got {text!r}')
+    return vals
+
+
+def write_candidate(path, row, description):
+    """Write the chosen candidate as a parameter file with the one profile ``binomial``."""
+    from dob_tools.design.param_yaml import write_params_yaml
+    ctrl = row['_ctrl']
+    joints = [{'name': j, 'kp': ctrl.kp[i], 'kd': ctrl.kd[i], 'J_n': ctrl.j_n[i],
+               'B_n': ctrl.b_n[i]} for i, j in enumerate(ctrl.joints)]
+    prof = {'description': description}
+    prof.update({j: {'num': list(ctrl.filters[i][0]), 'den': list(ctrl.filters[i][1])}
+                 for i, j in enumerate(ctrl.joints)})
+    write_params_yaml(path, joints, {'binomial': prof}, active='binomial')
+
+
+def main(argv=None):
+    """Entry point: search, print the table, write the chosen candidate; return the status."""
+    p = argparse.ArgumentParser(prog='certify_search', description=__doc__.splitlines()[0])
+    p.add_argument('params', help='controller parameter file with a binomial profile')
+    p.add_argument('--profile', default='binomial', help='start profile (default binomial)')
+    p.add_argument('--model', default='', metavar='WORKSPACE.yaml',
+                   help='workspace (default the paper arm workspace)')
+    p.add_argument('--arm', metavar='ARM.yaml', help='arm (default the paper arm)')
+    p.add_argument('--factors', type=_floats, default=list(DEFAULT_FACTORS))
+    p.add_argument('--scales', type=_floats, default=list(DEFAULT_SCALES))
+    p.add_argument('--min-alpha', type=float, default=DEFAULT_MIN_ALPHA)
+    p.add_argument('--frequency', type=float, default=DISTURBANCE_FREQUENCY,
+                   help='disturbance frequency of the rejection measure [rad/s]')
+    p.add_argument('--out', metavar='OUT.yaml', help='write the chosen candidate here')
+    p.add_argument('--json', metavar='OUT.json', help='write the table as JSON')
+    args = p.parse_args(argv)
+    try:
+        from flexible_arm_sim.params import load_arm_params
+        base, label = load_candidate(args.params, args.profile)
+        try:
+            arm = load_arm_params(args.arm)
+        except ValueError as err:
+            raise CertifyInputError(str(err)) from None
+        ws = args.model or str(default_workspace_path())
+        conditions, _ = load_workspace(ws, base.n_joints)
+        rows, best = search(base, arm, conditions, args.factors, args.scales, args.min_alpha,
+                            args.frequency)
+    except CertifyInputError as err:
+        print(f'certify_search: error: {err}', file=sys.stderr)
+        return 2
+    print(f'certify_search: {label} of {args.params}, workspace {ws}; rejection |1 - Q(j'
+          f'{args.frequency:g})| per joint, ratio = smallest joint ratio to the start')
+    print(format_rows(rows, base.joints))
+    if args.json:
+        with open(args.json, 'w', encoding='utf-8') as fh:
+            json.dump({'params': args.params, 'profile': args.profile, 'workspace': ws,
+                       'frequency': args.frequency, 'joints': list(base.joints),
+                       'rows': [{k: v for k, v in r.items() if not k.startswith('_')}
+                                for r in rows]}, fh, indent=1)
+    if best is None:
+        print('certify_search: no candidate of the grid is certified')
+        return 1
+    desc = (f"certified search: {label} cutoffs x {best['factor']:g}, J_n x {best['scale']:g}"
+            f" (min alpha {best['min_alpha']:.3f}, rejection at {args.frequency:g} rad/s "
+            f"{best['score']:.2f} x better)")
+    if args.out:
+        write_candidate(args.out, best, desc)
+    print(f'chosen: {desc}' + (f'; wrote {args.out}' if args.out else ''))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,85 @@
+"""The certified binomial search: the pair it finds passes ``certify``, its rejection is real.
+
+The rejection measure |1 - Q(j w)| is checked against the closed form of the binomial family
+and scipy's frequency response; the ratio it reports is checked against an independent
+evaluation: the linearised closed loop of the whole arm (the loop ``certify`` assembles),
+link-angle response to a motor-torque disturbance at 0.5 rad/s, start vs found pair.
+"""
+
+import json
+import os
+
+from dob_controller import paper
+import numpy as np
+import pytest
+from scipy import signal
+
+from dob_tools.certify import search as S
+from dob_tools.certify.cli import main as certify_main
+from dob_tools.certify.inputs import default_workspace_path, load_candidate, load_workspace
+from dob_tools.certify.loop import closed_loop, plant_jacobian
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+PARAMS = os.path.join(HERE, '..', '..', '..', 'dob_controller', 'config', 'paper_dob.yaml')
+
+
+def test_rejection_is_the_observer_sensitivity():
+    for wc in (0.7, 2.0 / 3.0 * 4.1, 5.0):
+        num, den = paper.binomial_filter(3, 1, 2, wc)
+        closed = (0.5 / np.hypot(0.5, wc)) ** 3          # |s^3 / (s + wc)^3| at j 0.5
+        _, h = signal.freqs(num, den, worN=[0.5])
+        assert S.rejection(num, den, 0.5) == pytest.approx(closed, rel=1e-12)
+        assert S.rejection(num, den, 0.5) == pytest.approx(abs(1.0 - h[0]), rel=1e-9)
+
+
+def test_binomial_class_recognises_the_family_only():
+    for j in paper.JOINTS:
+        wc = paper.BINOMIAL_CUTOFF[j]
+        n, k, q, got = S.binomial_class(*paper.binomial_filter(3, 1, 2, wc))
+        assert (n, k, q) == (3, 1, 2) and got == pytest.approx(wc)
+        assert S.binomial_class(*paper.Q_OPT[j]) is None
+
+
+def _link_response(ctrl, arm, payload, q, w=0.5):
+    """|q_i / d_i| at ``w`` of the closed loop, d a torque at the motor of joint i."""
+    A, B = plant_jacobian(arm, q, payload)
+    loop = closed_loop(ctrl, A, B)
+    z = np.exp(1j * w * ctrl.dt)
+    X = np.linalg.solve(z * np.eye(loop.A.shape[0]) - loop.A, loop.B)
+    n = ctrl.n_joints
+    return np.abs(np.diag(X[:n, :n]))
+
+
+def test_found_pair_passes_certify_and_rejects_better(tmp_path, capsys):
+    from flexible_arm_sim.params import load_arm_params
+    base, _ = load_candidate(PARAMS, 'binomial')
+    arm = load_arm_params(None)
+    conds, _ = load_workspace(str(default_workspace_path()), base.n_joints)
+    rows, best = S.search(base, arm, conds, factors=(1.4, 1.8), scales=(1.5,))
+    assert best is not None and best['certified']
+    assert best['score'] >= 2.5
+    # the pair as written passes the certify command line, every condition
+    out = tmp_path / 'found.yaml'
+    S.write_candidate(str(out), best, 'test')
+    js = tmp_path / 'found.json'
+    assert certify_main([str(out), '--model', '--json', str(js)]) == 0
+    capsys.readouterr()
+    rec = json.loads(js.read_text())
+    assert rec['certified'] and min(c['alpha'] for c in rec['conditions']) == pytest.approx(
+        best['min_alpha'], rel=1e-6)
+    # independent: the closed loop's link error to a 0.5 rad/s motor torque shrinks at least
+    # by the ratio the |1 - Q| measure claims (on this arm the loop gains somewhat more: the
+    # measure is the observer loop's sensitivity, the loop's nominal mismatch adds to it)
+    found, _ = load_candidate(str(out), 'binomial')
+    for c in conds[::4]:
+        ratio = _link_response(base, arm, c['payload'], c['q']) / _link_response(
+            found, arm, c['payload'], c['q'])
+        assert np.all(ratio >= 0.95 * np.asarray(best['ratio'])), (c, ratio)
+        assert np.all(ratio <= 1.5 * np.asarray(best['ratio'])), (c, ratio)
+        assert np.all(ratio >= 2.5), (c, ratio)
+
+
+def test_cli_refuses_a_non_binomial_start(tmp_path, capsys):
+    rc = S.main([PARAMS, '--profile', 'optimal', '--factors', '1', '--scales', '1'])
+    _, err = capsys.readouterr()
+    assert rc == 2 and err.count('\n') == 1 and 'not binomial' in err
