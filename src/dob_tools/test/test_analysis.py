@@ -296,6 +296,27 @@ def test_cli(bags, tmp_path, capsys):
     assert os.path.isfile(tmp_path / 'rep' / 'report.md')
 
 
+def test_cli_report_states_the_certificates(bags, tmp_path, capsys):
+    """--certificate: the certify --json record's verdict and rows go into report.md."""
+    from dob_tools.certify.cli import main as certify_main
+    params = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', '..',
+                          'dob_controller', 'config', 'paper_dob.yaml')
+    ws = tmp_path / 'ws.yaml'
+    ws.write_text('q1: [0.0]\nq2: [0.0, 1.5]\npayload: [20.0]\n', encoding='utf-8')
+    cert = tmp_path / 'cert.json'
+    assert certify_main([params, '--profile', 'optimal', '--model', str(ws), '--json',
+                         str(cert)]) == 1
+    assert main([bags, '--out', str(tmp_path / 'rep'), '--certificate', str(cert)]) == 0
+    capsys.readouterr()
+    text = (tmp_path / 'rep' / 'report.md').read_text()
+    assert '## Model certificate of the deployed filters' in text
+    assert "profile 'optimal': NOT CERTIFIED (1 of 2 conditions fail)" in text
+    rows = [li for li in text.splitlines() if li.startswith('| 20 | 0 |')]
+    assert [r.rstrip(' |').rsplit('| ', 1)[-1] for r in rows] == ['fail', 'pass']
+    js = json.loads((tmp_path / 'rep' / 'results.json').read_text())
+    assert js['certificates'][0]['certified'] is False
+
+
 def test_results_keyed_by_run_name_two_runs_one_label(tmp_path):
     """Two runs with the same figure, side and profile do not overwrite each other."""
     out = str(tmp_path)
