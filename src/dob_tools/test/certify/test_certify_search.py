@@ -79,6 +79,22 @@ def test_found_pair_passes_certify_and_rejects_better(tmp_path, capsys):
         assert np.all(ratio >= 2.5), (c, ratio)
 
 
+def test_found_pair_holds_raised_postures_the_binomial_pair_does_not(tmp_path, capsys):
+    """At 20 kg with link 1 raised, the binomial pair loses its margin, the found pair not."""
+    ws = tmp_path / 'raised.yaml'
+    ws.write_text('q1: [0.25, 1.0]\nq2: [0.0]\npayload: [20.0]\n', encoding='utf-8')
+    out = tmp_path / 'found.yaml'
+    assert S.main([PARAMS, '--factors', '2.5', '--scales', '3', '--out', str(out)]) == 0
+    js = {}
+    for name, argv in (('binomial', [PARAMS, '--profile', 'binomial']), ('found', [str(out)])):
+        js[name] = tmp_path / f'{name}.json'
+        certify_main(argv + ['--model', str(ws), '--json', str(js[name])])
+    capsys.readouterr()
+    b, f = (json.loads(js[k].read_text())['conditions'] for k in ('binomial', 'found'))
+    assert b[0]['alpha'] < 0.15 and b[1]['unstable_poles'] > 0
+    assert all(r['verdict'] == 'pass' for r in f)
+
+
 def test_cli_refuses_a_non_binomial_start(tmp_path, capsys):
     rc = S.main([PARAMS, '--profile', 'optimal', '--factors', '1', '--scales', '1'])
     _, err = capsys.readouterr()
