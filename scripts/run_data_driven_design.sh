@@ -4,8 +4,9 @@
 # -> FRFs -> design spec (identify_joints) -> design_qfilter --certify -> the certificate of
 # each designed profile (`certify --model` on the model workspace decides; the lines-only
 # `certify --data` verdict on the measured matrices is reported beside it) -> when no designed
-# profile is certified, the certified binomial search (python -m dob_tools.certify.search:
-# cutoff x factor, J_n x scale, from the designed binomial profile) -> deploy only the
+# profile is certified (or the designer refuses), the certified binomial search (python -m
+# dob_tools.certify.search: cutoff x factor, J_n x scale, from the designed binomial profile,
+# else from the paper's with the identified nominal model) -> deploy only the
 # certified profile(s) -> Figs. 10/11 with them beside the paper's filters
 # (config/experiments/data_driven.yaml) -> report (Markdown + PNG).
 #
@@ -48,11 +49,11 @@ id_file="$share/config/experiments/identification.yaml"
 runs_file="$share/config/experiments/data_driven.yaml"
 params="$ctrl_share/config/paper_dob.yaml"
 id_bags="$out/identification_bags"; identified="$out/identified"; design="$out/design"
-fig_bags="$out/bags"; report="$out/report"
+fig_bags="$out/bags"; report="$out/report"; nominal="$out/nominal_model"
 if [ "${REUSE_BAGS:-0}" = 1 ]; then
-  rm -rf "$identified" "$design" "$fig_bags" "$report"
+  rm -rf "$identified" "$design" "$nominal" "$fig_bags" "$report"
 else
-  rm -rf "$id_bags" "$identified" "$design" "$fig_bags" "$report"
+  rm -rf "$id_bags" "$identified" "$design" "$nominal" "$fig_bags" "$report"
 fi
 mkdir -p "$id_bags" "$identified" "$report"
 
@@ -94,8 +95,8 @@ certify_profile() {
     "$certs/$3.txt"
   "$here/ros_run.sh" dob_tools certify "$1" --profile "$2" --data "$identified" \
     --json "$certs/$3_data.json" > "$certs/$3_data.txt" 2>&1 || rd=$?
-  [ "$rd" = 0 ] || [ "$rd" = 1 ] || fail "certify --data failed on $1 profile $2 (see" \
-    "$certs/$3_data.txt):" "$certs/$3_data.txt"
+  [ "$rd" = 0 ] || [ "$rd" = 1 ] \
+    || fail "certify --data failed on $1 profile $2 (see $certs/$3_data.txt):" "$certs/$3_data.txt"
   echo "   $3 on the model: $(tail -n 1 "$certs/$3.txt" | cut -c1-150)"
   echo "   $3 on the data:  $(tail -n 1 "$certs/$3_data.txt" | cut -c1-150)"
   return "$rc"
@@ -105,26 +106,41 @@ echo "== 4/7 Q-filter design on the identified spec, each profile certified on t
 certs="$out/certificates"; searched="$out/design_searched"
 rm -rf "$certs" "$searched"; mkdir -p "$certs"
 deployed=""; dd_profiles=(); cert_args=()
+rc=0
 "$here/ros_run.sh" dob_tools design_qfilter "$identified/identified_design.yaml" \
-  --out-dir "$design" --certify --quiet > "$out/design.log" 2>&1 \
+  --out-dir "$design" --certify --quiet > "$out/design.log" 2>&1 || rc=$?
+# 2: the designer refused (no admissible filter for the identified weights): not an error here
+[ "$rc" = 0 ] || [ "$rc" = 2 ] \
   || fail "design_qfilter failed on the identified spec (see $out/design.log):" "$out/design.log"
-for profile in binomial optimal; do
-  if certify_profile "$design/dob_params.yaml" "$profile" "designed_$profile"; then
-    dd_profiles+=("$profile"); cert_args+=(--certificate "$certs/designed_$profile.json")
-  fi
-done
+if [ "$rc" = 0 ]; then
+  for profile in binomial optimal; do
+    if certify_profile "$design/dob_params.yaml" "$profile" "designed_$profile"; then
+      dd_profiles+=("$profile"); cert_args+=(--certificate "$certs/designed_$profile.json")
+    fi
+  done
+  base=("$design/dob_params.yaml")
+  start="the designed binomial profile"
+else
+  echo "   the designer refused: $(tail -n 1 "$out/design.log" | cut -c1-200)"
+  mkdir -p "$nominal"
+  python -m dob_tools.identify.deploy "$identified/identified_design.yaml" \
+    "$nominal/dob_params.yaml" || fail "could not write the identified nominal model"
+  base=("$params" "$nominal/dob_params.yaml")
+  start="the paper's binomial profile with the identified nominal model"
+fi
 if [ "${#dd_profiles[@]}" -gt 0 ]; then
   deployed="$design"
 else
   echo "   no designed profile is certified: search the binomial family (cutoff x factor,"
-  echo "   J_n x scale) from the designed binomial profile (python -m dob_tools.certify.search)"
+  echo "   J_n x scale) from $start (python -m dob_tools.certify.search)"
   mkdir -p "$searched"
   rc=0
-  python -m dob_tools.certify.search "$design/dob_params.yaml" --profile binomial \
+  python -m dob_tools.certify.search "${base[@]}" --profile binomial \
+    --factors 0.5,0.7,0.85,1,1.2,1.4,1.6,1.8,2,2.25,2.5 --scales 1,1.5,2,3 \
     --out "$searched/dob_params.yaml" --json "$searched/search.json" \
     > "$searched/search.log" 2>&1 || rc=$?
-  [ "$rc" = 0 ] || [ "$rc" = 1 ] || fail "the certified search failed (see" \
-    "$searched/search.log):" "$searched/search.log"
+  [ "$rc" = 0 ] || [ "$rc" = 1 ] \
+    || fail "the certified search failed (see $searched/search.log):" "$searched/search.log"
   echo "   $(tail -n 1 "$searched/search.log" | cut -c1-200)"
   if [ "$rc" = 0 ] && certify_profile "$searched/dob_params.yaml" binomial searched_binomial; then
     deployed="$searched"; dd_profiles=(binomial)
@@ -161,7 +177,7 @@ analysis_ok=1
 
 echo "== 7/7 report"
 rep=(--identified "$identified" --out "$report" --analysis "$report/analysis/results.json")
-rep+=(--design "$design")
+[ -f "$design/design_record.json" ] && rep+=(--design "$design")
 python -m dob_tools.identify.report "${rep[@]}" > "$out/report.log" 2>&1 \
   || fail "the report failed (see $out/report.log):" "$out/report.log"
 echo "report:   $report/data_driven_report.md (figures beside it; runs and the model certificates"

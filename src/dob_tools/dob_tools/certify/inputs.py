@@ -86,8 +86,9 @@ def load_candidate(path, profile=None, node='dob_controller', delay_samples=1):
 
     Parameters
     ----------
-    path : str
-        ``dob_controller`` parameter file.
+    path : str or list of str
+        ``dob_controller`` parameter file, or files layered as ``--params-file`` after
+        ``--params-file`` (later files win).
     profile : str, optional
         Profile whose filters are certified; default ``active_profile`` (live filters when it
         is empty or absent).
@@ -102,8 +103,10 @@ def load_candidate(path, profile=None, node='dob_controller', delay_samples=1):
         Unreadable file, missing or invalid key, unknown profile, no filters.
 
     """
+    paths = [str(p) for p in path] if isinstance(path, (list, tuple)) else [str(path)]
+    path = ' + '.join(paths)
     try:
-        params = read_parameters([str(path)], node)
+        params = read_parameters(paths, node)
     except ParamFileError as err:
         raise CertifyInputError(str(err)) from None
     joints = params.get('joints')

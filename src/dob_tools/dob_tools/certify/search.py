@@ -17,8 +17,8 @@ Per ``scale`` the factors are tried in increasing order and the row stops at the
 fails (a wider filter was never certified where a narrower one failed on the paper's arm;
 the table says which points were not evaluated).
 
-Usage: ``python -m dob_tools.certify.search PARAMS [--profile binomial] [--model WS.yaml]
-[--factors 1,1.2,...] [--scales 1,1.5,...] [--out OUT.yaml] [--json OUT.json]``;
+Usage: ``python -m dob_tools.certify.search PARAMS [PARAMS ...] [--profile binomial]
+[--model WS.yaml] [--factors 1,1.2,...] [--scales 1,1.5,...] [--out OUT.yaml] [--json OUT.json]``;
 exit 0 a certified candidate was found (and written), 1 none, 2 bad input.
 """
 
@@ -158,7 +158,8 @@ def write_candidate(path, row, description):
 def main(argv=None):
     """Entry point: search, print the table, write the chosen candidate; return the status."""
     p = argparse.ArgumentParser(prog='certify_search', description=__doc__.splitlines()[0])
-    p.add_argument('params', help='controller parameter file with a binomial profile')
+    p.add_argument('params', nargs='+', help='controller parameter file(s) with a binomial '
+                   'profile (several: layered as --params-file, later files win)')
     p.add_argument('--profile', default='binomial', help='start profile (default binomial)')
     p.add_argument('--model', default='', metavar='WORKSPACE.yaml',
                    help='workspace (default the paper arm workspace)')
@@ -185,8 +186,8 @@ def main(argv=None):
     except CertifyInputError as err:
         print(f'certify_search: error: {err}', file=sys.stderr)
         return 2
-    print(f'certify_search: {label} of {args.params}, workspace {ws}; rejection |1 - Q(j'
-          f'{args.frequency:g})| per joint, ratio = smallest joint ratio to the start')
+    print(f'certify_search: {label} of {" + ".join(args.params)}, workspace {ws}; rejection '
+          f'|1 - Q(j{args.frequency:g})| per joint, ratio = smallest joint ratio to the start')
     print(format_rows(rows, base.joints))
     if args.json:
         with open(args.json, 'w', encoding='utf-8') as fh:

@@ -95,6 +95,17 @@ def test_found_pair_holds_raised_postures_the_binomial_pair_does_not(tmp_path, c
     assert all(r['verdict'] == 'pass' for r in f)
 
 
+def test_layered_start_is_the_later_file_over_the_earlier(tmp_path):
+    """Start = the paper's binomial profile with a nominal model layered over it."""
+    nominal = tmp_path / 'nominal.yaml'
+    nominal.write_text('/**:\n  ros__parameters:\n    joint1.nominal_inertia: 185.0\n',
+                       encoding='utf-8')
+    base, _ = load_candidate(PARAMS, 'binomial')
+    layered, _ = load_candidate([PARAMS, str(nominal)], 'binomial')
+    assert layered.j_n == (185.0,) + base.j_n[1:]
+    assert layered.filters == base.filters and layered.kp == base.kp
+
+
 def test_cli_refuses_a_non_binomial_start(tmp_path, capsys):
     rc = S.main([PARAMS, '--profile', 'optimal', '--factors', '1', '--scales', '1'])
     _, err = capsys.readouterr()
