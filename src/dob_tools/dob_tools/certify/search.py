@@ -13,12 +13,17 @@ disturbance the observer leaves. The ratio of a candidate is, per joint, the sta
 over the candidate's; a candidate's score is its smallest joint ratio. The chosen one is the
 certified candidate with the best score (then the largest margin).
 
+With ``data_dir`` (an ``identify_joints`` output folder) a model-certified candidate is also
+checked on the measured lines (:func:`.data_form.certify_data`) and chosen only when no line
+fails (the data form is lines-only: it can refuse, never certify).
+
 Per ``scale`` the factors are tried in increasing order and the row stops at the first that
 fails (a wider filter was never certified where a narrower one failed on the paper's arm;
 the table says which points were not evaluated).
 
 Usage: ``python -m dob_tools.certify.search PARAMS [PARAMS ...] [--profile binomial]
-[--model WS.yaml] [--factors 1,1.2,...] [--scales 1,1.5,...] [--out OUT.yaml] [--json OUT.json]``;
+[--model WS.yaml] [--factors 1,1.2,...] [--scales 1,1.5,...] [--data IDENT_DIR] [--out OUT.yaml]
+[--json OUT.json]``;
 exit 0 a certified candidate was found (and written), 1 none, 2 bad input.
 """
 
@@ -73,6 +78,15 @@ def candidate(base, classes, factor, scale):
                                j_n=tuple(j * scale for j in base.j_n))
 
 
+def _data_ok(ctrl, data_dir, min_alpha):
+    """Return ``None`` (no data), else whether no measured line of ``data_dir`` fails."""
+    if data_dir is None:
+        return None
+    from dob_tools.certify.data_form import certify_data
+    rows = certify_data(ctrl, data_dir, min_alpha)['conditions']
+    return all(r['verdict'] != 'fail' for r in rows)
+
+
 def _row(base, classes, factor, scale, result, w):
     ctrl = candidate(base, classes, factor, scale)
     rej = [rejection(*f, w) for f in ctrl.filters]
@@ -88,7 +102,7 @@ def _row(base, classes, factor, scale, result, w):
 
 
 def search(base, arm, conditions, factors=DEFAULT_FACTORS, scales=DEFAULT_SCALES,
-           min_alpha=DEFAULT_MIN_ALPHA, w=DISTURBANCE_FREQUENCY):
+           min_alpha=DEFAULT_MIN_ALPHA, w=DISTURBANCE_FREQUENCY, data_dir=None):
     """Return ``(rows, best)``: every grid point (a dict) and the chosen one (or ``None``).
 
     Raises
@@ -112,7 +126,9 @@ def search(base, arm, conditions, factors=DEFAULT_FACTORS, scales=DEFAULT_SCALES
                 candidate(base, classes, factor, scale), arm, conditions, min_alpha)
             rows.append(_row(base, classes, factor, scale, result, w))
             failed = failed or not rows[-1]['certified']
-    ok = [r for r in rows if r['certified']]
+            rows[-1]['data_ok'] = (_data_ok(rows[-1]['_ctrl'], data_dir, min_alpha)
+                                   if rows[-1]['certified'] else None)
+    ok = [r for r in rows if r['certified'] and r['data_ok'] is not False]
     best = max(ok, key=lambda r: (r['score'], r['min_alpha'])) if ok else None
     return rows, best
 
@@ -121,6 +137,7 @@ def format_rows(rows, joints):
     """Return the candidate table as text."""
     head = (f"{'factor':>7}{'J_n scale':>10}{'min alpha':>10}{'unstable':>9}  "
             + ''.join(f'{"1-Q " + j:>14}' for j in joints) + f"{'ratio':>8}  verdict")
+    data = {None: '', True: ', data lines pass', False: ', a data line FAILS'}
     out = [head, '-' * len(head)]
     for r in rows:
         alpha = f"{r['min_alpha']:>10.3f}" if r['evaluated'] else f"{'-':>10}"
@@ -129,7 +146,7 @@ def format_rows(rows, joints):
                    else 'not evaluated (a narrower filter failed)')
         out.append(f"{r['factor']:>7.3g}{r['scale']:>10.3g}{alpha}{unst}  "
                    + ''.join(f'{v:>14.4g}' for v in r['rejection'])
-                   + f"{r['score']:>8.3f}  {verdict}")
+                   + f"{r['score']:>8.3f}  {verdict}{data[r.get('data_ok')]}")
     return '\n'.join(out)
 
 
@@ -169,6 +186,8 @@ def main(argv=None):
     p.add_argument('--min-alpha', type=float, default=DEFAULT_MIN_ALPHA)
     p.add_argument('--frequency', type=float, default=DISTURBANCE_FREQUENCY,
                    help='disturbance frequency of the rejection measure [rad/s]')
+    p.add_argument('--data', metavar='IDENT_DIR', help='choose only candidates no measured '
+                   'line of this identify_joints folder fails (certify --data)')
     p.add_argument('--out', metavar='OUT.yaml', help='write the chosen candidate here')
     p.add_argument('--json', metavar='OUT.json', help='write the table as JSON')
     args = p.parse_args(argv)
@@ -182,7 +201,7 @@ def main(argv=None):
         ws = args.model or str(default_workspace_path())
         conditions, _ = load_workspace(ws, base.n_joints)
         rows, best = search(base, arm, conditions, args.factors, args.scales, args.min_alpha,
-                            args.frequency)
+                            args.frequency, args.data)
     except CertifyInputError as err:
         print(f'certify_search: error: {err}', file=sys.stderr)
         return 2
@@ -196,7 +215,8 @@ def main(argv=None):
                        'rows': [{k: v for k, v in r.items() if not k.startswith('_')}
                                 for r in rows]}, fh, indent=1)
     if best is None:
-        print('certify_search: no candidate of the grid is certified')
+        print('certify_search: no candidate of the grid is certified'
+              + (' and passes the data lines' if args.data else ''))
         return 1
     desc = (f"certified search: {label} cutoffs x {best['factor']:g}, J_n x {best['scale']:g}"
             f" (min alpha {best['min_alpha']:.3f}, rejection at {args.frequency:g} rad/s "

@@ -95,6 +95,37 @@ def test_found_pair_holds_raised_postures_the_binomial_pair_does_not(tmp_path, c
     assert all(r['verdict'] == 'pass' for r in f)
 
 
+def test_a_candidate_a_measured_line_refuses_is_not_chosen(tmp_path):
+    """--data: the model-certified J_n x 3 pair is refused on the lines, so nothing is chosen.
+
+    The lines are the linearised arm's own (as test_certify_data writes them), 0.5 to 149.5
+    rad/s; the relative Nyquist count of that pair does not close below the first line.
+    """
+    from flexible_arm_sim.params import load_arm_params
+    from dob_tools.identify.plants import ArmPlant
+    from dob_tools.identify.truth import open_loop_truth
+    arm = load_arm_params(None)
+    lines = np.arange(0.5, 150.0, 1.0)
+    arrays, conds = {}, [{'payload': 20.0, 'q': (0.0, np.pi / 2)}]
+    for c, cond in enumerate(conds):
+        pv, pq = open_loop_truth(ArmPlant(arm, cond['payload']), cond['q'], lines, 1e-3, 1)
+        arrays.update({f'c{c}_mimo_w': lines, f'c{c}_mimo_motor_velocity': pv,
+                       f'c{c}_mimo_link_angle': pq, f'c{c}_posture': np.array(cond['q'])})
+    np.savez_compressed(tmp_path / 'frfs.npz', **arrays)
+    base, _ = load_candidate(PARAMS, 'binomial')
+    record = {'dt': 1e-3, 'payloads': [20.0], 'conditions': [['c0_j1', 'c0_j2']],
+              'joints': [{'name': j} for j in base.joints],
+              'controller': {'kp': list(base.kp), 'kd': list(base.kd), 'j_n': list(base.j_n),
+                             'b_n': list(base.b_n), 'filters': [[list(n), list(d)] for n, d
+                                                                in base.filters],
+                             'dob_enabled': True}}
+    (tmp_path / 'identification.json').write_text(json.dumps(record), encoding='utf-8')
+    rows, best = S.search(base, arm, conds, factors=(1.0, 2.5), scales=(3.0,),
+                          data_dir=str(tmp_path))
+    assert [(r['certified'], r['data_ok']) for r in rows] == [(True, True), (True, False)]
+    assert best['factor'] == 1.0
+
+
 def test_layered_start_is_the_later_file_over_the_earlier(tmp_path):
     """Start = the paper's binomial profile with a nominal model layered over it."""
     nominal = tmp_path / 'nominal.yaml'
