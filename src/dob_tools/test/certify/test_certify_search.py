@@ -1,0 +1,143 @@
+"""The certified binomial search: the pair it finds passes ``certify``, its rejection is real.
+
+The rejection measure |1 - Q(j w)| is checked against the closed form of the binomial family
+and scipy's frequency response; the ratio it reports is checked against an independent
+evaluation: the linearised closed loop of the whole arm (the loop ``certify`` assembles),
+link-angle response to a motor-torque disturbance at 0.5 rad/s, start vs found pair.
+"""
+
+import json
+import os
+
+from dob_controller import paper
+import numpy as np
+import pytest
+from scipy import signal
+
+from dob_tools.certify import search as S
+from dob_tools.certify.cli import main as certify_main
+from dob_tools.certify.inputs import default_workspace_path, load_candidate, load_workspace
+from dob_tools.certify.loop import closed_loop, plant_jacobian
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+PARAMS = os.path.join(HERE, '..', '..', '..', 'dob_controller', 'config', 'paper_dob.yaml')
+
+
+def test_rejection_is_the_observer_sensitivity():
+    for wc in (0.7, 2.0 / 3.0 * 4.1, 5.0):
+        num, den = paper.binomial_filter(3, 1, 2, wc)
+        closed = (0.5 / np.hypot(0.5, wc)) ** 3          # |s^3 / (s + wc)^3| at j 0.5
+        _, h = signal.freqs(num, den, worN=[0.5])
+        assert S.rejection(num, den, 0.5) == pytest.approx(closed, rel=1e-12)
+        assert S.rejection(num, den, 0.5) == pytest.approx(abs(1.0 - h[0]), rel=1e-9)
+
+
+def test_binomial_class_recognises_the_family_only():
+    for j in paper.JOINTS:
+        wc = paper.BINOMIAL_CUTOFF[j]
+        n, k, q, got = S.binomial_class(*paper.binomial_filter(3, 1, 2, wc))
+        assert (n, k, q) == (3, 1, 2) and got == pytest.approx(wc)
+        assert S.binomial_class(*paper.Q_OPT[j]) is None
+
+
+def _link_response(ctrl, arm, payload, q, w=0.5):
+    """|q_i / d_i| at ``w`` of the closed loop, d a torque at the motor of joint i."""
+    A, B = plant_jacobian(arm, q, payload)
+    loop = closed_loop(ctrl, A, B)
+    z = np.exp(1j * w * ctrl.dt)
+    X = np.linalg.solve(z * np.eye(loop.A.shape[0]) - loop.A, loop.B)
+    n = ctrl.n_joints
+    return np.abs(np.diag(X[:n, :n]))
+
+
+def test_found_pair_passes_certify_and_rejects_better(tmp_path, capsys):
+    from flexible_arm_sim.params import load_arm_params
+    base, _ = load_candidate(PARAMS, 'binomial')
+    arm = load_arm_params(None)
+    conds, _ = load_workspace(str(default_workspace_path()), base.n_joints)
+    rows, best = S.search(base, arm, conds, factors=(1.4, 1.8), scales=(1.5,))
+    assert best is not None and best['certified']
+    assert best['score'] >= 2.5
+    # the pair as written passes the certify command line, every condition
+    out = tmp_path / 'found.yaml'
+    S.write_candidate(str(out), best, 'test')
+    js = tmp_path / 'found.json'
+    assert certify_main([str(out), '--model', '--json', str(js)]) == 0
+    capsys.readouterr()
+    rec = json.loads(js.read_text())
+    assert rec['certified'] and min(c['alpha'] for c in rec['conditions']) == pytest.approx(
+        best['min_alpha'], rel=1e-6)
+    # independent: the closed loop's link error to a 0.5 rad/s motor torque shrinks at least
+    # by the ratio the |1 - Q| measure claims (on this arm the loop gains somewhat more: the
+    # measure is the observer loop's sensitivity, the loop's nominal mismatch adds to it)
+    found, _ = load_candidate(str(out), 'binomial')
+    for c in conds[::4]:
+        ratio = _link_response(base, arm, c['payload'], c['q']) / _link_response(
+            found, arm, c['payload'], c['q'])
+        assert np.all(ratio >= 0.95 * np.asarray(best['ratio'])), (c, ratio)
+        assert np.all(ratio <= 1.5 * np.asarray(best['ratio'])), (c, ratio)
+        assert np.all(ratio >= 2.5), (c, ratio)
+
+
+def test_found_pair_holds_raised_postures_the_binomial_pair_does_not(tmp_path, capsys):
+    """At 20 kg with link 1 raised, the binomial pair loses its margin, the found pair not."""
+    ws = tmp_path / 'raised.yaml'
+    ws.write_text('q1: [0.25, 1.0]\nq2: [0.0]\npayload: [20.0]\n', encoding='utf-8')
+    out = tmp_path / 'found.yaml'
+    assert S.main([PARAMS, '--factors', '2.5', '--scales', '3', '--out', str(out)]) == 0
+    js = {}
+    for name, argv in (('binomial', [PARAMS, '--profile', 'binomial']), ('found', [str(out)])):
+        js[name] = tmp_path / f'{name}.json'
+        certify_main(argv + ['--model', str(ws), '--json', str(js[name])])
+    capsys.readouterr()
+    b, f = (json.loads(js[k].read_text())['conditions'] for k in ('binomial', 'found'))
+    assert b[0]['alpha'] < 0.15 and b[1]['unstable_poles'] > 0
+    assert all(r['verdict'] == 'pass' for r in f)
+
+
+def test_a_candidate_a_measured_line_refuses_is_not_chosen(tmp_path):
+    """--data: the model-certified J_n x 3 pair is refused on the lines, so nothing is chosen.
+
+    The lines are the linearised arm's own (as test_certify_data writes them), 0.5 to 149.5
+    rad/s; the relative Nyquist count of that pair does not close below the first line.
+    """
+    from flexible_arm_sim.params import load_arm_params
+    from dob_tools.identify.plants import ArmPlant
+    from dob_tools.identify.truth import open_loop_truth
+    arm = load_arm_params(None)
+    lines = np.arange(0.5, 150.0, 1.0)
+    arrays, conds = {}, [{'payload': 20.0, 'q': (0.0, np.pi / 2)}]
+    for c, cond in enumerate(conds):
+        pv, pq = open_loop_truth(ArmPlant(arm, cond['payload']), cond['q'], lines, 1e-3, 1)
+        arrays.update({f'c{c}_mimo_w': lines, f'c{c}_mimo_motor_velocity': pv,
+                       f'c{c}_mimo_link_angle': pq, f'c{c}_posture': np.array(cond['q'])})
+    np.savez_compressed(tmp_path / 'frfs.npz', **arrays)
+    base, _ = load_candidate(PARAMS, 'binomial')
+    record = {'dt': 1e-3, 'payloads': [20.0], 'conditions': [['c0_j1', 'c0_j2']],
+              'joints': [{'name': j} for j in base.joints],
+              'controller': {'kp': list(base.kp), 'kd': list(base.kd), 'j_n': list(base.j_n),
+                             'b_n': list(base.b_n), 'filters': [[list(n), list(d)] for n, d
+                                                                in base.filters],
+                             'dob_enabled': True}}
+    (tmp_path / 'identification.json').write_text(json.dumps(record), encoding='utf-8')
+    rows, best = S.search(base, arm, conds, factors=(1.0, 2.5), scales=(3.0,),
+                          data_dir=str(tmp_path))
+    assert [(r['certified'], r['data_ok']) for r in rows] == [(True, True), (True, False)]
+    assert best['factor'] == 1.0
+
+
+def test_layered_start_is_the_later_file_over_the_earlier(tmp_path):
+    """Start = the paper's binomial profile with a nominal model layered over it."""
+    nominal = tmp_path / 'nominal.yaml'
+    nominal.write_text('/**:\n  ros__parameters:\n    joint1.nominal_inertia: 185.0\n',
+                       encoding='utf-8')
+    base, _ = load_candidate(PARAMS, 'binomial')
+    layered, _ = load_candidate([PARAMS, str(nominal)], 'binomial')
+    assert layered.j_n == (185.0,) + base.j_n[1:]
+    assert layered.filters == base.filters and layered.kp == base.kp
+
+
+def test_cli_refuses_a_non_binomial_start(tmp_path, capsys):
+    rc = S.main([PARAMS, '--profile', 'optimal', '--factors', '1', '--scales', '1'])
+    _, err = capsys.readouterr()
+    assert rc == 2 and err.count('\n') == 1 and 'not binomial' in err
