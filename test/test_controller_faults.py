@@ -379,7 +379,7 @@ def test_startup_refusals_are_one_clear_error(args, words):
 
 SET_PROFILE_BAD = [
     (['--params-file', '/nonexistent/x.yaml'], 2, 'cannot read'),
-    (['--params-file', '{bad}'], 2, 'not YAML'),
+    (['--params-file', '{bad}'], 2, 'not valid YAML'),
     (['--params-file', '{noparams}'], 2, 'ros__parameters'),
     (['--params-file', '{othernode}'], 2, 'no parameters for /dob_controller'),
     (['--timeout', '-1', '--profile', 'optimal'], 2, 'must be a finite number'),

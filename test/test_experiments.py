@@ -151,8 +151,10 @@ def test_the_nodes_of_a_run_end_when_the_runner_is_killed(tmp_path, composition,
             for pid in pids:
                 try:
                     with open(f'/proc/{pid}/cmdline', 'rb') as f:
-                        if node.encode() in f.read():
-                            return pids
+                        argv = f.read().split(b'\0')
+                    # the executable itself (a worker's own argv says --composition composed)
+                    if any(os.path.basename(a) == node.encode() for a in argv[:2]):
+                        return pids
                 except OSError:
                     pass
             return None

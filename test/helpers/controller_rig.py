@@ -129,15 +129,23 @@ class Rig:
         values = self.call(self.params.get_parameters(list(names))).values
         return {n: parameter_value_to_python(v) for n, v in zip(names, values)}
 
-    def last_state(self, timeout=20.0):
-        """Return a ControllerState newer than the call (after sending one good state)."""
-        count = self.states_seen
-        ns = self.next_ns()
-        self.publish_state(ns)
-        assert self.spin(timeout, lambda: self.states_seen > count and any(
-            s.header.stamp == stamp(ns) for s in self.states[-20:])), \
-            self.ctl.log() if self.ctl else ''
-        return self.states[-1]
+    def last_state(self, timeout=60.0):
+        """Return a ControllerState newer than the call (after sending good states).
+
+        One state at a time, until its ControllerState comes back: the controller builds
+        ``~/controller_state`` only while it has a subscriber, and this node's may be matched
+        after the state was answered (a loaded machine).
+        """
+        deadline = time.monotonic() + timeout
+        while True:
+            count = self.states_seen
+            ns = self.next_ns()
+            self.publish_state(ns)
+            if self.spin(min(2.0, max(0.0, deadline - time.monotonic())),
+                         lambda: self.states_seen > count and any(
+                             s.header.stamp == stamp(ns) for s in self.states[-20:])):
+                return self.states[-1]
+            assert time.monotonic() < deadline, self.ctl.log() if self.ctl else ''
 
     def close(self):
         self.node.destroy_node()

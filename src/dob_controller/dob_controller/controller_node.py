@@ -440,6 +440,7 @@ class ControllerNode(Node):
         restart = last is None
         if restart:
             self.t0_ns = ns
+            self.diag.state_publishers = self.count_publishers(self._state_topic)
         elif 0 < ns - last < self._min_step_ns:
             self._refuse('joint_states', f'stamp {ns * 1e-9:.9f} s is only {ns - last} ns after '
                          'the accepted state (less than half a control period)')
