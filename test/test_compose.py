@@ -99,9 +99,10 @@ def test_a_signal_ends_every_node_with_status_0_and_a_complete_bag(tmp_path, sig
     proc = NodeProcess([installed_executable('dob_tools', 'compose'), *loop_nodes(bag)],
                        name='compose')
 
-    def recorded():
-        found = re.findall(r'/joint_states (\d+) \(', proc.log())
-        return int(found[-1]) if found else 0
+    def recorded():             # the fewest recorded of the loop's topics (each is subscribed
+        counts = [re.findall(rf'{t} (\d+) \(', proc.log())     # as it is discovered)
+                  for t in ('/joint_states', '/motor_states', '/clock')]
+        return min(int(c[-1]) if c else 0 for c in counts)
     assert wait_for(lambda: recorded() >= 2 * RATE or not proc.alive(), 120.0), proc.log()
     assert proc.alive(), proc.log()                 # the loop runs when the signal comes
     assert proc.stop(sig, timeout=30.0) == 0, proc.log()

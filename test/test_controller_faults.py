@@ -495,6 +495,27 @@ def test_a_rogue_peer_can_neither_reset_nor_stall_the_loop(rig):
     assert r.ctl.stop() == 0
 
 
+@pytest.mark.parametrize('package, executable', [('dob_controller', 'controller_node'),
+                                                 ('flexible_arm_sim', 'sim_node')])
+def test_a_params_file_that_is_no_regular_file_is_refused_at_once(tmp_path, package,
+                                                                  executable):
+    """A FIFO (rcl would block on it for good) or a directory: one line, status 2."""
+    fifo = tmp_path / 'params.fifo'
+    os.mkfifo(fifo)
+    for path, words in ((fifo, 'a FIFO'), (tmp_path, 'a directory')):
+        TALLY['tried'] += 1
+        proc = NodeProcess([installed_executable(package, executable), '--ros-args',
+                            '--params-file', str(path)], name=executable)
+        try:
+            proc.proc.wait(60.0)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f'{executable} blocked on {path}: ' + proc.log())
+        log = proc.log()
+        assert proc.proc.returncode == 2 and words in log and str(path) in log, log
+        assert 'Traceback' not in log and len(log.strip().splitlines()) == 1, log
+        TALLY['refused'] += 1
+
+
 def test_zz_tally():
     """Print the counts of this module (inputs tried, refused, crashes)."""
     print(f"\nfault suite: {TALLY['tried']} bad inputs tried, {TALLY['refused']} refused, "

@@ -10,7 +10,7 @@ import importlib
 import re
 import sys
 
-from dob_common.spinning import (_interrupted_start, _STATE, _user_errors,
+from dob_common.spinning import (_interrupted_start, _STATE, _user_errors, check_params_files,
                                  install_signal_handlers, Interrupted, make_executor, refuse)
 
 __all__ = ['parse_compose_args', 'run_nodes']
@@ -135,6 +135,8 @@ def run_nodes(argv, period=0.25):
     try:
         try:
             classes = [(t, a, _load(t)) for t, a in parse_compose_args(argv)]
+            for _, a, _ in classes:
+                check_params_files(a)
         except ValueError as err:
             if _interrupted_start():
                 raise Interrupted(_STATE['stop'][0]) from None

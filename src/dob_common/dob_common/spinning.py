@@ -31,8 +31,8 @@ import re
 import signal
 import sys
 
-__all__ = ['Interrupted', 'install_signal_handlers', 'make_executor', 'refuse', 'run_entry',
-           'run_node', 'run_tool', 'stop_requested']
+__all__ = ['Interrupted', 'check_params_files', 'install_signal_handlers', 'make_executor',
+           'refuse', 'run_entry', 'run_node', 'run_tool', 'stop_requested']
 
 #: ``wake``: callables run at every signal while spinning (they end a spin that never idles)
 _STATE = {'installed': False, 'spinning': False, 'stop': [], 'wake': []}
@@ -143,6 +143,22 @@ def refuse(err, status=2, what=None):
     raise SystemExit(status)
 
 
+def check_params_files(args):
+    """Refuse (one line, status 2) a ``--params-file`` that is no readable regular YAML file.
+
+    rcl opens the file itself and would block for good on a FIFO, or read a device; checked
+    here before ``rclpy.init`` (size: :data:`dob_common.files.MAX_YAML_BYTES`).
+    """
+    from dob_common.files import check_regular, InputFileError, MAX_YAML_BYTES
+    args = list(sys.argv if args is None else args)
+    for flag, path in zip(args, args[1:]):
+        if flag == '--params-file':
+            try:
+                check_regular(path, MAX_YAML_BYTES)
+            except InputFileError as err:
+                refuse(f'--params-file {err}')
+
+
 def run_node(make_node, args=None, done=None, *, executor=None, period=0.25, between=None,
              finish=None, user_errors=(), shield_construction=False):
     """Init rclpy, build the node, spin it until SIGINT/SIGTERM (or ``done(node)``), clean up.
@@ -208,6 +224,7 @@ def run_node(make_node, args=None, done=None, *, executor=None, period=0.25, bet
         from rclpy.executors import ExternalShutdownException
         from rclpy.signals import SignalHandlerOptions
         errors = _user_errors() + tuple(user_errors)
+        check_params_files(args)
         try:
             rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
             if shield_construction:
