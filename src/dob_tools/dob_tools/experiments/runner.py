@@ -513,10 +513,7 @@ def _attempt(node, run, out_dir, domain):
                 node, fqn, list(procs.values()), 60.0)
         car['start'] = _trigger(node, SIMULATOR + '/start', list(procs.values()), 60.0)
         car['startup_s'] = time.monotonic() - t0
-        if composed:
-            _supervise_composed(node, run, procs)
-        else:
-            _supervise(run, procs)
+        _supervise(node, run, procs, composed)
         if 'set_profile' in procs and car['swap_result'] is None:
             _swap_result(car, run, procs['set_profile'], 30.0)
         car['live_parameters']['end'] = _dump_parameters(node, CONTROLLER)
@@ -549,27 +546,6 @@ def composition(run):
     return run.get('composition') or ('composed' if run['timing'] == 'lockstep' else 'separate')
 
 
-def _supervise_composed(node, run, procs):
-    """Wait for the simulator to finish (it leaves the graph); fail if the container dies."""
-    limit = 120.0 + 20.0 * float(run['duration'])
-    deadline = time.monotonic() + limit
-    nodes = procs['nodes']
-    while _split(SIMULATOR) in node.get_node_names_and_namespaces():
-        if not nodes.alive():
-            raise RunFailed(f'the composed nodes died (status {nodes.returncode}) during the '
-                            f'run: {nodes.last_line()}')
-        sp = procs.get('set_profile')
-        if sp is not None and not sp.alive() and sp.returncode != 0:
-            raise RunFailed(f'swap to {run["swap"]["to"]!r} failed (set_profile exit '
-                            f'{sp.returncode}): {sp.last_line()}')
-        if time.monotonic() > deadline:
-            raise RunFailed(f'the simulator did not end the run within {limit:g} s wall')
-        time.sleep(0.2)
-    if not nodes.alive():
-        raise RunFailed(f'the composed nodes ended with status {nodes.returncode} before the '
-                        f'end of the run: {nodes.last_line()}')
-
-
 def _swap_result(car, run, sp, timeout):
     """Wait for the swap's ``set_profile``; record its outcome; fail the run if it failed."""
     sw = run['swap']
@@ -592,13 +568,23 @@ def _wait_params(node, procs):
     return _dump_parameters(node, CONTROLLER, timeout=60.0)
 
 
-def _supervise(run, procs):
-    """Wait for the simulator to end the run; fail if any node dies or the run stalls."""
+def _supervise(node, run, procs, composed):
+    """Wait for the simulator to end the run; fail if a node process dies or the run stalls.
+
+    Composed, the simulator has ended when its node leaves the graph (the container goes on
+    until every node has finished); separate, when its process ends.
+    """
     limit = 120.0 + 20.0 * float(run['duration'])
     deadline = time.monotonic() + limit
-    sim = procs['simulator']
-    while sim.alive():
-        for label in ('controller', 'recorder'):
+    sim = procs['nodes' if composed else 'simulator']
+    watched = ('nodes',) if composed else ('controller', 'recorder')
+
+    def running():
+        if composed:
+            return _split(SIMULATOR) in node.get_node_names_and_namespaces()
+        return sim.alive()
+    while running():
+        for label in watched:
             p = procs[label]
             if not p.alive():
                 raise RunFailed(f'{label} died (status {p.returncode}) during the run: '
@@ -610,7 +596,10 @@ def _supervise(run, procs):
         if time.monotonic() > deadline:
             raise RunFailed(f'the simulator did not end the run within {limit:g} s wall')
         time.sleep(0.2)
-    if sim.returncode != 0:
+    if composed and not sim.alive():
+        raise RunFailed(f'the composed nodes ended with status {sim.returncode} before the '
+                        f'end of the run: {sim.last_line()}')
+    if not composed and sim.returncode != 0:
         raise RunFailed(f'simulator ended with status {sim.returncode}: {sim.last_line()}')
 
 
