@@ -79,6 +79,9 @@ def test_lockstep_responds_to_commands_and_refuses_malformed_ones(probe):
     assert probe.spin_until(lambda: len(answered) >= 200 and
                             stamp_ns(probe.joint[-1]) >= 200_000_000, 30.0), sim.log()
     probe.on_state = None
+    # the state after the last answer (a loaded machine may deliver it late), then a while
+    # longer: no further step comes without a command
+    assert probe.spin_until(lambda: stamp_ns(probe.joint[-1]) >= 201_000_000, 30.0), sim.log()
     probe.spin_until(lambda: False, 0.3)
     last = probe.joint[-1]
     assert stamp_ns(last) == 201_000_000        # exactly one step per answered state
