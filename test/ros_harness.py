@@ -30,6 +30,23 @@ def _worker():
     return int(name[2:]), max(1, int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1')))
 
 
+def _range():
+    """Return ``(lo, size)``: this worker's domain ids are ``lo + 1 .. lo + size``."""
+    index, count = _worker()
+    size = 200 // count
+    return index * size, size
+
+
+def spare_domains(n=1):
+    """Return the first of ``n`` consecutive domain ids after the current one, in this
+    worker's range (for a test that starts runs on domains of their own)."""
+    lo, size = _range()
+    start = domain_id() + 1
+    if start + n - 1 > lo + size:
+        start = lo + 1
+    return start
+
+
 def domain_id():
     """Return the current test's ROS domain id (1..200; see :func:`next_domain`).
 
@@ -46,7 +63,8 @@ def domain_id():
             base = int(run, 16) % 200 + 1
         else:
             base = os.getpid() % 200 + 1
-        _DOMAIN = (base - 1 + _worker()[0]) % 200 + 1
+        lo, size = _range()
+        _DOMAIN = lo + (base - 1) % size + 1
     return _DOMAIN
 
 
@@ -55,11 +73,12 @@ def next_domain():
 
     A fresh domain per test keeps whatever an earlier test left running (a process still
     shutting down, a late sample) out of the next test's graph.
-    Under pytest-xdist with N workers each worker steps by N from its own start, so no two
-    workers share a domain (for N dividing 200; else not before the ids wrap around).
+    Under pytest-xdist with N workers each worker has a range of its own (200 // N ids), so no
+    two workers share a domain, also not the spare ones a test takes (:func:`spare_domains`).
     """
     global _DOMAIN
-    _DOMAIN = (domain_id() - 1 + _worker()[1]) % 200 + 1
+    lo, size = _range()
+    _DOMAIN = lo + (domain_id() - lo) % size + 1
     os.environ['ROS_DOMAIN_ID'] = str(_DOMAIN)
     return _DOMAIN
 

@@ -14,7 +14,7 @@ from dob_tools.analysis import analyse, write_report
 from dob_tools.experiments.runner import bag_summary
 import pytest
 
-from ros_harness import domain_id, ros_env, wait_for, WORKSPACE
+from ros_harness import domain_id, ros_env, spare_domains, wait_for, WORKSPACE
 
 pytestmark = pytest.mark.ros
 
@@ -43,7 +43,7 @@ def test_sequential_and_concurrent_runs_give_identical_metrics(tmp_path):
     seq, par = tmp_path / 'seq', tmp_path / 'par'
     res = _run([SHORT, '--out', seq, '--jobs', '1'] + runs, domain_id())
     assert res.returncode == 0, res.stdout + res.stderr
-    res = _run([SHORT, '--out', par, '--jobs', '2'] + runs, domain_id() + 2)
+    res = _run([SHORT, '--out', par, '--jobs', '2'] + runs, spare_domains(2))
     assert res.returncode == 0, res.stdout + res.stderr
     ms, mp = _metrics(seq), _metrics(par)
     assert set(ms) == {'step_motor_binomial', 'step_motor_optimal'}
@@ -93,7 +93,7 @@ def test_a_controller_that_refuses_to_start_fails_the_run(tmp_path):
     assert car['reason'].startswith('nodes exited with status 2'), car['reason']
     assert 'ControllerNode' in car['reason'] and 'kp' in car['reason'], car['reason']
     res = _run([SHORT, '--out', tmp_path / 'sep', '--only', 'refused_start',
-                '--composition', 'separate'], domain_id() + 1)
+                '--composition', 'separate'], spare_domains(1))
     assert res.returncode == 1
     car = json.loads((tmp_path / 'sep' / 'refused_start.json').read_text())
     assert car['reason'].startswith('controller exited with status'), car['reason']
@@ -206,7 +206,7 @@ def test_composed_and_separate_runs_give_identical_metrics_and_bags(tmp_path):
                domain_id())
     assert res.returncode == 0, res.stdout + res.stderr
     res = _run([SHORT, '--out', sep, '--jobs', '1', '--only', 'step_motor_binomial',
-                '--composition', 'separate'], domain_id() + 2)
+                '--composition', 'separate'], spare_domains(1))
     assert res.returncode == 0, res.stdout + res.stderr
     cars = {m: json.loads((d / 'step_motor_binomial.json').read_text())
             for m, d in (('composed', comp), ('separate', sep))}

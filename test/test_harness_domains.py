@@ -28,6 +28,17 @@ def test_two_workers_never_share_a_domain(monkeypatch):
     assert len(set(a[:100])) == 100             # fresh for 100 tests in a row
 
 
+def test_spare_domains_stay_in_the_workers_range(monkeypatch):
+    for worker in (0, 1):
+        _sequence(monkeypatch, worker, 2, tests=1)
+        for _ in range(150):
+            ros_harness.next_domain()
+            base = ros_harness.spare_domains(2)
+            lo = 100 * worker
+            assert lo < base and base + 1 <= lo + 100 and ros_harness.domain_id() not in \
+                (base, base + 1)
+
+
 def test_a_run_without_a_base_shares_one_across_its_workers(monkeypatch):
     monkeypatch.delenv('DOB_TEST_DOMAIN_ID', raising=False)
     monkeypatch.setenv('PYTEST_XDIST_TESTRUNUID', 'a3f0c2')
@@ -37,4 +48,4 @@ def test_a_run_without_a_base_shares_one_across_its_workers(monkeypatch):
         monkeypatch.setenv('PYTEST_XDIST_WORKER_COUNT', '2')
         monkeypatch.setattr(ros_harness, '_DOMAIN', None)
         firsts.append(ros_harness.domain_id())
-    assert firsts[1] == firsts[0] % 200 + 1
+    assert firsts[1] == firsts[0] + 100         # the same place in each worker's range
