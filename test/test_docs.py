@@ -16,6 +16,9 @@ import subprocess
 
 import pytest
 
+pytestmark = pytest.mark.ros      # starts processes (git, bash, python)
+
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PACKAGES = ('dob_controller', 'dob_tools', 'flexible_arm_sim')
 

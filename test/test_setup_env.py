@@ -7,6 +7,9 @@ import pytest
 
 from ros_harness import WORKSPACE
 
+pytestmark = pytest.mark.ros      # starts processes (git, bash, python)
+
+
 SETUP = os.path.join(WORKSPACE, 'scripts', 'setup_env.sh')
 LIB = os.path.join(WORKSPACE, 'scripts', 'lib', 'ros_env.sh')
 

@@ -47,7 +47,7 @@ __all__ = ['ControllerNode', 'main']
 _QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 # published at the control rate: a reliable sample that reaches a reader late can only be
 # re-sent from the publisher's history, 10 ms deep at 1 kHz with depth 10; 1000 samples (1 s)
-# let a briefly busy reader (recorder, probe) catch up instead of losing samples (issue 10).
+# let a briefly busy reader (recorder, probe) catch up instead of losing samples.
 # Depth plays no part in QoS matching.
 _QOS_PUB = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 _WATCHDOG_PERIOD = 0.02     # [s] of the steady clock

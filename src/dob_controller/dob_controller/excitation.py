@@ -1,4 +1,4 @@
-r"""Broadband identification excitation added to the motor torque (issue 14, point 1).
+r"""Broadband identification excitation added to the motor torque.
 
 Per joint one of
 
