@@ -22,7 +22,7 @@ import numpy as np
 
 from dob_controller.qfilter import discretise, QFilter
 
-__all__ = ['DobBank', 'ControlLaw', 'Diagnostics', 'adopt', 'pd_torque', 'prepare',
+__all__ = ['DobBank', 'ControlLaw', 'Diagnostics', 'pd_torque', 'prepare',
            'VELOCITY_SOURCES', 'CHOSEN_PD_VELOCITY', 'CHOSEN_DOB_VELOCITY']
 
 #: Velocity signals the simulator publishes: link ``qd`` and motor ``qd_M``.
@@ -99,28 +99,19 @@ def _plan(filters, j_n, b_n, dt, method):
     key = (filters, j_n, b_n, dt, method)
     plan = _PLANS.get(key)
     if plan is None:
-        plan = _make_plan(filters, j_n, b_n, dt, method)
-        adopt(key, plan)
+        plan = _PLANS[key] = _make_plan(filters, j_n, b_n, dt, method)
+        while len(_PLANS) > _PLANS_KEPT:
+            _PLANS.popitem(last=False)
+    else:
+        _PLANS.move_to_end(key)
     return plan
-
-
-def adopt(key, plan):
-    """Put a plan computed elsewhere (:func:`prepare` in another process) in the cache.
-
-    The next swap to those filters then only assembles matrices.
-    """
-    _PLANS[key] = plan
-    _PLANS.move_to_end(key)
-    while len(_PLANS) > _PLANS_KEPT:
-        _PLANS.popitem(last=False)
 
 
 def prepare(filters, j_n, b_n, dt, method='tustin'):
     """Discretise ``filters`` ahead of a swap (fills the cache the next swap reads).
 
-    Called off the control path (the parameter services) so that the swap at the next tick
-    only assembles matrices. Returns ``(key, plan)``, for :func:`adopt` in the process that
-    runs the loop when the parameters are served by another one.
+    Called off the control path (the parameter callbacks) so that the swap at the next tick
+    only assembles matrices. Returns ``(key, plan)``.
     """
     filters = tuple(_as_filter(f) for f in filters)
     n = len(filters)
