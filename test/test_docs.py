@@ -46,7 +46,7 @@ DOCTEST_MODULES = _doctest_modules()
 
 
 def test_doctests_are_found():
-    assert 'dob_controller.paper' in DOCTEST_MODULES and len(DOCTEST_MODULES) >= 10
+    assert 'dob_common.paper' in DOCTEST_MODULES and len(DOCTEST_MODULES) >= 10
 
 
 @pytest.mark.parametrize('module', DOCTEST_MODULES)

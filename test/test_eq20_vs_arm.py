@@ -1,4 +1,4 @@
-"""Eq. (20) of the designer (dob_tools.design.plant) against the simulator's arm, eq. (19).
+"""Eq. (20) of the designer (dob_common.plant.joint) against the simulator's arm, eq. (19).
 
 The single-joint two-mass transfer function has one home, ``flexible_joint_tf``; these checks
 (moved from the simulator's package with its old copy ``model.two_mass_tf``) hold it against
@@ -8,11 +8,11 @@ the locked-joint linearisation of the full nonlinear arm the simulator steps.
 from dataclasses import replace
 import math
 
-from dob_tools.design.plant import flexible_joint_tf
+from dob_common.plant.joint import flexible_joint_tf
 import numpy as np
 import pytest
 
-from flexible_arm_sim import model
+from dob_common.plant import model
 from flexible_arm_sim.params import load_arm_params
 
 

@@ -1,6 +1,6 @@
 """Every shipped YAML file agrees with the one home of the paper's numbers.
 
-The paper's numbers live in :mod:`dob_controller.paper` only. This test reads the shipped
+The paper's numbers live in :mod:`dob_common.paper` only. This test reads the shipped
 files as plain YAML (an independent reader) and compares each paper number they hold with it:
 the arm (``paper_arm.yaml``: Tables A-1, C-I), the controller (``paper_dob.yaml``: Tables B-I,
 C-I, eqs. (25)/(26), the binomial filters, Fig. 9's reference), the design spec
@@ -11,7 +11,7 @@ experiment file (``paper.yaml``: the excitations of Figs. 9-11).
 import math
 import os
 
-from dob_controller import paper
+from dob_common import paper
 import pytest
 import yaml
 
@@ -45,6 +45,12 @@ def _check_arm(arm):
 
 def test_arm_file_is_tables_a1_and_c1():
     _check_arm(_load(ARM))
+
+
+def test_the_cores_paper_arm_is_the_shipped_arm_file():
+    from dob_common.plant.model import paper_arm
+    from flexible_arm_sim.params import load_arm_params
+    assert paper_arm() == load_arm_params(ARM)
 
 
 def test_controller_file_is_tables_b1_c1_and_eqs_25_26():

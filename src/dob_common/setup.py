@@ -17,7 +17,7 @@ setup(
     zip_safe=True,
     maintainer='DOB control team',
     maintainer_email='dob@example.com',
-    description='Parameter tables and the node runner shared by the DOB stack.',
+    description='ROS-free core of the DOB stack, parameter tables and the node runner.',
     license='Apache-2.0',
     tests_require=['pytest'],
 )

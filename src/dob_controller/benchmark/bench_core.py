@@ -5,18 +5,14 @@ Run: ``python benchmark/bench_core.py [n_ticks]`` from the package directory.
 
 # bench_core.py - timing of the ROS-free PD + DOB core at the 1 kHz control rate.
 
-import os
 import sys
 import time
 
+from dob_common import paper
+from dob_common.dob import ControlLaw, DobBank
+from dob_common.qfilter import QFilter
+from dob_common.signals.reference import Reference
 import numpy as np
-
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-from dob_controller import paper  # noqa: E402
-from dob_controller.dob import ControlLaw, DobBank  # noqa: E402
-from dob_controller.qfilter import QFilter  # noqa: E402
-from dob_controller.reference import Reference  # noqa: E402
 
 
 def bench(n_joints, n_ticks=20000, dt=1e-3):

@@ -3,7 +3,7 @@
 # Gains: Table B-I. Nominal model: J_n of Table C-I, B_n = B + B_M (low-frequency limit
 # of eq. (20)). Filters: eqs. (25)-(26) (profile optimal) and the binomial filters
 # 1 - s^3/(s + wc)^3 with wc = a_2/3 (profile binomial). Reference: Fig. 9.
-# Every paper number here is the one of dob_controller/paper.py (test/test_paper_constants.py).
+# Every paper number here is the one of dob_common/paper.py (test/test_paper_constants.py).
 /**:
   ros__parameters:
     joints: [joint1, joint2]

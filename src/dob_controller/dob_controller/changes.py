@@ -28,7 +28,7 @@ parameter at a time; ``set_parameters_atomically``: all at once) gets the same r
 - **validation** (:func:`dob_controller.params.validate_params`) of the merged set, with a
   half-set filter pair *staged*: accepted, not live, the running filter kept;
 - **the update**: gains, reference, excitation, the observers' filters - discretised here,
-  off the loop (:func:`dob_controller.dob.prepare`) - in one immutable :class:`Update` that
+  off the loop (:func:`dob_common.dob.prepare`) - in one immutable :class:`Update` that
   the cycle takes by one reference swap (the idiom of ros2_controllers' realtime buffers).
   ``switch_at`` holds it back to the first state stamped at or after that time.
 """
@@ -36,11 +36,11 @@ parameter at a time; ``set_parameters_atomically``: all at once) gets the same r
 import functools
 import typing
 
+from dob_common.dob import prepare
+from dob_common.qfilter import QFilter
 import numpy as np
 
 from dob_controller import params as P
-from dob_controller.dob import prepare
-from dob_controller.qfilter import QFilter
 
 __all__ = ['Update', 'Accepted', 'Refused', 'Context', 'apply', 'build_update',
            'request_reasons', 'MAX_NAME', 'MAX_STRING', 'MAX_ARRAY']
@@ -65,7 +65,7 @@ class Update(typing.NamedTuple):
     dob_enabled: bool
     active: str
     staged: list
-    excitation: object        # dob_controller.excitation generator, or None (off)
+    excitation: object        # dob_common.signals.excitation generator, or None (off)
     at_ns: int                # live from the first state stamped at or after this [ns]
 
 

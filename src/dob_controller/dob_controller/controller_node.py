@@ -26,6 +26,8 @@ import copy
 import time
 
 from dob_common import params as common
+from dob_common.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY
+from dob_common.qfilter import filter_structure
 from dob_common.scheduling import make_realtime
 from dob_msgs.msg import ControllerState, JointControlState
 import numpy as np
@@ -39,8 +41,6 @@ from sensor_msgs.msg import JointState
 
 from dob_controller import changes
 from dob_controller import params as P
-from dob_controller.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY
-from dob_controller.qfilter import filter_structure
 
 __all__ = ['ControllerNode', 'main']
 

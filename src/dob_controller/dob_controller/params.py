@@ -16,14 +16,13 @@ import math
 import re
 
 from dob_common import params as common
+from dob_common.dob import ControlLaw, DobBank
+from dob_common.qfilter import discretise, QFilter, validate_qfilter
+from dob_common.signals.excitation import excitation_from_params, EXCITATION_TYPES, PHASE_TYPES
+from dob_common.signals.excitation import validate_excitation_params
+from dob_common.signals.reference import JointReference, Reference, REFERENCE_TYPES
+from dob_common.signals.reference import validate_reference
 import numpy as np
-
-from dob_controller.dob import ControlLaw, DobBank
-from dob_controller.excitation import excitation_from_params, EXCITATION_TYPES, PHASE_TYPES
-from dob_controller.excitation import validate_excitation_params
-from dob_controller.qfilter import discretise, QFilter, validate_qfilter
-from dob_controller.reference import JointReference, Reference, REFERENCE_TYPES
-from dob_controller.reference import validate_reference
 
 __all__ = [
     'BOOL', 'DOUBLE', 'INTEGER', 'STRING', 'STRING_ARRAY', 'DOUBLE_ARRAY', 'Spec', 'SCHEMA',
@@ -102,7 +101,7 @@ SCHEMA = (
          'start each observer at the measured joint torque (JointState effort), as if that '
          'torque had been holding the arm still; false or no effort: start at zero',
          read_only=True),
-    # identification excitation added to the motor torque (dob_controller.excitation)
+    # identification excitation added to the motor torque (dob_common.signals.excitation)
     Spec('{joint}.excitation.type', STRING, 'none', 'identification excitation: '
          + '|'.join(EXCITATION_TYPES)),
     Spec('{joint}.excitation.amplitude', DOUBLE, 0.0, 'excitation peak torque [N m]',

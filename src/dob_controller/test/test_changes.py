@@ -2,13 +2,13 @@
 
 import os
 
+from dob_common.qfilter import QFilter
 import numpy as np
 import pytest
 import yaml
 
 from dob_controller import changes
 from dob_controller import params as P
-from dob_controller.qfilter import QFilter
 
 PAPER = os.path.join(os.path.dirname(__file__), '..', 'config', 'paper_dob.yaml')
 

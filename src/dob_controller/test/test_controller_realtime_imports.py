@@ -4,7 +4,7 @@ Each module is imported in a fresh interpreter (nothing else loaded before it) a
 looks at ``sys.modules`` afterwards: python-control, scipy and matplotlib are offline tools and
 must not be pulled in by the control law, the observer bank, the Q-filter helpers, the
 reference and excitation generators or the parameter table. scipy is imported lazily by
-:func:`dob_controller.qfilter.discretise` when a filter is (re)discretised at parameter time.
+:func:`dob_common.qfilter.discretise` when a filter is (re)discretised at parameter time.
 """
 
 import json
@@ -15,7 +15,8 @@ import sys
 import pytest
 
 PKG = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-REALTIME = ['dob', 'qfilter', 'params', 'reference', 'excitation']
+REALTIME = ['dob_common.dob', 'dob_common.qfilter', 'dob_controller.params',
+            'dob_common.signals.reference', 'dob_common.signals.excitation']
 OFFLINE = ('control', 'scipy', 'matplotlib', 'rclpy')
 
 
@@ -29,7 +30,7 @@ def _loaded_after_import(module):
 
 @pytest.mark.parametrize('module', REALTIME)
 def test_realtime_module_imports_no_offline_library(module):
-    assert _loaded_after_import(f'dob_controller.{module}') == []
+    assert _loaded_after_import(module) == []
 
 
 @pytest.mark.slow
@@ -40,7 +41,7 @@ def test_the_check_sees_an_offline_import():
 
 def test_discretisation_still_works_with_the_lazy_scipy_import():
     code = (f'import sys; sys.path.insert(0, {PKG!r}); '
-            'from dob_controller.qfilter import discretise; '
+            'from dob_common.qfilter import discretise; '
             'Ad, Bd, Cd, Dd = discretise([3.0, 3.0, 1.0], [1.0, 3.0, 3.0, 1.0], 1e-3, 1.0, 0.0); '
             "assert Ad.shape == (3, 3); assert 'scipy' in sys.modules")
     subprocess.run([sys.executable, '-c', code], check=True)

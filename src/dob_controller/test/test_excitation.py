@@ -1,15 +1,15 @@
-"""Tests of dob_controller.excitation and its hook in the control law."""
+"""Tests of dob_common.signals.excitation and its hook in the control law."""
 
 import math
 import os
 import sys
 
+from dob_common.signals.excitation import (Excitation, excitation_from_params, JointExcitation,
+                                           validate_excitation)
 import numpy as np
 import pytest
 from scipy import signal
 
-from dob_controller.excitation import (Excitation, excitation_from_params, JointExcitation,
-                                       validate_excitation)
 from dob_controller.params import control_law_from_params, expand_schema, validate_params
 
 sys.path.insert(0, os.path.dirname(__file__))

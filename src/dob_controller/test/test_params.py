@@ -4,11 +4,11 @@ import os
 import subprocess
 import sys
 
+from dob_common.dob import ControlLaw
 import numpy as np
 import pytest
 import yaml
 
-from dob_controller.dob import ControlLaw
 from dob_controller.params import (apply_params, complete_request, control_law_from_params,
                                    DOUBLE, DOUBLE_ARRAY, expand_schema, filters_from_params,
                                    INTEGER, SCHEMA, schema_markdown, validate_params)
@@ -214,8 +214,10 @@ class TestRequests:
         assert law.kp[0] == 1000.0 and not law.dob_enabled
 
 
-@pytest.mark.parametrize('module', ['qfilter', 'dob', 'reference', 'params', 'paper'])
+@pytest.mark.parametrize('module', ['dob_common.qfilter', 'dob_common.dob',
+                                    'dob_common.signals.reference', 'dob_controller.params',
+                                    'dob_common.paper'])
 def test_core_module_does_not_import_rclpy(module):
-    code = (f'import sys; sys.path.insert(0, {PKG!r}); import dob_controller.{module}; '
+    code = (f'import sys; sys.path.insert(0, {PKG!r}); import {module}; '
             "assert 'rclpy' not in sys.modules")
     subprocess.run([sys.executable, '-c', code], check=True)

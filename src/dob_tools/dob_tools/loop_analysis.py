@@ -4,9 +4,9 @@ Yun & Su 2014, Sec. IV, eqs. (3), (6), (18)-(20), App. A-C. Each joint is the tw
 model of eq. (19) with the link dynamics linearised (gravity, Coriolis and coupling are
 the disturbance the DOB removes), written as a state space with link and motor outputs.
 Around it: P on the link angle, D on a chosen velocity, and the continuous observer filter
-of :func:`dob_controller.qfilter.observer_ss` fed with a chosen velocity. The eigenvalues
+of :func:`dob_common.qfilter.observer_ss` fed with a chosen velocity. The eigenvalues
 over the link-inertia range tell which signal choice is stable; the controller deploys the
-choice as :data:`dob_controller.dob.CHOSEN_PD_VELOCITY` / ``CHOSEN_DOB_VELOCITY``.
+choice as :data:`dob_common.dob.CHOSEN_PD_VELOCITY` / ``CHOSEN_DOB_VELOCITY``.
 :func:`disturbance_response` is the independent linear prediction of the experiments
 (:mod:`dob_tools.analysis.predictions`). Offline only (python-control); moved here from
 ``dob_controller`` so that the controller package holds only what runs in the loop.
@@ -19,9 +19,9 @@ import dataclasses
 import itertools
 
 import control
-from dob_controller import paper
-from dob_controller.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY, VELOCITY_SOURCES
-from dob_controller.qfilter import observer_ss, QFilter
+from dob_common import paper
+from dob_common.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY, VELOCITY_SOURCES
+from dob_common.qfilter import observer_ss, QFilter
 import numpy as np
 
 __all__ = [
@@ -85,7 +85,7 @@ class JointModel:
 
 
 def _paper_joints():
-    """Return the paper's joints from :mod:`dob_controller.paper` (Tables A-1, B-I, C-I)."""
+    """Return the paper's joints from :mod:`dob_common.paper` (Tables A-1, B-I, C-I)."""
     law = paper.two_link_inertia()
     out = []
     for name in paper.JOINTS:
@@ -97,7 +97,7 @@ def _paper_joints():
     return tuple(out)
 
 
-#: The paper's two joints (App. A-C, typo-fixed App. A, see :mod:`dob_controller.paper`):
+#: The paper's two joints (App. A-C, typo-fixed App. A, see :mod:`dob_common.paper`):
 #: J11 = 100.02 + 50 cos q2 + m_p (l1^2 + l2^2 + 2 l1 l2 cos q2), J22 = 22.5 + m_p l2^2.
 PAPER_JOINTS = _paper_joints()
 
@@ -125,7 +125,7 @@ def paper_filters():
     """Return ``{'optimal': (Q_opt1, Q_opt2), 'binomial': (Q_b1, Q_b2)}``, eqs. (25)-(26).
 
     The binomial cutoffs are ``a_2/3`` of the optimal filters (8.2/3 and 6.2/3 rad/s,
-    :data:`dob_controller.paper.BINOMIAL_CUTOFF`).
+    :data:`dob_common.paper.BINOMIAL_CUTOFF`).
 
     """
     opt = tuple(QFilter(*paper.Q_OPT[j], name=f'Q_opt{i + 1}')
@@ -146,8 +146,8 @@ def two_mass_ss(J, J_M, K_f, B, B_M):
     Notes
     -----
     The paper's eq. (20) has two typos (:math:`a_{G2}`, :math:`b_{G0}`); the reasons are in
-    :mod:`dob_controller.paper` (item 4), eq. (20) itself in
-    :func:`dob_tools.design.plant.flexible_joint_tf`.
+    :mod:`dob_common.paper` (item 4), eq. (20) itself in
+    :func:`dob_common.plant.joint.flexible_joint_tf`.
 
     """
     A = np.array([[0.0, 1.0, 0.0, 0.0],

@@ -10,8 +10,8 @@
 import json
 import os
 
-from dob_controller import paper
-from dob_controller.qfilter import QFilter
+from dob_common import paper
+from dob_common.qfilter import QFilter
 import numpy as np
 import pytest
 from test_analysis import RATE, sines, W10, write_bag

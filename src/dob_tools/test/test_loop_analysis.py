@@ -1,14 +1,14 @@
 """Tests of dob_tools.loop_analysis: the signal choice for PD + DOB on flexible joints."""
 
 import control
-from dob_controller import paper
-from dob_controller.dob import ControlLaw, DobBank
-from dob_controller.reference import Reference
+from dob_common import paper
+from dob_common.dob import ControlLaw, DobBank
+from dob_common.plant.joint import flexible_joint_tf
+from dob_common.signals.reference import Reference
 import numpy as np
 import pytest
 import scipy.linalg
 
-from dob_tools.design.plant import flexible_joint_tf
 from dob_tools.loop_analysis import (CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY,
                                      closed_loop_eigenvalues, closed_loop_matrix,
                                      link_inertia_grid, max_real_part_over_range,

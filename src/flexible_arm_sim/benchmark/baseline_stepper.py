@@ -9,9 +9,8 @@ by the simulator; delete it with the comparison once nobody needs the figure.
 
 import math
 
+from dob_common.plant.arms import coefficients
 import numpy as np
-
-from flexible_arm_sim.arms import coefficients
 
 __all__ = ['BaselineArmStepper']
 

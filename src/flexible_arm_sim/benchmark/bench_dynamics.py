@@ -4,8 +4,8 @@
 Side by side in one run, interleaved (the best of ``--repeats`` rounds of each, so a load
 burst on a shared machine hits both alike): the stepper before the arm interface
 (``baseline_stepper.py``, commit bc95649), today's :class:`ArmStepper` on the paper arm
-(its :class:`~flexible_arm_sim.arms.TwoLinkArm` fast kernel), the generic path
-(:class:`~flexible_arm_sim.arms.SerialArm` of the same arm, any joint count) and the numpy
+(its :class:`~dob_common.plant.arms.TwoLinkArm` fast kernel), the generic path
+(:class:`~dob_common.plant.arms.SerialArm` of the same arm, any joint count) and the numpy
 reference (``model.dynamics`` + ``rk4_step``). The last line checks that today's stepper gives
 the baseline's trajectory.
 
@@ -23,11 +23,11 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from baseline_stepper import BaselineArmStepper  # noqa: E402
+from dob_common.plant import model  # noqa: E402
+from dob_common.plant.arms import SerialArm  # noqa: E402
+from dob_common.plant.integrators import ArmStepper, DEFAULT_SUBSTEPS, rk4_step  # noqa: E402
 import numpy as np  # noqa: E402
 
-from flexible_arm_sim import model  # noqa: E402, I100
-from flexible_arm_sim.arms import SerialArm  # noqa: E402
-from flexible_arm_sim.integrators import ArmStepper, DEFAULT_SUBSTEPS, rk4_step  # noqa: E402
 from flexible_arm_sim.params import load_arm_params  # noqa: E402
 
 

@@ -1,8 +1,8 @@
 # flexible_arm_sim/params.py - arm parameters from YAML (Tables A-1 and C-I of Yun & Su 2014)
-"""Load and validate the arm parameters of :class:`flexible_arm_sim.model.ArmParams`.
+"""Load and validate the arm parameters of :class:`dob_common.plant.model.ArmParams`.
 
 The joint count comes from the file (length of ``links`` and ``joints``, which must agree);
-:func:`flexible_arm_sim.arms.arm_model` steps two links with the paper's closed form and any
+:func:`dob_common.plant.arms.arm_model` steps two links with the paper's closed form and any
 other count with the generic serial chain.
 
 File layout (see ``config/paper_arm.yaml``)::
@@ -23,9 +23,8 @@ import math
 from pathlib import Path
 
 from dob_common import params as common
+from dob_common.plant.model import ArmParams, JointParams, LinkParams
 import yaml
-
-from flexible_arm_sim.model import ArmParams, JointParams, LinkParams
 
 __all__ = [
     'PACKAGE_NAME',

@@ -34,6 +34,9 @@ import time
 
 from builtin_interfaces.msg import Time
 from dob_common import params as common
+from dob_common.plant.integrators import ArmStepper
+from dob_common.plant.model import equilibrium_for_posture, with_payload
+from dob_common.signals.disturbance import build_profile, spec_from_columns
 from dob_msgs.msg import SimulatorStatus
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -47,9 +50,6 @@ from std_srvs.srv import Trigger
 
 from flexible_arm_sim import params as P
 from flexible_arm_sim.commands import array_command, check_stamp, named_command, REJECT_KINDS
-from flexible_arm_sim.disturbances import build_profile, spec_from_columns
-from flexible_arm_sim.integrators import ArmStepper
-from flexible_arm_sim.model import equilibrium_for_posture, with_payload
 from flexible_arm_sim.sensing import SensorModel
 
 __all__ = ['SimNode', 'main']

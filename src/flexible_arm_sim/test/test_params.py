@@ -5,10 +5,10 @@ from pathlib import Path
 import subprocess
 import sys
 
+from dob_common.plant import model
 import pytest
 import yaml
 
-from flexible_arm_sim import model
 from flexible_arm_sim.params import (arm_from_dict, default_config_path, load_arm_params,
                                      validate_arm_dict)
 
@@ -103,8 +103,8 @@ def test_missing_file(tmp_path):
 
 
 def test_core_modules_do_not_import_rclpy():
-    code = ('import sys; import flexible_arm_sim.model, flexible_arm_sim.integrators, '
-            'flexible_arm_sim.disturbances, flexible_arm_sim.params; '
+    code = ('import sys; import dob_common.plant.model, dob_common.plant.integrators, '
+            'dob_common.signals.disturbance, flexible_arm_sim.params; '
             'assert "rclpy" not in sys.modules')
     pkg_dir = str(default_config_path().parent.parent)
     subprocess.run([sys.executable, '-c', code], check=True, cwd=pkg_dir)

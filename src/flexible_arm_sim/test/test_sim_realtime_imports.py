@@ -12,9 +12,9 @@ import pytest
 
 PKG_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OFFLINE = ('control', 'scipy', 'matplotlib')
-STEPPING = ('flexible_arm_sim.arms', 'flexible_arm_sim.model', 'flexible_arm_sim.integrators',
+STEPPING = ('dob_common.plant.arms', 'dob_common.plant.model', 'dob_common.plant.integrators',
             'flexible_arm_sim.sensing', 'flexible_arm_sim.commands',
-            'flexible_arm_sim.disturbances', 'flexible_arm_sim.params')
+            'dob_common.signals.disturbance', 'flexible_arm_sim.params')
 
 
 def loaded_after_import(modules, work=''):
@@ -32,8 +32,8 @@ def loaded_after_import(modules, work=''):
 def test_stepping_modules_load_no_offline_library():
     # import and take a step, as the node does at start-up
     work = ('from flexible_arm_sim.params import load_arm_params\n'
-            'from flexible_arm_sim.integrators import ArmStepper\n'
-            'from flexible_arm_sim.model import equilibrium_for_posture\n'
+            'from dob_common.plant.integrators import ArmStepper\n'
+            'from dob_common.plant.model import equilibrium_for_posture\n'
             'arm = load_arm_params()\n'
             'tau, x = equilibrium_for_posture(arm, [0.0, 1.0])\n'
             'ArmStepper(arm).step(x, tau, 1e-3)\n')
@@ -47,7 +47,7 @@ def test_stepping_modules_load_no_offline_library():
 def test_the_check_sees_an_offline_import():
     # the same probe does report python-control when an offline helper pulls it in
     work = ('from flexible_arm_sim.params import load_arm_params\n'
-            'from flexible_arm_sim.model import linearise\n'
+            'from dob_common.plant.model import linearise\n'
             'linearise(load_arm_params(), [0.0, 1.0])\n')
     loaded = loaded_after_import(STEPPING, work)
     assert 'control' in loaded

@@ -1,7 +1,7 @@
 # Q-filter design spec: the paper case of Yun & Su, IEEE TCST 2014, Sec. IV.
 # Plant: eq. (20) with Table C-I; PD: Table B-I; weights: eqs. (21)-(24).
 # Used by: ros2 run dob_tools design_qfilter <this file> --out-dir <dir>
-# Every paper number here is the one of dob_controller/paper.py (test/test_paper_constants.py).
+# Every paper number here is the one of dob_common/paper.py (test/test_paper_constants.py).
 source: 'Yun & Su, IEEE TCST 22(2) 2014, Sec. IV, Tables B-I and C-I, eqs. (20)-(26)'
 design:
   grid: {lo: 1.0e-2, hi: 1000.0, points: 3000}   # [rad/s], log-spaced (+ family resonances)
@@ -17,7 +17,7 @@ joints:
       J_M: 100.0
       payload: {mass: [0.0, 20.0], arm_sq: [0.0, 4.0]}   # m_p (l1^2 + l2^2 + 2 l1 l2 cos q2)
     # PD of Table B-I; D and observer on the motor velocity as dob_controller deploys them
-    # (dob_controller.dob.CHOSEN_*; 'link' gives the paper's non-collocated loop, unstable here)
+    # (dob_common.dob.CHOSEN_*; 'link' gives the paper's non-collocated loop, unstable here)
     controller: {kp: 1200.0, kd: 1000.0, pd_velocity: motor, dob_velocity: motor}
     structure: {n: 3, k: 1, q: 2}
     weights:

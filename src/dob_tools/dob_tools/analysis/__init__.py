@@ -12,7 +12,7 @@ One module per job:
 - :mod:`.runs` - :func:`analyse`: all of the above over an output directory;
 - :mod:`.figures` - the PNG plots; :mod:`.report` - ``report.md`` and ``results.json``.
 
-The paper's numbers come from :mod:`dob_controller.paper`. The console script is
+The paper's numbers come from :mod:`dob_common.paper`. The console script is
 ``analyse_experiments`` (:mod:`dob_tools.analysis_cli`).
 """
 

@@ -3,12 +3,12 @@
 
 Runs name their pairing in the experiment file (``compare: {group, filter}``); each group
 gives one row per joint with the binomial and the optimal value of the group's metric, the
-paper's values (:data:`dob_controller.paper.FIGURES`) and flags where they differ by more than
+paper's values (:data:`dob_common.paper.FIGURES`) and flags where they differ by more than
 :data:`TOLERANCE` or the pattern differs. A group with two runs of the same filter is refused
 (its rows carry no values and say why) instead of letting one run silently replace the other.
 """
 
-from dob_controller.paper import FIGURES as PAPER
+from dob_common.paper import FIGURES as PAPER
 
 __all__ = ['PAPER', 'PROFILES', 'TOLERANCE', 'compare']
 

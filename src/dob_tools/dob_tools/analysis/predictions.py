@@ -6,7 +6,7 @@
   (:func:`dob_controller.params.expand_schema`: names, defaults).
 - :func:`run_arm`: the arm the run simulated (the simulator's ``arm_config`` and ``payload``
   from the sidecar, loaded with :func:`flexible_arm_sim.params.load_arm_params`), and the
-  link inertias at the held posture (:func:`flexible_arm_sim.model.inertia`).
+  link inertias at the held posture (:func:`dob_common.plant.model.inertia`).
 - :func:`run_prediction`: the two-mass joint of eq. (19) with that arm's joint, the run's
   gains and live filter (:func:`dob_tools.loop_analysis.disturbance_response`).
 - :func:`linear_step_bound` / :func:`linear_bounds`: the rigid nominal loop with the run's
@@ -15,7 +15,7 @@
 
 import math
 
-from dob_controller import paper
+from dob_common import paper
 from dob_controller import params as ctl_params
 import numpy as np
 
@@ -39,7 +39,7 @@ def controller_settings(live):
         ``joints``; ``kp``, ``kd``, ``J_n``, ``B_n``: ``{joint: float}``; ``filter``:
         ``{joint: (num, den)}`` live; ``filters``: ``{profile: {joint: (num, den)}}``;
         ``binomial_cutoffs``: ``{joint: wc}`` of the ``binomial`` profile
-        (:func:`dob_controller.paper.binomial_cutoff`, any order); ``reference``:
+        (:func:`dob_common.paper.binomial_cutoff`, any order); ``reference``:
         ``{joint: {type, offset, ...}}`` (the table's defaults where the dump lacks one).
         Gains and nominal model only where the dump has them. Empty dict for an empty dump.
     """
@@ -91,7 +91,7 @@ def run_arm(sim_params, posture):
     -------
     dict
         ``source`` (arm file), ``payload`` [kg], ``names`` (joint names of the arm file),
-        ``joints`` (``flexible_arm_sim.model.JointParams`` per joint), ``J`` (diagonal of
+        ``joints`` (``dob_common.plant.model.JointParams`` per joint), ``J`` (diagonal of
         ``J(q)`` at the posture) [kg m^2].
 
     Raises
@@ -99,7 +99,7 @@ def run_arm(sim_params, posture):
     ValueError
         If the arm file cannot be read or is invalid (the reason names the file).
     """
-    from flexible_arm_sim import model
+    from dob_common.plant import model
     from flexible_arm_sim.params import default_config_path, load_arm_params
 
     path = str(sim_params.get('arm_config') or '') or str(default_config_path())
@@ -156,8 +156,8 @@ def linear_bounds(joints, settings):
     """Linear-model bounds per joint for the binomial and optimal filters of the paper.
 
     Gains and nominal model: the run's (``settings`` of :func:`controller_settings`), else
-    Table B-I / C-I (:mod:`dob_controller.paper`); the optimal filter: eqs. (25)/(26) (joints
-    in :data:`dob_controller.paper.JOINTS` order); the binomial: the class ``(n, 1, n - 1)``
+    Table B-I / C-I (:mod:`dob_common.paper`); the optimal filter: eqs. (25)/(26) (joints
+    in :data:`dob_common.paper.JOINTS` order); the binomial: the class ``(n, 1, n - 1)``
     filter ``1 - s^n/(s + wc)^n`` of the run's binomial profile (order and cutoff), else
     the paper's (n = 3, wc = a_2/3).
     """
@@ -222,7 +222,7 @@ def run_prediction(sidecar, sim_params=None):
     """
     import control
     from dob_tools.loop_analysis import disturbance_response, JointModel
-    from dob_controller.qfilter import QFilter
+    from dob_common.qfilter import QFilter
     from dob_tools.analysis.sidecars import simulator_parameters
 
     run = sidecar['run']

@@ -13,7 +13,7 @@ independent linear predictions of each run from the arm and controller it used
 import math
 import os
 
-from dob_controller import paper
+from dob_common import paper
 
 from dob_tools.analysis.bags import load_controller_state
 from dob_tools.analysis.compare import compare, PAPER, TOLERANCE

@@ -26,7 +26,7 @@ Between lines nothing is known: a condition is at best ``'lines-only'`` (never c
 import json
 from pathlib import Path
 
-from dob_controller.qfilter import discretise
+from dob_common.qfilter import discretise
 import numpy as np
 
 from dob_tools.certify.disk import disk_margin
@@ -97,7 +97,7 @@ def controller_pole_counts(filters, j_n, b_n, dt, tol=1e-6):
     """Return ``(outside, on)``: poles of the controllers ``K_j(z)`` off and on the unit circle.
 
     The poles of joint ``j`` are those of its observer with the previous torque fed back
-    (state ``(x_o, tau_{k-1})``, :func:`dob_controller.qfilter.discretise`); PD has none.
+    (state ``(x_o, tau_{k-1})``, :func:`dob_common.qfilter.discretise`); PD has none.
     """
     outside = on = 0
     for f, jn, bn in zip(filters, j_n, b_n):

@@ -17,7 +17,7 @@ import itertools
 import math
 from pathlib import Path
 
-from dob_controller.qfilter import validate_qfilter
+from dob_common.qfilter import validate_qfilter
 import yaml
 
 from dob_tools.certify.loop import Controller

@@ -3,16 +3,16 @@ r"""Linearised discrete closed loop of the whole arm with PD + DOB on every join
 
 Yun & Su 2014, eq. (19) linearised about the gravity equilibrium at a posture and payload
 (gravity stiffness and the coupling between the joints included: the full Jacobian of
-:func:`flexible_arm_sim.model.dynamics`), zero-order-hold discretised at the control period
+:func:`dob_common.plant.model.dynamics`), zero-order-hold discretised at the control period
 (the simulator holds the torque over a period), and around it the controller as
-:class:`dob_controller.dob.ControlLaw` runs it at tick ``k`` (reference zero):
+:class:`dob_common.dob.ControlLaw` runs it at tick ``k`` (reference zero):
 
 .. math:: \tau_k = -K_p q^m_k - K_d v^m_k + \hat d_k, \quad
           \hat d_k = C_o x_{o,k} + D_o [\omega^m_k;\ \tau_{k-1}], \quad
           x_{o,k+1} = A_o x_{o,k} + B_o [\omega^m_k;\ \tau_{k-1}],
 
-the observer of :func:`dob_controller.qfilter.discretise` (Tustin), ``v`` and ``omega`` the
-velocities named by :data:`dob_controller.dob.CHOSEN_PD_VELOCITY` /
+the observer of :func:`dob_common.qfilter.discretise` (Tustin), ``v`` and ``omega`` the
+velocities named by :data:`dob_common.dob.CHOSEN_PD_VELOCITY` /
 ``CHOSEN_DOB_VELOCITY``, and the measurements ``(q, qd, qd_M)^m_k`` taken ``d`` samples
 earlier (the sample delay of the sensing). The loop is broken at the plant inputs: the
 input ``w`` adds to the torque the plant receives (the observer sees the torque the
@@ -22,9 +22,9 @@ sensitivity :math:`S_i = (I + L_i)^{-1}` with :math:`L_i = -K P`.
 
 import dataclasses
 
-from dob_controller.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY
-from dob_controller.qfilter import discretise
-from flexible_arm_sim import model
+from dob_common.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY
+from dob_common.plant import model
+from dob_common.qfilter import discretise
 import numpy as np
 from scipy import signal
 
@@ -94,8 +94,8 @@ class ClosedLoop:
 def plant_jacobian(arm, q0, payload, eps=1e-6):
     """Return ``(A, B)`` of eq. (19) linearised at rest at posture ``q0`` with ``payload``.
 
-    Central differences (:func:`flexible_arm_sim.model.central_difference_jacobian`) about
-    :func:`flexible_arm_sim.model.equilibrium_for_posture`; state ``(q, qd, q_M, qd_M)``.
+    Central differences (:func:`dob_common.plant.model.central_difference_jacobian`) about
+    :func:`dob_common.plant.model.equilibrium_for_posture`; state ``(q, qd, q_M, qd_M)``.
     """
     m = model.arm_model(model.with_payload(arm, payload))
     tau0, x0 = model.equilibrium_for_posture(m, np.asarray(q0, dtype=float))

@@ -61,7 +61,7 @@ def certify_model(ctrl, arm, conditions, min_alpha=DEFAULT_MIN_ALPHA, w=None):
     ----------
     ctrl : dob_tools.certify.loop.Controller
         The candidate.
-    arm : flexible_arm_sim.model.ArmParams
+    arm : dob_common.plant.model.ArmParams
         The arm (its joint count must be the candidate's).
     conditions : list of dict
         ``{'payload': kg, 'q': (rad, ...)}`` (:func:`.inputs.load_workspace`).

@@ -2,7 +2,7 @@
 r"""Design against the certificate: a grid search over the binomial family and ``J_n``.
 
 Starting from a candidate whose filters are binomial (``Q = 1 - s^n/(s + w_c)^n`` for the
-class ``(3, 1, 2)``, :func:`dob_controller.paper.binomial_filter`), each grid point scales
+class ``(3, 1, 2)``, :func:`dob_common.paper.binomial_filter`), each grid point scales
 every joint's cutoff by ``factor`` and its nominal inertia ``J_n`` by ``scale`` (gains and
 ``B_n`` unchanged), and is certified on the model (:func:`.model_form.certify_model`: no
 unstable closed-loop pole and disk margin ``alpha >= min_alpha`` at every condition).
@@ -32,7 +32,7 @@ import dataclasses
 import json
 import sys
 
-from dob_controller.paper import binomial_cutoff, binomial_filter
+from dob_common.paper import binomial_cutoff, binomial_filter
 import numpy as np
 
 from dob_tools.certify.inputs import (CertifyInputError, default_workspace_path, load_candidate,

@@ -1,7 +1,7 @@
 # dob_tools/design/binomial.py - binomial-coefficient Q-filters and their largest robust cutoff
 """Binomial Q-filters of class (n, k, q) (Yun & Su 2014, Sec. II, Fig. 1, Fig. 7)."""
 
-from dob_controller.paper import binomial_filter
+from dob_common.paper import binomial_filter
 import numpy as np
 
 from dob_tools.design._lti import hinf_norm, series, trim
@@ -46,7 +46,7 @@ def binomial_q(n, k, q, wc):
     >>> binomial_q(3, 1, 2, 1.0)[0].tolist()
     [3.0, 3.0, 1.0]
     """
-    num, den = binomial_filter(n, k, q, wc)    # the one formula, dob_controller.paper
+    num, den = binomial_filter(n, k, q, wc)    # the one formula, dob_common.paper
     return np.array(num, dtype=float), np.array(den, dtype=float)
 
 

@@ -23,12 +23,12 @@ Two closed loops are evaluated on every member of the plant family of eq. (19)/(
 
 from dataclasses import dataclass
 
-from dob_controller.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY
-from dob_controller.qfilter import QFilter
+from dob_common.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY
+from dob_common.plant.joint import flexible_joint_tf
+from dob_common.qfilter import QFilter
 import numpy as np
 
 from dob_tools.design._lti import freqresp, hinf_norm, max_real_pole, series, trim
-from dob_tools.design.plant import flexible_joint_tf
 from dob_tools.design.weights import check_wq
 from dob_tools.loop_analysis import closed_loop_matrix, two_mass_ss
 

@@ -9,7 +9,7 @@ import sys
 import warnings
 
 from dob_common.files import write_atomic
-from dob_controller.qfilter import filter_structure, validate_qfilter
+from dob_common.qfilter import filter_structure, validate_qfilter
 import numpy as np
 from scipy.signal import BadCoefficients
 

@@ -3,6 +3,8 @@
 
 import sys
 
+from dob_common.plant.joint import (delta_family, family_members, family_resonances,
+                                    flexible_joint_tf, loop_tf)
 import numpy as np
 
 from dob_tools.design._lti import max_real_pole, trim
@@ -12,8 +14,6 @@ from dob_tools.design.certificate import (certify, CERTIFYING_CONDITIONS, condit
                                           low_frequency_sensitivity, MODEL_CONDITIONS)
 from dob_tools.design.equaliser import equaliser_applicable, equaliser_design
 from dob_tools.design.hinf_design import design_optimal, DesignFailed
-from dob_tools.design.plant import (delta_family, family_members, family_resonances,
-                                    flexible_joint_tf, loop_tf)
 from dob_tools.design.weights import check_wq, e_function, fit_wu, scale_wq, suggest_wq
 
 __all__ = ['design_joint', 'design_spec', 'DesignRefused', 'MARGIN_TOL']

@@ -36,8 +36,8 @@ each name at most 64 characters; ``{values: [..]}`` at most 1000 values; a trans
 import math
 import numbers
 
+from dob_common.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY, VELOCITY_SOURCES
 from dob_common.files import InputFileError, load_yaml
-from dob_controller.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY, VELOCITY_SOURCES
 
 __all__ = ['load_spec', 'validate_spec']
 

@@ -14,7 +14,7 @@ import os
 import sys
 import time
 
-from dob_controller import paper
+from dob_common import paper
 from flexible_arm_sim.params import load_arm_params
 import numpy as np
 import yaml

@@ -26,11 +26,11 @@ fitted models in between) with a margin and reports the worst over-bound (the sm
 in the designer's spec format (:mod:`dob_tools.design.spec`).
 """
 
+from dob_common.plant.joint import loop_tf
 import numpy as np
 from scipy import optimize
 
 from dob_tools.design._lti import freqresp
-from dob_tools.design.plant import loop_tf
 from dob_tools.design.weights import check_wq, e_function, suggest_wq
 
 __all__ = ['JointFit', 'initial_guess', 'fit_joint_model', 'model_response', 'delta',

@@ -7,7 +7,7 @@ and ``dob_controller`` do together at each period ``k``:
 1. the simulator publishes the measured state of instant ``t_k`` (through the sensor model:
    encoder quantisation, velocity noise, delay - off by default);
 2. the controller answers it with ``tau_k = ControlLaw.update(t_k, measured state)`` (PD +
-   DOB + the identification excitation of :mod:`dob_controller.excitation`), the observers
+   DOB + the identification excitation of :mod:`dob_common.signals.excitation`), the observers
    started at the holding torque as the node's ``start_from_measured_torque`` does;
 3. the simulator integrates one period with ``tau_k`` held (its own RK4 stepper).
 

@@ -17,10 +17,10 @@ r"""The data-driven design chain on recordings, any number of joints (no rclpy).
    conditions only.
 """
 
+from dob_common.plant.joint import loop_tf
 import numpy as np
 
 from dob_tools.design._lti import freqresp
-from dob_tools.design.plant import loop_tf
 from dob_tools.identify import fit as F
 from dob_tools.identify.frf import estimate_joint_frfs, estimate_mimo_frf
 from dob_tools.identify.harness import controller_params, run_closed_loop

@@ -6,19 +6,19 @@ at rest at posture ``q0``), ``dynamics(x, tau) -> dx/dt`` (the reference right-h
 for the linearisation) and ``step(x, tau, dt) -> x`` (the integrator the simulator uses), with
 the state ``x = [q, qd, q_M, qd_M]`` (each ``n`` long).
 
-- :class:`ArmPlant`: the paper's two-link arm of :mod:`flexible_arm_sim.model` with the
-  simulator's own stepper :class:`flexible_arm_sim.integrators.ArmStepper`.
+- :class:`ArmPlant`: the paper's two-link arm of :mod:`dob_common.plant.model` with the
+  simulator's own stepper :class:`dob_common.plant.integrators.ArmStepper`.
 - :class:`PendulumJointPlant`: one flexible joint driving one link in gravity, the same
   equations with ``n = 1`` (``J qdd + B qd + m g l_c cos q = K_f (q_M - q)``,
   ``J_M qdd_M + B_M qd_M = tau - K_f (q_M - q)``), integrated by the simulator's generic RK4
-  (:func:`flexible_arm_sim.integrators.rk4_step`). The dynamics model of the simulator is
+  (:func:`dob_common.plant.integrators.rk4_step`). The dynamics model of the simulator is
   two-link only, so a one-joint identification runs on this plant.
 """
 
 import math
 
-from flexible_arm_sim import model
-from flexible_arm_sim.integrators import ArmStepper, DEFAULT_SUBSTEPS, rk4_step
+from dob_common.plant import model
+from dob_common.plant.integrators import ArmStepper, DEFAULT_SUBSTEPS, rk4_step
 import numpy as np
 
 __all__ = ['ArmPlant', 'PendulumJointPlant']
@@ -29,7 +29,7 @@ class ArmPlant:
 
     Parameters
     ----------
-    arm : flexible_arm_sim.model.ArmParams
+    arm : dob_common.plant.model.ArmParams
         Arm (e.g. ``flexible_arm_sim.params.load_arm_params()``).
     payload : float >= 0, optional
         Tip payload [kg] (default the arm's).
@@ -67,7 +67,7 @@ class ArmPlant:
 
     @property
     def joints(self):
-        """Return the per-joint :class:`flexible_arm_sim.model.JointParams`."""
+        """Return the per-joint :class:`dob_common.plant.model.JointParams`."""
         return self.arm.joints
 
 
@@ -76,7 +76,7 @@ class PendulumJointPlant:
 
     Parameters
     ----------
-    joint : flexible_arm_sim.model.JointParams
+    joint : dob_common.plant.model.JointParams
         Shaft, friction and rotor (Table C-I).
     link_inertia : float > 0
         Link inertia about the joint axis ``J`` [kg m^2].

@@ -23,19 +23,19 @@ import json
 import os
 import sys
 
-from dob_controller import paper
+from dob_common import paper
+from dob_common.plant.joint import flexible_joint_tf, loop_tf
 import numpy as np
 
 from dob_tools.design._lti import freqresp
-from dob_tools.design.plant import flexible_joint_tf, loop_tf
 from dob_tools.identify import study as S
 from dob_tools.identify.frf import FRF
 
 __all__ = ['main', 'load_identification', 'PAPER_WU']
 
-#: The paper's uncertainty weights, eqs. (21)/(22), per joint (dob_controller.paper.W_U).
+#: The paper's uncertainty weights, eqs. (21)/(22), per joint (dob_common.paper.W_U).
 PAPER_WU = [paper.W_U[j] for j in paper.JOINTS]
-#: The paper's filters per joint: optimal ((25)/(26)) and binomial (dob_controller.paper).
+#: The paper's filters per joint: optimal ((25)/(26)) and binomial (dob_common.paper).
 PAPER_FILTERS = {
     'optimal': [paper.Q_OPT[j] for j in paper.JOINTS],
     'binomial': [paper.binomial_filter(paper.STRUCTURE['n'], paper.STRUCTURE['k'],
@@ -87,7 +87,7 @@ def _conditions(record):
 def _eq20(conds, names):
     """Return per condition and joint the eq. (20) ``(num, den)`` of the simulated arm, or None."""
     try:
-        from flexible_arm_sim import model
+        from dob_common.plant import model
         from flexible_arm_sim.params import load_arm_params
     except ImportError:          # pragma: no cover - the simulator package is part of the set
         return None

@@ -36,10 +36,10 @@ measured lines only, it is a data certificate of the loop as deployed, on that g
 conditions only.
 """
 
+from dob_common.plant.joint import loop_tf
 import numpy as np
 
 from dob_tools.design._lti import freqresp
-from dob_tools.design.plant import loop_tf
 
 __all__ = ['measured_perturbations', 'paper_bound', 'deployed_certificate', 'nominal_sweep',
            'gain_scale_sweep', 'subset_bounds']

@@ -9,7 +9,7 @@ Derived independently of the estimator, from the model and the controller only:
 - the sensor delay of ``d`` samples, :math:`z^{-d}` on every measured signal;
 - every other joint ``j`` held by its own discrete loop as ``dob_controller`` runs it: P on
   the link angle, D on the motor velocity and the observer of
-  :func:`dob_controller.qfilter.discretise` fed the motor velocity and the torque applied in
+  :func:`dob_common.qfilter.discretise` fed the motor velocity and the torque applied in
   the previous cycle, :math:`u_j = K_j(z) [q_j, \omega_j]^T`,
 
 .. math:: K_j = \frac{[-k_p,\; H_\omega(z) - k_d]}{1 - H_\tau(z) z^{-1}}
@@ -26,12 +26,11 @@ two-mass model with ``J = J_ii(q)``: no gravity stiffness, no coupling. :func:`e
 says how far the truth is from it.
 """
 
-from dob_controller.qfilter import discretise
-from flexible_arm_sim.model import central_difference_jacobian
+from dob_common.plant.joint import flexible_joint_tf
+from dob_common.plant.model import central_difference_jacobian
+from dob_common.qfilter import discretise
 import numpy as np
 from scipy import optimize, signal
-
-from dob_tools.design.plant import flexible_joint_tf
 
 __all__ = ['jacobian', 'joint_controller_response', 'closed_loop_truth', 'truth_scalars',
            'eq20_response', 'eq20_difference']

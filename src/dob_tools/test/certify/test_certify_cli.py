@@ -10,7 +10,7 @@ import json
 import math
 import os
 
-from dob_controller import paper
+from dob_common import paper
 import matplotlib.image
 import pytest
 

@@ -11,7 +11,7 @@ import json
 import math
 import os
 
-from dob_controller import paper
+from dob_common import paper
 from flexible_arm_sim.params import load_arm_params
 import numpy as np
 import pytest
@@ -155,7 +155,7 @@ def test_reads_what_identify_joints_writes(tmp_path, capsys):
     from dob_tools.identify.bags import write_recording
     from dob_tools.identify.cli import main as identify_main
     from dob_tools.identify.plants import PendulumJointPlant
-    from flexible_arm_sim.model import JointParams
+    from dob_common.plant.model import JointParams
     b1 = paper.binomial_filter(3, 1, 2, paper.BINOMIAL_CUTOFF['joint1'])
     ctrl = {'kp': [1200.0], 'kd': [1000.0], 'j_n': [200.0], 'b_n': [80.0],
             'filters': [tuple(list(c) for c in b1)]}

@@ -9,7 +9,7 @@ link-angle response to a motor-torque disturbance at 0.5 rad/s, start vs found p
 import json
 import os
 
-from dob_controller import paper
+from dob_common import paper
 import numpy as np
 import pytest
 from scipy import signal

@@ -2,15 +2,15 @@
 
 import os
 
-from dob_controller.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY
-from dob_controller.qfilter import observer_ss
+from dob_common.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY
+from dob_common.plant.joint import family_members
+from dob_common.qfilter import observer_ss
 import numpy as np
 import pytest
 import yaml
 
 from dob_tools.design.certificate import format_certificate
 from dob_tools.design.pipeline import design_spec, DesignRefused
-from dob_tools.design.plant import family_members
 from dob_tools.design.spec import load_spec, validate_spec
 
 pytestmark = pytest.mark.slow
@@ -25,7 +25,7 @@ def _independent_worst(members, num, den, J_n, B_n, kp, kd, pd_velocity, dob_vel
     """Max Re(eig) over the family, closed-loop A assembled here from eq. (19) + PD + DOB.
 
     State ``(q, qd, q_M, qd_M, x_f)``; ``tau_M = -kp q - kd v_PD + tau_hat`` and the observer
-    ``tau_hat = C_f x_f + D_f (v_DOB, tau_M)`` of :func:`dob_controller.qfilter.observer_ss`.
+    ``tau_hat = C_f x_f + D_f (v_DOB, tau_M)`` of :func:`dob_common.qfilter.observer_ss`.
     """
     Af, Bf, Cf, Df = observer_ss(np.asarray(num), np.asarray(den), J_n, B_n)
     nf = Af.shape[0]

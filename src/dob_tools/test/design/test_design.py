@@ -5,7 +5,8 @@ import os
 import subprocess
 import sys
 
-from dob_controller.qfilter import filter_structure, validate_qfilter
+from dob_common.plant.joint import flexible_joint_tf
+from dob_common.qfilter import filter_structure, validate_qfilter
 import numpy as np
 import pytest
 import yaml
@@ -15,7 +16,6 @@ from dob_tools.design.cli import main, run
 from dob_tools.design.equaliser import equaliser_design
 from dob_tools.design.hinf_design import design_optimal
 from dob_tools.design.pipeline import design_spec, DesignRefused
-from dob_tools.design.plant import flexible_joint_tf
 from dob_tools.design.spec import load_spec, validate_spec
 
 pytestmark = pytest.mark.slow

@@ -13,7 +13,7 @@ simulator's model is two-link only).
 
 import os
 
-from flexible_arm_sim.model import JointParams
+from dob_common.plant.model import JointParams
 from flexible_arm_sim.params import load_arm_params
 import numpy as np
 import pytest

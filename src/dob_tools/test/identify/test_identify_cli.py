@@ -9,7 +9,7 @@ import os
 import subprocess
 import sys
 
-from flexible_arm_sim.model import JointParams
+from dob_common.plant.model import JointParams
 import numpy as np
 import pytest
 import yaml

@@ -7,11 +7,11 @@ for a rigid plant, and where the certificate holds the closed loop as deployed
 (:func:`dob_tools.loop_analysis.closed_loop_matrix`) is stable.
 """
 
-from dob_controller.qfilter import QFilter
+from dob_common.plant.joint import flexible_joint_tf, loop_tf
+from dob_common.qfilter import QFilter
 import numpy as np
 
 from dob_tools.design._lti import freqresp
-from dob_tools.design.plant import flexible_joint_tf, loop_tf
 from dob_tools.identify import fit as F
 from dob_tools.identify import study as S
 from dob_tools.identify.frf import FRF

@@ -8,9 +8,10 @@ sinusoid of 1 rad at 0.4 rad/s on every joint.
 # reference.py - vectorised reference generator r(t), r_dot(t) for n joints.
 
 import dataclasses
-import math
 
 import numpy as np
+
+from dob_common.signals.fields import check_fields, fields
 
 __all__ = ['REFERENCE_TYPES', 'JointReference', 'Reference', 'validate_reference']
 
@@ -46,22 +47,13 @@ def validate_reference(kind, amplitude=0.0, frequency=0.0, offset=0.0, phase=0.0
     list of str
 
     """
-    reasons = []
-    if kind not in REFERENCE_TYPES:
-        reasons.append(f'reference type {kind!r} is not one of {", ".join(REFERENCE_TYPES)}')
-    values = {'amplitude': amplitude, 'frequency': frequency, 'offset': offset,
+    values = {'type': kind, 'amplitude': amplitude, 'frequency': frequency, 'offset': offset,
               'phase': phase, 'step_time': step_time, 'step_value': step_value}
-    for key, val in values.items():
-        if isinstance(val, bool) or not isinstance(val, (int, float, np.floating, np.integer)):
-            reasons.append(f'reference {key} must be a number, got {val!r}')
-        elif not math.isfinite(val):
-            reasons.append(f'reference {key} must be finite, got {val!r}')
-    if not reasons:
-        if frequency < 0.0:
-            reasons.append(f'reference frequency must be >= 0 rad/s, got {frequency!r}')
-        if step_time < 0.0:
-            reasons.append(f'reference step_time must be >= 0 s, got {step_time!r}')
-    return reasons
+    return check_fields('reference ', _ROWS, values)
+
+
+_ROWS = fields(type=('hold', REFERENCE_TYPES), amplitude=0.0, frequency=(0.0, 0.0),
+               offset=0.0, phase=0.0, step_time=(0.0, 0.0), step_value=0.0)
 
 
 @dataclasses.dataclass(frozen=True)

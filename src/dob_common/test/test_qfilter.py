@@ -1,11 +1,11 @@
-"""Tests of dob_controller.qfilter: validation, realisation and Tustin discretisation."""
+"""Tests of dob_common.qfilter: validation, realisation and Tustin discretisation."""
 
 import numpy as np
 import pytest
 
-from dob_controller import paper
-from dob_controller.qfilter import (discretise, filter_structure, frequency_response_error,
-                                    observer_ss, QFilter, validate_qfilter)
+from dob_common import paper
+from dob_common.qfilter import (discretise, filter_structure, frequency_response_error,
+                                observer_ss, QFilter, validate_qfilter)
 
 
 def binomial_312(wc):

@@ -1,4 +1,4 @@
-# dob_tools/design/plant.py - two-mass joint model, plant family and model perturbation
+# dob_common/plant/joint.py - two-mass joint model, plant family and model perturbation
 """Flexible-joint plant of Yun & Su 2014, Sec. IV-B: eq. (20), its family and Delta (Fig. 3)."""
 
 import itertools
@@ -43,7 +43,7 @@ def flexible_joint_tf(K_f, B, B_M, J_M, J):
     This is the one implementation of eq. (20) in the offline tools. It corrects two typos of
     the paper, :math:`a_{G2} = J_M B + J B_M` (printed with :math:`B_n`) and
     :math:`b_{G0} = K_f` (printed as :math:`K_f (B_M + B)`); the derivation is in
-    :mod:`dob_controller.paper` (item 4), the single home of the paper's numbers and typo
+    :mod:`dob_common.paper` (item 4), the single home of the paper's numbers and typo
     notes.
 
     References

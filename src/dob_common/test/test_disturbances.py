@@ -1,12 +1,12 @@
-"""Tests of flexible_arm_sim.disturbances: values, sums, validation, flat columns."""
+"""Tests of dob_common.signals.disturbance: values, sums, validation, flat columns."""
 
 import math
 
 import numpy as np
 import pytest
 
-from flexible_arm_sim.disturbances import (build_profile, spec_from_columns,
-                                           validate_profile, zero_profile)
+from dob_common.signals.disturbance import (build_profile, spec_from_columns,
+                                            validate_profile, zero_profile)
 
 
 @pytest.mark.parametrize('n', [1, 2, 6])
@@ -54,13 +54,14 @@ def test_sums_per_joint(n):
 
 @pytest.mark.parametrize('spec, n, fragment', [
     ([{'type': 'ramp', 'amplitude': 1.0}], 1, 'type must be one of'),
-    ([{'type': 'step', 'amplitude': 1.0}], 1, 'missing t0'),
-    ([{'type': 'sinusoid', 'amplitude': 1.0}], 1, 'missing frequency'),
-    ([{'type': 'step', 't0': 0.0, 'amplitude': float('nan')}], 1, 'finite number'),
-    ([{'type': 'step', 't0': 0.0, 'amplitude': '1'}], 1, 'finite number'),
-    ([{'type': 'step', 't0': 0.0, 'amplitude': True}], 1, 'finite number'),
+    ([{'type': 'step', 'amplitude': 1.0}], 1, 't0 is missing'),
+    ([{'type': 'sinusoid', 'amplitude': 1.0}], 1, 'frequency is missing'),
+    ([{'type': 'step', 't0': 0.0, 'amplitude': float('nan')}], 1, 'amplitude must be finite'),
+    ([{'type': 'step', 't0': 0.0, 'amplitude': '1'}], 1, 'amplitude must be a number'),
+    ([{'type': 'step', 't0': 0.0, 'amplitude': True}], 1, 'amplitude must be a number'),
     ([{'type': 'step', 't0': 0.0, 'amplitude': 1.0, 'frequency': 1.0}], 1, 'unknown key'),
-    ([{'type': 'sinusoid', 'amplitude': 1.0, 'frequency': -1.0}], 1, 'frequency must be >= 0'),
+    ([{'type': 'sinusoid', 'amplitude': 1.0, 'frequency': -1.0}], 1,
+     'frequency must be a number >= 0'),
     (['none'], 2, 'expected 2'),
     ([3.0], 1, 'entry must be'),
     ([[5]], 1, 'must be a mapping'),
@@ -95,4 +96,4 @@ def test_spec_from_columns_reasons():
     spec, reasons = spec_from_columns(2, joint=[5], kind=['step'], amplitude=[1.0], t0=[0.0])
     assert spec is None and any('joint must be an index' in r for r in reasons)
     spec, reasons = spec_from_columns(1, joint=[0], kind=['sinusoid'], amplitude=[1.0])
-    assert any('frequency must be a finite number' in r for r in reasons)
+    assert any('frequency must be finite' in r for r in reasons)

@@ -6,18 +6,17 @@ import math
 import numpy as np
 import pytest
 
-from flexible_arm_sim import model
-from flexible_arm_sim.arms import arm_model, ArmModel, SerialArm, TwoLinkArm
-from flexible_arm_sim.integrators import ArmStepper, rk4_step
-from flexible_arm_sim.model import ArmParams, JointParams, LinkParams
-from flexible_arm_sim.params import load_arm_params
+from dob_common.plant import model
+from dob_common.plant.arms import arm_model, ArmModel, SerialArm, TwoLinkArm
+from dob_common.plant.integrators import ArmStepper, rk4_step
+from dob_common.plant.model import ArmParams, JointParams, LinkParams
 
 DT = 1e-3
 
 
 @pytest.fixture(scope='module')
 def paper():
-    return load_arm_params()
+    return model.paper_arm()
 
 
 def chain(n, payload=0.0, g=9.8):

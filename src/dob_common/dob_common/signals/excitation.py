@@ -27,6 +27,8 @@ import math
 
 import numpy as np
 
+from dob_common.signals.fields import check_fields, fields
+
 __all__ = ['EXCITATION_TYPES', 'PHASE_TYPES', 'HARMONIC_TYPES', 'JointExcitation', 'Excitation',
            'validate_excitation', 'excitation_from_params', 'validate_excitation_params',
            'EXCITATION_KEYS']
@@ -132,36 +134,19 @@ class JointExcitation:
 
 def validate_excitation(e):
     """Return the reasons why a :class:`JointExcitation`-like mapping is unusable."""
-    reasons = []
     get = (lambda k: e.get(k)) if isinstance(e, dict) else (lambda k: getattr(e, k))
     kind = get('type')
-    if kind not in EXCITATION_TYPES:
-        return [f'excitation type {kind!r} is not one of {", ".join(EXCITATION_TYPES)}']
-    nums = {}
-    for key in ('amplitude', 'band_lo', 'band_hi', 'duration', 'start_time', 'period',
-                'seed'):
-        v = get(key)
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
-                or not math.isfinite(v):
-            reasons.append(f'excitation {key} must be a finite number, got {v!r}')
-        else:
-            nums[key] = float(v)
-    if get('harmonics') not in HARMONIC_TYPES:
-        reasons.append(f'excitation harmonics {get("harmonics")!r} is not one of '
-                       f'{", ".join(HARMONIC_TYPES)}')
-    if get('phases') not in PHASE_TYPES:
-        reasons.append(f'excitation phases {get("phases")!r} is not one of '
-                       f'{", ".join(PHASE_TYPES)}')
+    reasons = check_fields('excitation ', _ROWS, {'type': kind})
+    if reasons:
+        return reasons
+    reasons = check_fields('excitation ', _ROWS, {k: get(k) for k in _ROWS if k != 'type'})
     if reasons or kind == 'none':
         return reasons
-    if nums['amplitude'] < 0.0:
-        reasons.append('excitation amplitude must be >= 0')
-    if not 0.0 < nums['band_lo'] < nums['band_hi']:
+    nums = {k: float(get(k)) for k in _ROWS if _ROWS[k].type != 'string'}
+    if not nums['band_lo'] < nums['band_hi']:
         reasons.append(f'excitation band needs 0 < band_lo < band_hi, got '
                        f"[{nums['band_lo']:g}, {nums['band_hi']:g}]")
-    if nums['duration'] <= 0.0 or nums['period'] <= 0.0 or nums['start_time'] < 0.0:
-        reasons.append('excitation duration and period must be > 0, start_time >= 0')
-    if nums['seed'] < 0 or nums['seed'] != int(nums['seed']):
+    if nums['seed'] != int(nums['seed']):
         reasons.append(f"excitation seed must be a non-negative integer, got {nums['seed']!r}")
     if not reasons and kind == 'multisine':
         w0 = 2.0 * math.pi / nums['period']
@@ -175,6 +160,13 @@ def validate_excitation(e):
             reasons.append(f'excitation multisine has {n_lines} lines (> {_MAX_LINES}): shorten '
                            'the period or narrow the band')
     return reasons
+
+
+#: The fields of an excitation (:func:`dob_common.signals.fields.fields`).
+_ROWS = fields(type=('none', EXCITATION_TYPES), amplitude=(0.0, 0.0), band_lo=(1.0, 0.0, 'open'),
+               band_hi=(1.0, 0.0, 'open'), duration=(1.0, 0.0, 'open'), start_time=(0.0, 0.0),
+               period=(1.0, 0.0, 'open'), seed=(0.0, 0.0), harmonics=('all', HARMONIC_TYPES),
+               phases=('schroeder', PHASE_TYPES))
 
 
 class Excitation:

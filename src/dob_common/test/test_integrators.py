@@ -1,4 +1,4 @@
-"""Tests of flexible_arm_sim.integrators: agreement, convergence order, substep choice."""
+"""Tests of dob_common.plant.integrators: agreement, convergence order, substep choice."""
 
 from dataclasses import replace
 import math
@@ -6,9 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from flexible_arm_sim import model
-from flexible_arm_sim.integrators import ArmStepper, DEFAULT_SUBSTEPS, rk4_step
-from flexible_arm_sim.params import load_arm_params
+from dob_common.plant import model
+from dob_common.plant.integrators import ArmStepper, DEFAULT_SUBSTEPS, rk4_step
 
 DT = 1e-3                              # 1 kHz control period [s]
 KP = np.array([1200.0, 1800.0])        # Table B-I
@@ -17,7 +16,7 @@ KD = np.array([1000.0, 900.0])         # Table B-I
 
 @pytest.fixture(scope='module')
 def arm():
-    return load_arm_params()
+    return model.paper_arm()
 
 
 def pd_run(arm, substeps, t_end=3.0):

@@ -1,4 +1,4 @@
-# dob_controller/paper.py - the numbers of Yun & Su (2014), once (pure data, standard library).
+# dob_common/paper.py - the numbers of Yun & Su (2014), once (pure data, standard library).
 r"""The paper case of Yun & Su, IEEE TCST 22(2) 2014: every number it prints, in one place.
 
 This module is the single home of the paper's numbers and of the corrections of its typos.
@@ -41,11 +41,11 @@ Typos of the paper, corrected wherever the model is written (reasons here, once)
    :math:`J_M B + J B_M` (:math:`B_n` is a typo for the link friction :math:`B`; the
    derivation has no nominal quantity in it) and the numerator is :math:`b_{G0} = K_f` (with
    :math:`a_{G0} = K_f(B_M + B)` the DC gain of :math:`s G` is :math:`1/(B_M + B)`, as the
-   rigid limit requires). Implemented once by :func:`dob_tools.design.plant.flexible_joint_tf`;
+   rigid limit requires). Implemented once by :func:`dob_common.plant.joint.flexible_joint_tf`;
    :func:`dob_tools.loop_analysis.two_mass_ss` is the state space of eq. (19) itself.
 
-The simulator (``flexible_arm_sim``) keeps its own copy of these notes next to its model (it
-does not depend on this package); they say the same.
+The arm models of :mod:`dob_common.plant` implement items 1-3; the user-facing account is
+``docs/flexible_arm_sim.md``, "Typo decisions".
 
 Examples
 --------

@@ -1,9 +1,9 @@
-"""Tests of dob_controller.reference: hold, step, sine (Fig. 9) and validation."""
+"""Tests of dob_common.signals.reference: hold, step, sine (Fig. 9) and validation."""
 
 import numpy as np
 import pytest
 
-from dob_controller.reference import JointReference, Reference, validate_reference
+from dob_common.signals.reference import JointReference, Reference, validate_reference
 
 
 def test_fig9_sine_is_1_rad_at_0p4_rad_per_s():
@@ -38,10 +38,10 @@ def test_rate_is_derivative_of_value(n):
 
 
 @pytest.mark.parametrize('kwargs, words', [
-    ({'kind': 'ramp'}, 'not one of'),
+    ({'kind': 'ramp'}, 'one of hold|step|sine'),
     ({'kind': 'sine', 'amplitude': float('nan')}, 'amplitude must be finite'),
-    ({'kind': 'sine', 'frequency': -1.0}, 'frequency must be >= 0'),
-    ({'kind': 'step', 'step_time': -1.0}, 'step_time must be >= 0'),
+    ({'kind': 'sine', 'frequency': -1.0}, 'frequency must be a number >= 0'),
+    ({'kind': 'step', 'step_time': -1.0}, 'step_time must be a number >= 0'),
     ({'kind': 'hold', 'offset': 'zero'}, 'offset must be a number'),
     ({'kind': 'hold', 'phase': True}, 'phase must be a number'),
 ])

@@ -1,4 +1,4 @@
-"""Tests of flexible_arm_sim.model against independent facts (App. A, eq. (19)).
+"""Tests of dob_common.plant.model against independent facts (App. A, eq. (19)).
 
 Eq. (20) (one joint) is checked against the full model in ``test/test_eq20_vs_arm.py``.
 """
@@ -9,14 +9,13 @@ import math
 import numpy as np
 import pytest
 
-from flexible_arm_sim import model
-from flexible_arm_sim.integrators import ArmStepper
-from flexible_arm_sim.params import load_arm_params
+from dob_common.plant import model
+from dob_common.plant.integrators import ArmStepper
 
 
 @pytest.fixture(scope='module')
 def arm():
-    return load_arm_params()
+    return model.paper_arm()
 
 
 def frictionless(arm):
@@ -251,6 +250,6 @@ def test_dynamics_rejects_mismatched_counts_and_steps_other_ones(arm):
         model.inertia(three, [0.0, 0.0])
     with pytest.raises(ValueError, match='two-link'):
         model.coefficients(three)
-    # three links and three joints: the generic chain of flexible_arm_sim.arms
+    # three links and three joints: the generic chain of dob_common.plant.arms
     three = replace(three, links=arm.links + arm.links[1:])
     assert model.inertia(three, [0.0, 0.0, 0.0]).shape == (3, 3)

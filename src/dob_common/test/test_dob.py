@@ -1,13 +1,13 @@
-"""Tests of dob_controller.dob: observer bank, bumpless swap, anti-windup, closed loops."""
+"""Tests of dob_common.dob: observer bank, bumpless swap, anti-windup, closed loops."""
 
 import numpy as np
 import pytest
 import scipy.linalg
 
-from dob_controller import paper
-from dob_controller.dob import ControlLaw, DobBank, pd_torque
-from dob_controller.qfilter import discretise, QFilter
-from dob_controller.reference import JointReference, Reference
+from dob_common import paper
+from dob_common.dob import ControlLaw, DobBank, pd_torque
+from dob_common.qfilter import discretise, QFilter
+from dob_common.signals.reference import JointReference, Reference
 
 DT = 1e-3
 # The paper's filters, eqs. (25)/(26), and the binomial filters of the same a_2 (wc = a_2/3).

@@ -1,4 +1,4 @@
-# flexible_arm_sim/disturbances.py - external torque profiles per joint (Sec. IV.C tests)
+# dob_common/signals/disturbance.py - external torque profiles per joint (Sec. IV.C tests)
 """Disturbance torque profiles per joint: none, step, sinusoid and sums of these.
 
 Yun & Su [1]_ Sec. IV.C use a 1 N m sinusoid at 0.5 rad/s (Fig. 10) and a 1 N m step at
@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
+
+from dob_common.signals.fields import check_fields, fields
 
 __all__ = [
     'TERM_TYPES',
@@ -105,11 +107,6 @@ def zero_profile(n_joints):
     return DisturbanceProfile(terms=((),) * int(n_joints))
 
 
-def _is_number(value):
-    return (not isinstance(value, bool) and isinstance(value, (int, float))
-            and math.isfinite(value))
-
-
 def _joint_terms(entry):
     if entry is None or entry == 'none':
         return []
@@ -126,21 +123,14 @@ def _validate_term(where, term):
     kind = term.get('type')
     if kind not in TERM_TYPES:
         return [f'{where}.type must be one of {sorted(TERM_TYPES)}, got {kind!r}']
-    required, optional = TERM_TYPES[kind]
-    reasons = []
-    for key in required:
-        if key not in term:
-            reasons.append(f'{where} ({kind}) is missing {key}')
-    for key, value in term.items():
-        if key == 'type':
-            continue
-        if key not in required and key not in optional:
-            reasons.append(f'{where} ({kind}) has unknown key {key!r}')
-        elif not _is_number(value):
-            reasons.append(f'{where}.{key} must be a finite number, got {value!r}')
-    if kind == 'sinusoid' and _is_number(term.get('frequency')) and term['frequency'] < 0:
-        reasons.append(f'{where}.frequency must be >= 0 [rad/s], got {term["frequency"]!r}')
-    return reasons
+    required, _ = TERM_TYPES[kind]
+    values = {k: v for k, v in term.items() if k != 'type'}
+    return check_fields(f'{where}.', _ROWS[kind], values, required)
+
+
+#: The fields of each term type (:func:`dob_common.signals.fields.fields`).
+_ROWS = {'none': {}, 'step': fields(t0=0.0, amplitude=0.0),
+         'sinusoid': fields(amplitude=0.0, frequency=(0.0, 0.0), phase=0.0)}
 
 
 def validate_profile(spec, n_joints=None):

@@ -1,4 +1,4 @@
-# flexible_arm_sim/integrators.py - fixed-step RK4 for the flexible-joint arm, eq. (19)
+# dob_common/plant/integrators.py - fixed-step RK4 for the flexible-joint arm, eq. (19)
 """Fixed-step fourth-order Runge-Kutta with ``N`` substeps per control period.
 
 The inputs (motor torque, external torques) are held constant over one control period
@@ -24,7 +24,7 @@ References
 
 import numpy as np
 
-from flexible_arm_sim.arms import arm_model
+from dob_common.plant.arms import arm_model
 
 __all__ = ['DEFAULT_SUBSTEPS', 'rk4_step', 'ArmStepper']
 
@@ -65,15 +65,15 @@ def rk4_step(f, x, dt, substeps=1):
 class ArmStepper:
     """RK4 stepper of an arm of eq. (19) with the inputs held over the control period.
 
-    Generic over :class:`flexible_arm_sim.arms.ArmModel`: an arm that supplies a fused kernel
-    (:meth:`~flexible_arm_sim.arms.ArmModel.rk4_kernel`; the paper's
-    :class:`~flexible_arm_sim.arms.TwoLinkArm`: scalar arithmetic, closed-form 2x2 solve, no
+    Generic over :class:`dob_common.plant.arms.ArmModel`: an arm that supplies a fused kernel
+    (:meth:`~dob_common.plant.arms.ArmModel.rk4_kernel`; the paper's
+    :class:`~dob_common.plant.arms.TwoLinkArm`: scalar arithmetic, closed-form 2x2 solve, no
     arrays inside the substeps) is stepped by it, any other by :func:`rk4_step` over
-    :meth:`~flexible_arm_sim.arms.ArmModel.derivative` (numpy, any joint count).
+    :meth:`~dob_common.plant.arms.ArmModel.derivative` (numpy, any joint count).
 
     Parameters
     ----------
-    arm : ArmParams or flexible_arm_sim.arms.ArmModel
+    arm : ArmParams or dob_common.plant.arms.ArmModel
         The arm (constants are copied at construction; build a new stepper to change them,
         e.g. a payload).
     substeps : int >= 1
@@ -83,15 +83,15 @@ class ArmStepper:
     ----------
     arm : ArmParams or ArmModel
         As given.
-    model : flexible_arm_sim.arms.ArmModel
+    model : dob_common.plant.arms.ArmModel
         The model stepped.
     n_joints : int
         Joint count ``n``; the state has ``4 n`` entries.
 
     Examples
     --------
-    >>> from flexible_arm_sim.params import load_arm_params
-    >>> s = ArmStepper(load_arm_params())
+    >>> from dob_common.plant.model import paper_arm
+    >>> s = ArmStepper(paper_arm())
     >>> s.step([0.0] * 8, [0.0, 0.0], 1e-3).shape
     (8,)
 

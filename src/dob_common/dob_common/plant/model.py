@@ -1,4 +1,4 @@
-# flexible_arm_sim/model.py - parameters, state layout and functions of eq. (19)
+# dob_common/plant/model.py - parameters, state layout and functions of eq. (19)
 r"""Flexible-joint manipulator of Yun & Su [1]_, Sec. IV.A-B and App. A: data and functions.
 
 State ``x = [q (n), qd (n), q_M (n), qd_M (n)]``: link angles (the first from the horizontal,
@@ -15,28 +15,17 @@ external torque at the link side ``tau_link`` and at the motor side ``tau_motor`
 This module holds the parameters (:class:`ArmParams`), the state layout and the functions of
 an arm given by its parameters (:func:`inertia`, :func:`dynamics`, :func:`total_energy`, the
 equilibria, :func:`linearise`); the physics is in the arm models of
-:mod:`flexible_arm_sim.arms` (:func:`~flexible_arm_sim.arms.arm_model`: the paper's closed-form
+:mod:`dob_common.plant.arms` (:func:`~dob_common.plant.arms.arm_model`: the paper's closed-form
 two-link arm, or the serial chain for any joint count). Only numpy and the standard library
 are imported here; :func:`equilibrium_for_torque` (scipy) and :func:`linearise` (python-control)
 import theirs when called. The transfer function of one joint, eq. (20), is
-``dob_tools.design.plant.flexible_joint_tf``.
+``dob_common.plant.joint.flexible_joint_tf``.
 
 Notes
 -----
-Typo decisions on App. A / eq. (20) of [1]_ (reasons in the package README, "Model"):
-
-1. ``J11`` prints ``m_C2 (l_1 + l_C2 + 2 l_1 l_C2 cos q2)``; the lengths are squared,
-   ``m_2 (l_1^2 + l_C2^2 + 2 l_1 l_C2 cos q2)`` (dimensions; standard two-link inertia).
-   ``m_C1``, ``m_C2`` are the link masses ``m_1``, ``m_2`` of Table A-1.
-2. The second ``J21`` label is ``J22``.
-3. The reflected rotor inertias ``k_1^2 I_m1``, ``k_2 I_m2``, ``k_2^2 I_m2`` are left out of
-   ``J(q)``: in (19) the rotor sits on the motor side of the shaft and is ``J_M`` (Table C-I).
-   The rotor of motor 2 is carried by link 1: its mass ``m_m2`` (``m_m2 l_1^2`` in ``J11``,
-   ``m_m2 l_1 g cos q1`` in ``G1``) and unreflected body inertia ``I_m2`` (in ``J11``) stay.
-   Check: ``J_M + J11(pi/2) = 200.02 ~ J_n1 = 200``, ``J_M + J22 = 122.5 ~ J_n2 = 130``.
-4. Eq. (20): ``a_G2 = J_M B + J B_M`` (the paper's ``B_n`` is a typo) and ``b_G0 = K_f``
-   (not ``a_G0``), see ``dob_tools.design.plant.flexible_joint_tf``.
-5. ``C(q, qd)`` is the Christoffel form of ``J(q)``; ``G(q)`` uses angles from the horizontal.
+The paper's typos in App. A and eq. (20), and how each is corrected here, are written once, in
+:mod:`dob_common.paper` (items 1-4). ``C(q, qd)`` is the Christoffel form of ``J(q)``; ``G(q)``
+uses angles from the horizontal.
 
 A tip payload ``m_p`` (point mass at the end of the last link) enters ``J`` and ``G``
 consistently.
@@ -52,7 +41,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from flexible_arm_sim.arms import (arm_model, ArmCoefficients, ArmModel, coefficients,
+from dob_common.plant.arms import (arm_model, ArmCoefficients, ArmModel, coefficients,
                                    joint_vector)
 
 __all__ = [
@@ -193,6 +182,19 @@ class ArmParams:
         return np.array([j.J_n for j in self.joints], dtype=float)
 
 
+def paper_arm(payload=0.0):
+    """Return the paper's two-link arm (Tables A-1 and C-I of :mod:`dob_common.paper`).
+
+    The simulator's shipped ``paper_arm.yaml`` holds the same numbers
+    (``test/test_paper_constants.py``).
+    """
+    from dob_common import paper
+    links = tuple(LinkParams(**row) for row in paper.TABLE_A1)
+    joints = tuple(JointParams(**paper.TABLE_C1[j]) for j in paper.JOINTS)
+    return ArmParams(links=links, joints=joints, g=paper.GRAVITY, payload=float(payload),
+                     joint_names=paper.JOINTS)
+
+
 def with_payload(arm, payload):
     """Return a copy of ``arm`` (parameters or model) with a tip payload [kg] (load variation)."""
     if isinstance(arm, ArmModel):
@@ -223,11 +225,11 @@ def pack_state(q, qd=None, q_M=None, qd_M=None):
 
 
 def inertia(arm, q):
-    """Link inertia matrix ``J(q)`` (App. A, typo-fixed: module Notes 1-3).
+    """Link inertia matrix ``J(q)`` (App. A, typo-fixed: :mod:`dob_common.paper` items 1-3).
 
     Parameters
     ----------
-    arm : ArmParams or flexible_arm_sim.arms.ArmModel
+    arm : ArmParams or dob_common.plant.arms.ArmModel
         Arm with ``n`` joints.
     q : array_like, shape (n,)
         Link angles [rad].
@@ -259,12 +261,12 @@ def gravity_jacobian(arm, q):
 def dynamics(arm, x, tau_M=None, tau_link=None, tau_motor=None):
     r"""State derivative of the flexible-joint model, eq. (19).
 
-    Reference implementation on arrays (:meth:`flexible_arm_sim.arms.ArmModel.derivative`);
-    :class:`flexible_arm_sim.integrators.ArmStepper` steps the fast one.
+    Reference implementation on arrays (:meth:`dob_common.plant.arms.ArmModel.derivative`);
+    :class:`dob_common.plant.integrators.ArmStepper` steps the fast one.
 
     Parameters
     ----------
-    arm : ArmParams or flexible_arm_sim.arms.ArmModel
+    arm : ArmParams or dob_common.plant.arms.ArmModel
         Arm with ``n`` joints.
     x : array_like, shape (4 n,)
         ``[q, qd, q_M, qd_M]`` [rad, rad/s].
@@ -308,7 +310,7 @@ def equilibrium_for_posture(arm, q, tau_link=None, tau_motor=None):
 
     Parameters
     ----------
-    arm : ArmParams or flexible_arm_sim.arms.ArmModel
+    arm : ArmParams or dob_common.plant.arms.ArmModel
         Arm with ``n`` joints.
     q : array_like, shape (n,)
         Link angles [rad].
@@ -342,7 +344,7 @@ def equilibrium_for_torque(arm, tau_M, q_guess=None, tau_link=None, tau_motor=No
 
     Parameters
     ----------
-    arm : ArmParams or flexible_arm_sim.arms.ArmModel
+    arm : ArmParams or dob_common.plant.arms.ArmModel
         Arm with ``n`` joints and ``g > 0``.
     tau_M : array_like, shape (n,)
         Constant motor torques [N m].
@@ -423,7 +425,7 @@ def linearise(arm, q0, eps=1e-6):
 
     Parameters
     ----------
-    arm : ArmParams or flexible_arm_sim.arms.ArmModel
+    arm : ArmParams or dob_common.plant.arms.ArmModel
         Arm with ``n`` joints.
     q0 : array_like, shape (n,)
         Posture [rad].

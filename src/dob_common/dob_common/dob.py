@@ -20,7 +20,7 @@ import typing
 
 import numpy as np
 
-from dob_controller.qfilter import discretise, QFilter
+from dob_common.qfilter import discretise, QFilter
 
 __all__ = ['DobBank', 'ControlLaw', 'Diagnostics', 'pd_torque', 'prepare',
            'VELOCITY_SOURCES', 'CHOSEN_PD_VELOCITY', 'CHOSEN_DOB_VELOCITY']
@@ -141,7 +141,7 @@ class DobBank:
     d_limit : array_like, float >= 0
         Saturation of the estimate, ``|d_hat| <= d_limit`` [N m].
     method : str
-        Discretisation rule, see :func:`dob_controller.qfilter.discretise`.
+        Discretisation rule, see :func:`dob_common.qfilter.discretise`.
 
     Notes
     -----
@@ -332,7 +332,7 @@ class ControlLaw:
         PD gains per joint [N m/rad], [N m s/rad].
     dob : DobBank
         The observers (sets the joint count).
-    reference : dob_controller.reference.Reference
+    reference : dob_common.signals.reference.Reference
         Reference generator.
     torque_limit : array_like, float > 0
         ``|tau_total| <= torque_limit`` [N m].
@@ -384,7 +384,7 @@ class ControlLaw:
         self.set_excitation(excitation)
 
     def set_excitation(self, excitation):
-        """Set the identification excitation (``dob_controller.excitation``; None: off).
+        """Set the identification excitation (``dob_common.signals.excitation``; None: off).
 
         Its value at the law's time ``t`` is added to the motor torque before the
         saturation (the observer sees it as applied torque, so it does not fight it).

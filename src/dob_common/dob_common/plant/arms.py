@@ -1,4 +1,4 @@
-# flexible_arm_sim/arms.py - the arm-model interface the simulator steps against, eq. (19)
+# dob_common/plant/arms.py - the arm-model interface the simulator steps against, eq. (19)
 r"""Arm models of eq. (19) of Yun & Su [1]_: the interface and its implementations.
 
 Every arm is a planar chain of rigid links in a vertical plane, each driven through an elastic
@@ -16,11 +16,11 @@ shaft by a motor (the flexible-joint model (19)):
   ``C(q, qd)``, the gravity vector ``G(q)`` (with its Jacobian and potential). From these it
   gives the accelerations and the state derivative for any joint count.
 - :class:`TwoLinkArm` is the paper's arm with the closed-form constants of App. A (typo fixes
-  in :mod:`flexible_arm_sim.model`); it also supplies the fused scalar RK4 step that is the
+  in :mod:`dob_common.plant.model`); it also supplies the fused scalar RK4 step that is the
   simulator's fast path (:meth:`ArmModel.rk4_kernel`).
 - :class:`SerialArm` is the same physics written for ``n >= 1`` links from the kinematics of
   the chain (App. A generalised); with two links it reproduces :class:`TwoLinkArm`.
-- :func:`arm_model` builds the model of an :class:`~flexible_arm_sim.model.ArmParams`.
+- :func:`arm_model` builds the model of an :class:`~dob_common.plant.model.ArmParams`.
 
 This module imports only the standard library and numpy (the real-time path).
 
@@ -66,7 +66,7 @@ class ArmModel(abc.ABC):
     ----------
     params : ArmParams
         Links, joints, gravity, payload and joint names
-        (:class:`flexible_arm_sim.model.ArmParams`).
+        (:class:`dob_common.plant.model.ArmParams`).
 
     Attributes
     ----------
@@ -164,7 +164,7 @@ class ArmModel(abc.ABC):
         An implementation that can step faster than RK4 over :meth:`derivative` returns
         ``step(x, tau_M, dt, tau_link=None, tau_motor=None) -> x`` doing ``substeps`` classical
         RK4 steps of ``dt / substeps`` with the inputs held
-        (:class:`flexible_arm_sim.integrators.ArmStepper` uses it as is).
+        (:class:`dob_common.plant.integrators.ArmStepper` uses it as is).
         """
         return None
 
@@ -336,7 +336,7 @@ class TwoLinkArm(ArmModel):
 class SerialArm(ArmModel):
     r"""Planar serial chain of ``n >= 1`` elastic-joint links in a vertical plane, eq. (19).
 
-    The assumptions of App. A (module Notes of :mod:`flexible_arm_sim.model`), written for any
+    The assumptions of App. A (module Notes of :mod:`dob_common.plant.model`), written for any
     ``n``: link ``i`` has its centre of mass at ``l_Ci`` on its axis; the rotor of motor
     ``i + 1`` (mass ``m_m(i+1)``, unreflected body inertia ``I_m(i+1)``) is carried by link
     ``i`` at its tip; motor 1 sits on the base; the payload is a point mass at the tip of the
@@ -364,7 +364,7 @@ class SerialArm(ArmModel):
 
     Examples
     --------
-    >>> from flexible_arm_sim.model import ArmParams, JointParams, LinkParams
+    >>> from dob_common.plant.model import ArmParams, JointParams, LinkParams
     >>> one = ArmParams(links=(LinkParams(1.0, 0.5, 2.0, 0.0),),
     ...                 joints=(JointParams(100.0, 0.0, 0.0, 1.0, 1.5),), g=10.0)
     >>> arm = SerialArm(one)

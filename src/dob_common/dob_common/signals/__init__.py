@@ -1,0 +1,1 @@
+"""Signals of an experiment: references, disturbances and excitation (ROS-free)."""
