@@ -38,9 +38,11 @@ import typing
 
 from dob_common.dob import prepare
 from dob_common.qfilter import QFilter
+from dob_common.signals.excitation import excitation_from_params
 import numpy as np
 
-from dob_controller import params as P
+from dob_controller import validation
+from dob_controller.law import joint_array, reference_from_params
 
 __all__ = ['Update', 'Accepted', 'Refused', 'Context', 'apply', 'build_update',
            'request_reasons', 'MAX_NAME', 'MAX_STRING', 'MAX_ARRAY']
@@ -160,8 +162,8 @@ def _settle(current, request, out, asked):
     if not asked or merged.get('active_profile') or asked not in (merged.get('profiles') or ()):
         return out, asked
     joints = merged.get('joints') or ()
-    if all(P.same_coefficients(merged.get(f'{j}.{part}'),
-                               merged.get(f'profile.{asked}.{j}.{part}'))
+    if all(validation.same_coefficients(merged.get(f'{j}.{part}'),
+                                        merged.get(f'profile.{asked}.{j}.{part}'))
            for j in joints for part in ('q_num', 'q_den')):
         out = dict(out, active_profile=asked)
     return out, asked
@@ -192,11 +194,11 @@ def apply(current, request, context):
     if reasons:
         return Refused(reasons)
     schema = {k: v for k, v in request.items() if k in current}
-    completed = P.complete_request(current, schema)
+    completed = validation.complete_request(current, schema)
     completed, asked = _settle(current, schema, completed, context.asked)
     values = {**current, **completed}
     staged = []
-    reasons = P.validate_params(values, request=completed, staged=staged)
+    reasons = validation.validate_params(values, request=completed, staged=staged)
     if reasons:
         return Refused(reasons)
     update = build_update(values, context.dt, context.running)
@@ -223,7 +225,7 @@ def build_update(values, dt, running):
     filters, staged = [], []
     for i, j in enumerate(joints):
         num, den = values[f'{j}.q_num'], values[f'{j}.q_den']
-        if P.pair_reasons(num, den, dt):
+        if validation.pair_reasons(num, den, dt):
             filters.append(running[i])
             staged.append(j)
         else:
@@ -231,13 +233,13 @@ def build_update(values, dt, running):
     for prof in values.get('profiles') or ():
         for j in joints:
             stem = f'profile.{prof}.{j}'
-            if P.pair_reasons(values[stem + '.q_num'], values[stem + '.q_den'], dt):
+            if validation.pair_reasons(values[stem + '.q_num'], values[stem + '.q_den'], dt):
                 staged.append(stem)
-    j_n = P.joint_array(values, 'nominal_inertia')
-    b_n = P.joint_array(values, 'nominal_damping')
+    j_n = joint_array(values, 'nominal_inertia')
+    b_n = joint_array(values, 'nominal_damping')
     prepare(filters, j_n, b_n, dt)
-    return Update(P.joint_array(values, 'kp'), P.joint_array(values, 'kd'),
-                  P.reference_from_params(values), tuple(filters), j_n, b_n,
+    return Update(joint_array(values, 'kp'), joint_array(values, 'kd'),
+                  reference_from_params(values), tuple(filters), j_n, b_n,
                   bool(values['dob_enabled']), values.get('active_profile') or 'custom',
-                  staged, P.excitation_from_params(values),
+                  staged, excitation_from_params(values),
                   int(round(float(values.get('switch_at') or 0.0) * 1e9)))

@@ -31,16 +31,17 @@ from dob_common.qfilter import filter_structure
 from dob_common.scheduling import make_realtime
 from dob_msgs.msg import ControllerState, JointControlState
 import numpy as np
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from dob_controller import changes
 from dob_controller import params as P
+from dob_controller import validation
+from dob_controller.law import (control_law_from_params, FixedReference,
+                                reference_position_range, REFERENCE_VELOCITY_LIMIT)
+from dob_controller.parameter_path import ParameterPath
 
 __all__ = ['ControllerNode', 'main']
 
@@ -63,7 +64,7 @@ _plain = common.plain
 _TYPE_DESCRIPTION = 'start_type_description_service'
 
 
-class ControllerNode(Node):
+class ControllerNode(ParameterPath, Node):
     """The DOB controller node; topics and parameters in the module docstring.
 
     Parameters
@@ -81,7 +82,7 @@ class ControllerNode(Node):
             common.declare(self, head[name], fixed_by_node=True)   # dob_common.params
         joints = self._read('joints')
         profiles = self._read('profiles') or []
-        reasons = P.validate_joints(joints)
+        reasons = validation.validate_joints(joints)
         if reasons:
             raise ValueError('parameter joints: ' + '; '.join(reasons))
         bad = [p for p in profiles if not P.JOINT_NAME.match(p)] + \
@@ -104,19 +105,19 @@ class ControllerNode(Node):
 
         # complete (active profile -> live filters), validate the whole initial set, fail fast
         values = self._values_now()
-        completed = P.complete_request({}, values)
+        completed = validation.complete_request({}, values)
         fill = {k: v for k, v in completed.items() if values.get(k) is None and v is not None}
         if values.get('active_profile'):
             fill.update({k: v for k, v in completed.items()
                          if k.endswith(('.q_num', '.q_den')) and values.get(k) != v})
         values.update(completed)
-        reasons = P.validate_params(values)
+        reasons = validation.validate_params(values)
         if reasons:
             raise ValueError('invalid parameters: ' + '; '.join(reasons))
         if fill:
             self.set_parameters([Parameter(k, value=list(v)) for k, v in fill.items()])
         try:
-            self.law = P.control_law_from_params(values)
+            self.law = control_law_from_params(values)
         except (ArithmeticError, np.linalg.LinAlgError) as err:
             raise ValueError(f'invalid parameters: numerically unusable ({err})') from None
         self.dt = 1.0 / float(values['rate_hz'])
@@ -176,7 +177,7 @@ class ControllerNode(Node):
         self.qd_m = np.full(n, np.nan)
         self._limits = np.concatenate((np.full(2 * n, P.STATE_POSITION_LIMIT),
                                        np.full(2 * n, P.STATE_VELOCITY_LIMIT)))
-        self._ref_lo, self._ref_hi = P.reference_position_range()
+        self._ref_lo, self._ref_hi = reference_position_range()
         structures = ', '.join(
             f'{j}: (n,k,q)={filter_structure(values[j + ".q_num"], values[j + ".q_den"])}'
             for j in self.joints)
@@ -196,124 +197,6 @@ class ControllerNode(Node):
         else:
             self.get_logger().info(f'realtime: SCHED_FIFO priority {priority} on {count} '
                                    'threads (control and middleware)')
-
-    # ---- parameters: rclpy's services, one path (dob_controller.changes) ------------------
-    def _read(self, name):
-        try:
-            return _plain(self.get_parameter(name).value)
-        except ParameterUninitializedException:
-            return None
-
-    def _values_now(self):
-        """Return ``{name: value}`` of every schema parameter as declared (start-up)."""
-        out = {'joints': self.joints, 'profiles': self.profiles}
-        for spec in self.specs:
-            out[spec.name] = self._read(spec.name)
-        return out
-
-    def on_pre_set(self, parameters):
-        """Decide a request (:func:`dob_controller.changes.apply`); return what rclpy sets.
-
-        Accepted: the completed request (a profile switch with its filters, an unchanged fixed
-        value as it is). Refused: the request as it came (rclpy's type and range checks
-        answer first, then :meth:`on_set` with the reasons), or, for a bad name or size, a
-        stand-in that rclpy takes as declared, so that :meth:`on_set` gives the reason - also
-        for a name rclpy would not name (an undeclared one) or would accept (an empty one).
-        Never raises.
-        """
-        try:
-            request = {p.name: _plain(p.value) for p in parameters}
-            running = (self._pending.filters if self._pending is not None
-                       else self.law.dob.filters)
-            outcome = changes.apply(self._values, request, changes.Context(
-                self._known, self._fixed, self.dt, running, self._asked))
-        except Exception as err:  # noqa: B902 - a pre-set callback must never raise
-            outcome = changes.Refused([f'request could not be checked: {err!r}'])
-        if isinstance(outcome, changes.Refused):
-            if changes.request_reasons(request, self._known):
-                out = [Parameter('active_profile', value=self._values['active_profile'])]
-            else:
-                out = list(parameters)      # rclpy's type and range checks come first
-        else:
-            given = {p.name: p for p in parameters}
-            out = [given[k] if k in given and _plain(given[k].value) == v
-                   else Parameter(k, value=v) for k, v in outcome.changes.items()]
-        self._outcome = (out, outcome)
-        return out
-
-    def _held(self, parameters):
-        """Return the outcome :meth:`on_pre_set` decided for ``parameters`` (else None)."""
-        held = self._outcome
-        if held is None or len(held[0]) != len(parameters) or \
-                not all(a is b for a, b in zip(held[0], parameters)):
-            return None
-        return held[1]
-
-    def on_set(self, parameters):
-        """Give rclpy the decision of :meth:`on_pre_set`: success or every reason."""
-        outcome = self._held(parameters)
-        if outcome is None:
-            return SetParametersResult(successful=False, reason='request not checked')
-        if isinstance(outcome, changes.Refused):
-            self._outcome = None
-            reason = '; '.join(outcome.reasons)
-            self.get_logger().warning(f'parameter change refused: {reason}',
-                                      throttle_duration_sec=1.0)
-            return SetParametersResult(successful=False, reason=reason)
-        return SetParametersResult(successful=True, reason=outcome.note)
-
-    def on_post_set(self, parameters):
-        """Hand the accepted update to the cycle: one reference swap."""
-        outcome = self._held(parameters)
-        self._outcome = None
-        if outcome is None:
-            self.get_logger().error('accepted parameters without a decision: not applied')
-            return
-        values = self._values = outcome.values
-        self._asked = outcome.asked
-        self.state_timeout = float(values['state_timeout'])
-        self.state_timeout_ns = int(self.state_timeout * 1e9)
-        self.reference_timeout = float(values['reference_timeout'])
-        upd = outcome.update
-        before = self._pending.active if self._pending is not None else self.active_name
-        if upd.active != before:
-            self._log_profile(upd.active)
-        if upd.staged and (self._pending is None or upd.staged != self._pending.staged):
-            self.get_logger().warning(f'filters staged (incomplete, not live): {upd.staged}')
-        self._pending = upd
-
-    def _log_profile(self, active):
-        """Say which profile is live: at most one line a second, with the changes unsaid.
-
-        Logged here (parameter thread), not where the cycle takes the update, and throttled
-        before rclpy is called: an rclpy log call costs 0.3-0.6 ms (it inspects the caller's
-        frame), as much as the rest of a swap, and a tool swapping 100 times a second would
-        otherwise write 100 lines a second.
-        """
-        now = time.monotonic()
-        last, unsaid = self._profile_log
-        if now - last < 1.0:
-            self._profile_log[1] = unsaid + 1
-            return
-        more = f'; {unsaid} more change(s) since the last such line' if unsaid else ''
-        self.get_logger().info(f'filters now: profile {active!r} (from the next cycle){more}')
-        self._profile_log[:] = [now, 0]
-
-    def _apply_update(self, upd):
-        """Take a new :class:`dob_controller.changes.Update` at a cycle boundary."""
-        law = self.law
-        law.kp, law.kd, law.reference = upd.kp, upd.kd, upd.reference
-        law.set_excitation(upd.excitation)
-        bank = law.dob
-        if (upd.filters != bank.filters or np.any(upd.j_n != bank.j_n)
-                or np.any(upd.b_n != bank.b_n)):
-            law.request_swap(upd.filters, upd.j_n, upd.b_n)
-            self.diag.filter_swaps += 1
-        if upd.dob_enabled != law.dob_enabled:
-            law.set_dob_enabled(upd.dob_enabled)
-        self.active_name = upd.active
-        self.diag.staged_filters = upd.staged
-        self._applied = upd
 
     # ---- inputs ---------------------------------------------------------------------------
     def _refuse(self, kind, why):
@@ -387,10 +270,10 @@ class ControllerNode(Node):
         rd = (np.asarray(msg.velocity, dtype=float)[order]
               if len(msg.velocity) == n else np.zeros(len(self.joints)))
         if not (np.all((r >= self._ref_lo) & (r <= self._ref_hi))
-                and np.all(np.abs(rd) <= P.REFERENCE_VELOCITY_LIMIT)):
+                and np.all(np.abs(rd) <= REFERENCE_VELOCITY_LIMIT)):
             self._refuse('reference', f'positions must lie in [{self._ref_lo:g}, '
                          f'{self._ref_hi:g}] rad and velocities within '
-                         f'+-{P.REFERENCE_VELOCITY_LIMIT:g} rad/s (finite)')
+                         f'+-{REFERENCE_VELOCITY_LIMIT:g} rad/s (finite)')
             return
         self.override = (r, rd, time.monotonic())
 
@@ -484,7 +367,7 @@ class ControllerNode(Node):
         if self.override is not None:
             if time.monotonic() - self.override[2] <= self.reference_timeout:
                 saved_ref = law.reference
-                law.reference = _Fixed(self.override[0], self.override[1])
+                law.reference = FixedReference(self.override[0], self.override[1])
             else:
                 self.override = None
         try:
@@ -553,17 +436,6 @@ class ControllerNode(Node):
         if time.monotonic() - self.last_state_wall > self.state_timeout:
             self.stopped = True
             self.get_logger().warning('no joint states: not commanding until they resume')
-
-
-class _Fixed:
-    """Reference generator returning one value (the ~/reference override)."""
-
-    def __init__(self, r, r_dot):
-        self.r, self.r_dot = r, r_dot
-        self.n_joints = len(r)
-
-    def evaluate(self, t):
-        return self.r, self.r_dot
 
 
 def main(args=None):

@@ -8,6 +8,7 @@ import pytest
 import yaml
 
 from dob_controller import changes
+from dob_controller import law
 from dob_controller import params as P
 
 PAPER = os.path.join(os.path.dirname(__file__), '..', 'config', 'paper_dob.yaml')
@@ -26,7 +27,7 @@ def start():
     values = {**P.defaults(specs), **given}
     ctx = changes.Context(frozenset(s.name for s in specs) | {'use_sim_time'},
                           frozenset(s.name for s in specs if s.read_only),
-                          1.0 / values['rate_hz'], tuple(P.filters_from_params(values)),
+                          1.0 / values['rate_hz'], tuple(law.filters_from_params(values)),
                           values['active_profile'])
     return values, ctx
 

@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from dob_controller.params import control_law_from_params, expand_schema, validate_params
+from dob_controller.law import control_law_from_params
+from dob_controller.params import expand_schema
+from dob_controller.validation import validate_params
 
 sys.path.insert(0, os.path.dirname(__file__))
 from test_params import make_params  # noqa: E402, I100, I201

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 import yaml
 
-from dob_controller.params import (apply_params, complete_request, control_law_from_params,
-                                   DOUBLE, DOUBLE_ARRAY, expand_schema, filters_from_params,
-                                   INTEGER, SCHEMA, schema_markdown, validate_params)
+from dob_controller.law import apply_params, control_law_from_params, filters_from_params
+from dob_controller.params import (DOUBLE, DOUBLE_ARRAY, expand_schema, INTEGER, SCHEMA,
+                                   schema_markdown)
+from dob_controller.validation import complete_request, validate_params
 
 PKG = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 YAML_PATH = os.path.join(PKG, 'config', 'paper_dob.yaml')

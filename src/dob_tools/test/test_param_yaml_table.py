@@ -1,6 +1,7 @@
 """The designer's YAML writer takes its names and types from the controller's table."""
 
 from dob_controller import params as P
+from dob_controller import validation
 import pytest
 import yaml
 
@@ -34,11 +35,11 @@ def test_every_written_name_is_a_table_row_of_its_type():
     specs = {s.name: s for s in P.expand_schema(['joint1', 'j2'], list(PROFILES))}
     assert set(flat) <= set(specs)
     for name, value in flat.items():
-        assert P._check_type(specs[name], value) is None, (name, value)
+        assert validation._check_type(specs[name], value) is None, (name, value)
     assert flat['profile.binomial.description'] == 'true'
     assert isinstance(flat['joint1.kp'], float)
     values = {**P.defaults(specs.values()), **flat}
-    assert P.validate_params(values) == []
+    assert validation.validate_params(values) == []
 
 
 def test_a_name_the_table_does_not_have_is_refused(monkeypatch):

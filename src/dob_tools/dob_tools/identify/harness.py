@@ -24,7 +24,7 @@ otherwise :class:`_LocalSensorModel`, an equivalent written to the same interfac
 import collections
 import dataclasses
 
-from dob_controller.params import control_law_from_params
+from dob_controller.law import control_law_from_params
 import numpy as np
 
 try:   # the simulator's sensor model (flexible_arm_sim/sensing.py), when present
