@@ -23,6 +23,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from baseline_stepper import BaselineArmStepper  # noqa: E402
+from dob_common import paper  # noqa: E402
 from dob_common.plant import model  # noqa: E402
 from dob_common.plant.arms import SerialArm  # noqa: E402
 from dob_common.plant.integrators import ArmStepper, DEFAULT_SUBSTEPS, rk4_step  # noqa: E402
@@ -33,7 +34,8 @@ from flexible_arm_sim.params import load_arm_params  # noqa: E402
 
 def run(stepper, seconds, dt):
     """Simulate ``seconds`` of PD-controlled motion; return (wall time per step [s], states)."""
-    kp, kd = np.array([1200.0, 1800.0]), np.array([1000.0, 900.0])
+    kp = np.array([paper.TABLE_B1[j]['kp'] for j in paper.JOINTS])     # Table B-I
+    kd = np.array([paper.TABLE_B1[j]['kd'] for j in paper.JOINTS])
     q_ref = np.array([0.0, math.pi / 2])
     x = model.pack_state(q_ref)
     n = int(round(seconds / dt))
