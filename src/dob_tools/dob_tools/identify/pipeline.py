@@ -22,6 +22,7 @@ import numpy as np
 
 from dob_tools.design._lti import freqresp
 from dob_tools.identify import fit as F
+from dob_tools.identify import model_fit
 from dob_tools.identify.frf import estimate_joint_frfs, estimate_mimo_frf
 from dob_tools.identify.harness import controller_params, run_closed_loop
 from dob_tools.identify.truth import closed_loop_truth
@@ -119,7 +120,7 @@ def identify_condition(runs, dt):
     ``{'mimo': MimoFRF, 'fit': fit_arm_model(...), 'siso': [estimate_joint_frfs(...)]}``.
     """
     mimo = estimate_mimo_frf(runs)
-    return {'mimo': mimo, 'fit': F.fit_arm_model(mimo, dt),
+    return {'mimo': mimo, 'fit': model_fit.fit_arm_model(mimo, dt),
             'siso': [estimate_joint_frfs(rec, j) for j, rec in enumerate(runs)]}
 
 
@@ -142,8 +143,8 @@ def identify_conditions(groups, dt, refit_ratio=30.0):
         if len(idents) > 1 and d['fit']['cost'] > refit_ratio * max(med, 1e-12):
             others = sorted((e['fit'] for k, e in enumerate(idents) if k != c),
                             key=lambda f: f['cost'])[:3]
-            new = F.fit_arm_model(d['mimo'], dt, starts=others, log_bound=18.0,
-                                  own_starts=False)
+            new = model_fit.fit_arm_model(d['mimo'], dt, starts=others, log_bound=18.0,
+                                          own_starts=False)
             new['refit'] = {'cost_before': d['fit']['cost'], 'median_cost': med}
             if new['cost'] < d['fit']['cost']:
                 d['fit'] = new
