@@ -74,6 +74,7 @@ def test_readme_table_round_trip():
         C.replace_readme_table('no markers', 'k', table)
 
 
+@pytest.mark.ros
 def test_module_imports_no_rclpy():
     code = 'import sys, dob_common.params, dob_common.spinning; assert "rclpy" not in sys.modules'
     subprocess.run([sys.executable, '-c', code], check=True)

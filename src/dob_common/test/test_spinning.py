@@ -14,6 +14,10 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
+pytestmark = pytest.mark.ros    # starts processes (fresh interpreters)
+
 PKG = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 

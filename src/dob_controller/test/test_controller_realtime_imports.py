@@ -14,6 +14,8 @@ import sys
 
 import pytest
 
+pytestmark = pytest.mark.ros    # starts processes (CLIs, fresh interpreters)
+
 PKG = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 REALTIME = ['dob_common.dob', 'dob_common.qfilter', 'dob_controller.params',
             'dob_common.signals.reference', 'dob_common.signals.excitation']

@@ -215,6 +215,7 @@ class TestRequests:
         assert law.kp[0] == 1000.0 and not law.dob_enabled
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize('module', ['dob_common.qfilter', 'dob_common.dob',
                                     'dob_common.signals.reference', 'dob_controller.params',
                                     'dob_common.paper'])

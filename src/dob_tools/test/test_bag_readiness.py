@@ -4,6 +4,8 @@ import subprocess
 import sys
 from types import SimpleNamespace
 
+import pytest
+
 from dob_tools.bag.readiness import missing_topics
 
 
@@ -23,6 +25,7 @@ def test_ready_only_when_every_graph_publisher_is_matched():
         '/c (not recorded yet, 1 publisher(s) in the graph)']
 
 
+@pytest.mark.ros
 def test_import_does_not_import_rclpy():
     code = 'import sys, dob_tools.bag.readiness; sys.exit("rclpy" in sys.modules)'
     assert subprocess.run([sys.executable, '-c', code]).returncode == 0

@@ -301,6 +301,7 @@ class _no_exit:
         return False
 
 
+@pytest.mark.ros
 def test_dob_bag_module_runs_without_rclpy(tmp_path):
     killed_bag(tmp_path / 'k', n=60)
     code = ('import sys; from dob_tools.bag.cli import main; rc = main(sys.argv[1:]); '

@@ -106,6 +106,7 @@ def test_explicit_prefixes(tmp_path):
     assert text == 'Inner a\nInner b\nInner[] c\n' + SEPARATOR + '\nMSG: my_pkg/Inner\nfloat64 x\n'
 
 
+@pytest.mark.ros
 def test_bag_package_does_not_import_rclpy():
     code = ('import sys, dob_tools.bag, dob_tools.bag.recover; '
             'assert "rclpy" not in sys.modules, "rclpy imported"')

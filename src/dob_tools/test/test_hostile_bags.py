@@ -11,6 +11,8 @@ from hostile import (assert_refused, chunks, overwrite_mid_chunk, PERIOD, run_cl
                      T0, texts, tree_digest)
 import pytest
 
+pytestmark = pytest.mark.ros    # starts processes (CLIs, fresh interpreters)
+
 BAG_CLI = 'dob_tools.bag.cli'
 IDENT_CLI = 'dob_tools.identify.cli'
 ANALYSIS_CLI = 'dob_tools.analysis_cli'

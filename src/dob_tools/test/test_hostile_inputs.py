@@ -15,6 +15,8 @@ from hostile import assert_refused, run_cli, tree_digest
 import pytest
 import yaml
 
+pytestmark = pytest.mark.ros    # starts processes (CLIs, fresh interpreters)
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 SPEC = os.path.join(HERE, '..', 'config', 'design', 'paper_design.yaml')
 DESIGN = 'dob_tools.design.cli'

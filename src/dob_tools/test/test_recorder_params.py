@@ -41,6 +41,7 @@ def test_smallest_positive_period_is_accepted():
     assert check_rows(SCHEMA, dict(defaults(SCHEMA), flush_period=1e-9)) == []
 
 
+@pytest.mark.ros
 def test_executables_import_no_rclpy_before_their_handlers():
     import subprocess
     import sys

@@ -102,6 +102,7 @@ def test_missing_file(tmp_path):
         load_arm_params(f)
 
 
+@pytest.mark.ros
 def test_core_modules_do_not_import_rclpy():
     code = ('import sys; import dob_common.plant.model, dob_common.plant.integrators, '
             'dob_common.signals.disturbance, flexible_arm_sim.params; '

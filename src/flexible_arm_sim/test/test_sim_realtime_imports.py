@@ -10,6 +10,8 @@ import sys
 
 import pytest
 
+pytestmark = pytest.mark.ros    # starts processes (CLIs, fresh interpreters)
+
 PKG_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OFFLINE = ('control', 'scipy', 'matplotlib')
 STEPPING = ('dob_common.plant.arms', 'dob_common.plant.model', 'dob_common.plant.integrators',

@@ -210,6 +210,7 @@ def test_outputs_read_back(tmp_path):
     assert params['active_profile'].value.string_value == 'optimal'
 
 
+@pytest.mark.ros
 def test_core_modules_do_not_import_rclpy():
     """Test core modules do not import rclpy."""
     code = ('import sys; import dob_tools.design.cli, dob_tools.design.plots; '

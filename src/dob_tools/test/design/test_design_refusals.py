@@ -17,6 +17,8 @@ from dob_tools.design.cli import main
 from dob_tools.design.hinf_design import design_optimal, DesignFailed
 from dob_tools.design.spec import load_spec
 
+pytestmark = pytest.mark.ros    # starts processes (CLIs, fresh interpreters)
+
 pytestmark = pytest.mark.slow
 
 HERE = os.path.dirname(__file__)

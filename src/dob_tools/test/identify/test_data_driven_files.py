@@ -14,8 +14,12 @@ import os
 import re
 import subprocess
 
+import pytest
+
 from dob_tools.experiments.schema import load_experiment_file
 from dob_tools.identify.pipeline import DEFAULT_EXCITATION
+
+pytestmark = pytest.mark.ros    # starts processes (the data-driven script's parser, CLIs)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 CONFIG = os.path.join(HERE, '..', '..', 'config', 'experiments')

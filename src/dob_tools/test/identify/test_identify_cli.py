@@ -20,6 +20,8 @@ from dob_tools.identify.bags import read_recording, write_recording
 from dob_tools.identify.cli import main
 from dob_tools.identify.plants import PendulumJointPlant
 
+pytestmark = pytest.mark.ros    # starts processes (CLIs, fresh interpreters)
+
 pytestmark = pytest.mark.slow
 
 pytest.importorskip('dob_msgs.msg')
