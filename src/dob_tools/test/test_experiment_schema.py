@@ -147,3 +147,53 @@ def test_deploy_writes_the_records_filters(tmp_path):
     path.write_text(json.dumps(rec))
     with pytest.raises(ValueError, match="joint a: no filter 'optimal_raw'"):
         deploy(str(path), str(out))
+
+
+def test_a_sweep_is_the_product_of_its_axes():
+    """One entry -> one run per point, first axis outermost, typed values, formatted text."""
+    entry = {'sweep': {'m': [0.0, 2.5], 'q': [0.1, 0.2, 0.3], 'j': ['a', 'b']},
+             'name': 's_${m_index}_${q_index}_${j}', 'profile': 'optimal',
+             'duration': 1.0, 'controller_params': ['/p.yaml'],
+             'description': 'm ${m:g} kg, q ${q:.2f}, ${j} (${design_dir})',
+             'reference': {'${j}': {'type': 'hold', 'offset': '${q}'}},
+             'simulator': {'payload': '${m}',
+                           'sensing.seed': '${100 * (3 * m_index + q_index) + j_index + 1}'}}
+    runs = validate_document({'format': 'dob_experiments/1', 'runs': [entry]},
+                             source='f.yaml')['runs']
+    expected = [(mi, m, qi, q, ji, j) for mi, m in enumerate((0.0, 2.5))
+                for qi, q in enumerate((0.1, 0.2, 0.3)) for ji, j in enumerate('ab')]
+    assert len(runs) == len(expected) == 12
+    for run, (mi, m, qi, q, ji, j) in zip(runs, expected):
+        assert run['name'] == f's_{mi}_{qi}_{j}'
+        assert run['description'] == f'm {m:g} kg, q {q:.2f}, {j} (${{design_dir}})'
+        assert run['reference'] == {j: {'type': 'hold', 'offset': q}}
+        assert run['simulator'] == {'payload': m, 'sensing.seed': 100 * (3 * mi + qi) + ji + 1}
+        assert type(run['simulator']['sensing.seed']) is int
+
+
+@pytest.mark.parametrize('sweep, extra, needle', [
+    ({'q': []}, {}, 'runs[0].sweep: q: must be a non-empty list'),
+    ({'q': [[1]]}, {}, 'runs[0].sweep: q: must be a non-empty list'),
+    ([1, 2], {}, 'runs[0].sweep: must be a mapping'),
+    ({f'a{i}': [1] for i in range(9)}, {}, '9 axes, at most 8'),
+    ({'q_index': [1]}, {}, 'not ending in _index'),
+    ({'a': list(range(40)), 'b': list(range(30))}, {}, 'runs: 1200 runs (sweeps expanded), '
+                                                       'at most 1000'),
+    ({'q': [1, 2]}, {'name': 'r'}, "runs[0].sweep[1].name: 'r' already used by runs[0].sweep[0]"),
+    ({'q': [0.5]}, {'name': 'r_${q}'}, "runs[0].sweep[0].name: 'r_0.5' is not a plain name"),
+    ({'q': [1]}, {'name': 'r_${q + nope}'}, 'runs[0].sweep: ${q + nope}: only integer'),
+    ({'q': [1]}, {'name': 'r_${q ** 99}'}, 'runs[0].sweep: ${q ** 99}: only integer'),
+    ({'q': [1]}, {'name': 'r_${q:.2f'}, None),
+    ({'q': ['a']}, {'name': 'r_${q:.2f}'}, 'runs[0].sweep: Unknown format code'),
+])
+def test_bad_sweeps_are_one_line_each(sweep, extra, needle):
+    """Bad axes, too many runs (counted before expanding), clashing or bad generated names."""
+    entry = dict({'name': 'r_${q}'}, **extra) if 'q' in sweep else dict(extra, name='r')
+    entry.update(sweep=sweep, profile='optimal', duration=1.0, controller_params=['/p.yaml'])
+    doc = {'format': 'dob_experiments/1', 'runs': [entry]}
+    if needle is None:          # an unclosed ${ is text: the name is then not a plain name
+        needle = 'is not a plain name'
+    with pytest.raises(ExperimentFileError) as err:
+        validate_document(doc, source='f.yaml')
+    assert sum(needle in line for line in err.value.problems) == 1, err.value.problems
+    assert all(line.startswith('f.yaml: ') for line in err.value.problems)

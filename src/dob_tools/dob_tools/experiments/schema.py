@@ -26,7 +26,11 @@ An experiment file is YAML::
         metrics: [{type: amplitude, frequency: 0.5}]
         compare: {group: fig10_motor, filter: optimal}   # optional binomial/optimal pairing
 
-Run keys (all validated, every problem reported as ``FILE: runs[i] (name).key: reason``):
+An entry with ``sweep: {axis: [values], ...}`` stands for the product of its axes, one run per
+point, ``${axis}`` in its keys and strings replaced (:mod:`dob_tools.experiments.sweep`).
+
+Run keys (all validated, every problem reported as ``FILE: runs[i] (name).key: reason``,
+``runs[i].sweep[k] (name).key`` for the runs of a sweep; the rules: :mod:`dob_common.checks`):
 
 ``name`` (required), ``figure``, ``description``, ``profile`` (required), ``duration``
 (required, > 0 s), ``rate_hz`` (default 1000), ``timing`` (``lockstep`` | ``realtime``),
@@ -46,31 +50,29 @@ binomial/optimal ratio rows of the report).
 
 Bounds (checked before any run is planned; refusals name the key): the file at most 4 MiB and
 200000 YAML nodes once its aliases are expanded (:func:`dob_common.files.load_yaml`); at most
-1000 runs; ``description`` (file or run) a string of at most 4000 characters; a run ``name`` a
-plain name of at most 100 characters (letters, digits, ``_``, ``-``; starting with a letter or
-digit) and not one of the runner's own files in ``--out`` (``experiments``, ``logs``,
-``report``, case-insensitive).
+1000 runs, counted with the sweeps' grids before any is expanded; ``description`` (file or
+run) a string of at most 4000 characters; a run ``name`` a plain name of at most 100
+characters (letters, digits, ``_``, ``-``; starting with a letter or digit) and not one of the
+runner's own files in ``--out`` (``experiments``, ``logs``, ``report``, case-insensitive).
 """
 
 import math
 import os
 import re
 
+from dob_common.checks import Checker, integer, number, string
+
+from dob_tools.experiments.sweep import expand, grid_size, SweepError
+
 __all__ = ['ExperimentFileError', 'FORMAT', 'METRIC_TYPES', 'load_experiment_file',
            'load_experiment_files', 'resolve_path', 'validate_document']
 
 FORMAT = 'dob_experiments/1'
 METRIC_TYPES = ('amplitude', 'max_deviation', 'swap')
-REFERENCE_FIELDS = ('type', 'amplitude', 'frequency', 'offset', 'phase', 'step_time',
-                    'step_value')
 TERM_TYPES = ('step', 'sinusoid')
-TERM_FIELDS = ('joint', 'type', 'amplitude', 'frequency', 't0', 'phase')
 SIDES = ('link', 'motor')
 TIMINGS = ('lockstep', 'realtime')
 COMPOSITIONS = ('composed', 'separate')
-RUN_KEYS = ('name', 'figure', 'description', 'profile', 'duration', 'rate_hz', 'timing',
-            'composition', 'controller_params', 'reference', 'disturbance', 'swap', 'excitation',
-            'controller', 'simulator', 'metrics', 'compare')
 TOP_KEYS = ('format', 'description', 'variables', 'parameter_files', 'defaults', 'runs')
 _NAME = re.compile(r'^[A-Za-z0-9][A-Za-z0-9_.-]*$')
 _RUN_NAME = re.compile(r'^[A-Za-z0-9][A-Za-z0-9_-]{0,99}$')
@@ -100,33 +102,11 @@ class ExperimentFileError(ValueError):
         super().__init__('\n'.join(self.problems))
 
 
-def _finite(x):
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-
-
 def resolve_path(text, variables, base_dir):
-    """Expand ``${var}`` and ``package://pkg/rel``; make a relative path relative to base_dir.
+    """Return the absolute path of ``text`` (``${var}`` of ``variables``, ``package://``).
 
-    Parameters
-    ----------
-    text : str
-        Path as written in the file.
-    variables : dict
-        Values of ``${name}``.
-    base_dir : str
-        Directory of the experiment file.
-
-    Returns
-    -------
-    str
-        Absolute path (not checked for existence).
-
-    Raises
-    ------
-    KeyError
-        For an unknown ``${name}`` (the name).
-    LookupError
-        For a ``package://`` of an unknown package.
+    A relative path is relative to ``base_dir``; existence is not checked. Raises KeyError
+    (the name) for an unknown ``${name}``, LookupError for an unknown ``package://``.
     """
     def sub(m):
         if m.group(1) not in variables:
@@ -146,63 +126,44 @@ def resolve_path(text, variables, base_dir):
     return os.path.abspath(text if os.path.isabs(text) else os.path.join(base_dir, text))
 
 
-class _Checker:
-    """Collects problems as ``prefix.key: reason`` lines."""
+def text(chk, where, value):
+    """Check a description: a string of at most :data:`MAX_DESCRIPTION` characters."""
+    if value is not None and (not isinstance(value, str) or len(value) > MAX_DESCRIPTION):
+        chk.bad(where, f'must be a string of at most {MAX_DESCRIPTION} characters')
+        return None
+    return value
 
-    def __init__(self, source):
-        self.source = source
-        self.problems = []
 
-    def bad(self, where, reason):
-        self.problems.append(f'{self.source}: {where}: {reason}')
+def joint(chk, where, value):
+    """Check the joint of a disturbance term: a name, ``'*'`` or an index ``>= 0``."""
+    if isinstance(value, bool) or not ((isinstance(value, int) and value >= 0) or (
+            isinstance(value, str) and (value == '*' or _PARAM.match(value)))):
+        chk.bad(where, f"must be a joint name, '*' or an index >= 0, got {value!r}")
+    return value
 
-    def unknown(self, where, mapping, allowed):
-        for key in mapping:
-            if key not in allowed:
-                self.bad(f'{where}.{key}' if where else str(key),
-                         f'unknown key (allowed: {", ".join(allowed)})')
 
-    def number(self, where, value, lo=None, lo_open=False, hi=None, default=None):
-        if value is None:
-            return default
-        if not _finite(value):
-            self.bad(where, f'must be a finite number, got {value!r}')
-            return default
-        value = float(value)
-        if lo is not None and (value < lo or (lo_open and value == lo)):
-            self.bad(where, f'must be {">" if lo_open else ">="} {lo:g}, got {value:g}')
-        if hi is not None and value > hi:
-            self.bad(where, f'must be <= {hi:g}, got {value:g}')
-        return value
-
-    def string(self, where, value, choices=None, pattern=None, required=False):
-        if value is None:
-            if required:
-                self.bad(where, 'required')
-            return None
-        if not isinstance(value, str) or not value:
-            self.bad(where, f'must be a non-empty string, got {value!r}')
-            return None
-        if choices and value not in choices:
-            self.bad(where, f'must be one of {", ".join(choices)}, got {value!r}')
-        if pattern is not None and not pattern.match(value):
-            self.bad(where, f'{value!r} is not a valid name')
-        return value
-
-    def mapping(self, where, value):
-        if value is None:
-            return {}
-        if not isinstance(value, dict):
-            self.bad(where, f'must be a mapping, got {type(value).__name__}')
-            return {}
-        return value
+def overrides(managed):
+    """Return the rule of parameter overrides ``{name: value}``; ``managed`` are refused."""
+    def rule(chk, where, value):
+        out = {}
+        for key, val in chk.mapping(where, value).items():
+            if not isinstance(key, str) or not _PARAM.match(key):
+                chk.bad(f'{where}.{key}', 'not a ROS parameter name')
+            elif key in managed:
+                chk.bad(f'{where}.{key}', f'set by the runner; use the run key {managed[key]}')
+            elif not _param_value_ok(val):
+                chk.bad(f'{where}.{key}', 'must be a finite scalar or a non-empty list of one '
+                                          f'type, got {val!r}')
+            else:
+                out[key] = val
+        return out
+    return rule
 
 
 def _param_value_ok(value):
-    scalar = (bool, int, float, str)
     if isinstance(value, float) and not math.isfinite(value):
         return False
-    if isinstance(value, scalar):
+    if isinstance(value, (bool, int, float, str)):
         return True
     if isinstance(value, list) and value:
         kinds = {bool if isinstance(v, bool) else float if isinstance(v, (int, float)) else
@@ -212,41 +173,43 @@ def _param_value_ok(value):
     return False
 
 
-def _overrides(chk, where, value, managed):
-    out = {}
-    for key, val in chk.mapping(where, value).items():
-        if not isinstance(key, str) or not _PARAM.match(key):
-            chk.bad(f'{where}.{key}', 'not a ROS parameter name')
-            continue
-        if key in managed:
-            chk.bad(f'{where}.{key}', f'set by the runner; use the run key {managed[key]}')
-            continue
-        if not _param_value_ok(val):
-            chk.bad(f'{where}.{key}', f'must be a finite scalar or a non-empty list of one '
-                                      f'type, got {val!r}')
-            continue
-        out[key] = val
-    return out
+_POSITIVE = number(lo=0.0, lo_open=True)
+REFERENCE_RULES = dict({'type': string()}, **{k: number() for k in (
+    'amplitude', 'frequency', 'offset', 'phase', 'step_time', 'step_value')})
+TERM_RULES = {'joint': joint, 'type': string(TERM_TYPES, required=True),
+              'amplitude': number(default=0.0), 'frequency': number(lo=0.0, default=0.0),
+              't0': number(lo=0.0, default=0.0), 'phase': number(default=0.0)}
+METRIC_RULES = {
+    'amplitude': {'type': string(), 'frequency': number(0.0, True, required='required [rad/s]'),
+                  'periods': integer(1, 1)},
+    'max_deviation': {'type': string(), 't_step': number(lo=0.0)},
+    'swap': {'type': string(), 'frequency': number(0.0, True, required='required [rad/s]'),
+             'window': number(0.0, True, default=1.0)}}
+SWAP_RULES = {'at': number(lo=0.0, required='required [s]'),
+              'to': string(pattern=_PARAM, required=True)}
+COMPARE_RULES = {'group': string(pattern=_NAME, required=True),
+                 'filter': string(('binomial', 'optimal'), required=True)}
+#: The run keys checked by a rule alone (the others below need the run around them).
+RUN_RULES = {'figure': string(pattern=_NAME), 'description': text,
+             'profile': string(pattern=_PARAM, required=True),
+             'duration': number(0.0, True, required='required [s]'),
+             'rate_hz': number(lo=1.0, hi=20000.0, default=1000.0),
+             'timing': string(TIMINGS, default='lockstep'),
+             'composition': string(COMPOSITIONS),
+             'excitation': overrides(MANAGED_CONTROLLER),
+             'controller': overrides(MANAGED_CONTROLLER),
+             'simulator': overrides(MANAGED_SIMULATOR)}
+RUN_KEYS = ('name', *RUN_RULES, 'controller_params', 'reference', 'disturbance', 'swap',
+            'metrics', 'compare')
 
 
 def _reference(chk, where, value):
     out = {}
-    for joint, fields in chk.mapping(where, value).items():
-        w = f'{where}.{joint}'
-        if not isinstance(joint, str) or not (joint == '*' or _PARAM.match(joint)):
-            chk.bad(w, "must be a joint name or '*'")
+    for name, fields in chk.mapping(where, value).items():
+        if not isinstance(name, str) or not (name == '*' or _PARAM.match(name)):
+            chk.bad(f'{where}.{name}', "must be a joint name or '*'")
             continue
-        fields = chk.mapping(w, fields)
-        chk.unknown(w, fields, REFERENCE_FIELDS)
-        ref = {}
-        for key in REFERENCE_FIELDS:
-            if key not in fields:
-                continue
-            if key == 'type':
-                ref[key] = chk.string(f'{w}.type', fields[key])
-            else:
-                ref[key] = chk.number(f'{w}.{key}', fields[key])
-        out[joint] = ref
+        out[name] = chk.fields(f'{where}.{name}', fields, REFERENCE_RULES, given_only=True)
     return out
 
 
@@ -255,31 +218,13 @@ def _disturbance(chk, where, value):
         return None
     d = chk.mapping(where, value)
     chk.unknown(where, d, ('side', 'terms'))
-    side = chk.string(f'{where}.side', d.get('side'), SIDES, required=True)
     terms = d.get('terms')
     if not isinstance(terms, list) or not terms:
         chk.bad(f'{where}.terms', 'must be a non-empty list of terms')
         terms = []
-    out = []
-    for i, term in enumerate(terms):
-        w = f'{where}.terms[{i}]'
-        term = chk.mapping(w, term)
-        chk.unknown(w, term, TERM_FIELDS)
-        joint = term.get('joint')
-        if isinstance(joint, bool) or not (
-                (isinstance(joint, int) and joint >= 0)
-                or (isinstance(joint, str) and (joint == '*' or _PARAM.match(joint)))):
-            chk.bad(f'{w}.joint', f"must be a joint name, '*' or an index >= 0, got {joint!r}")
-        out.append({'joint': joint,
-                    'type': chk.string(f'{w}.type', term.get('type'), TERM_TYPES,
-                                       required=True),
-                    'amplitude': chk.number(f'{w}.amplitude', term.get('amplitude'),
-                                            default=0.0),
-                    'frequency': chk.number(f'{w}.frequency', term.get('frequency'), lo=0.0,
-                                            default=0.0),
-                    't0': chk.number(f'{w}.t0', term.get('t0'), lo=0.0, default=0.0),
-                    'phase': chk.number(f'{w}.phase', term.get('phase'), default=0.0)})
-    return {'side': side, 'terms': out}
+    return {'side': string(SIDES, required=True)(chk, f'{where}.side', d.get('side')),
+            'terms': [chk.fields(f'{where}.terms[{i}]', t, TERM_RULES)
+                      for i, t in enumerate(terms)]}
 
 
 def _metrics(chk, where, value, run):
@@ -292,165 +237,130 @@ def _metrics(chk, where, value, run):
     for i, m in enumerate(value):
         w = f'{where}[{i}]'
         m = chk.mapping(w, m)
-        kind = chk.string(f'{w}.type', m.get('type'), METRIC_TYPES, required=True)
-        if kind == 'amplitude':
-            chk.unknown(w, m, ('type', 'frequency', 'periods'))
-            periods = m.get('periods', 1)
-            if isinstance(periods, bool) or not isinstance(periods, int) or periods < 1:
-                chk.bad(f'{w}.periods', f'must be an integer >= 1, got {periods!r}')
-            out.append({'type': kind, 'periods': periods,
-                        'frequency': chk.number(f'{w}.frequency', m.get('frequency'), lo=0.0,
-                                                lo_open=True) if 'frequency' in m
-                        else chk.bad(f'{w}.frequency', 'required [rad/s]')})
-        elif kind == 'max_deviation':
-            chk.unknown(w, m, ('type', 't_step'))
-            t_step = m.get('t_step')
-            if t_step is None:
-                steps = [t['t0'] for t in (run.get('disturbance') or {}).get('terms', [])
-                         if t['type'] == 'step']
-                if not steps:
-                    chk.bad(f'{w}.t_step', 'required when the run has no step disturbance')
-                t_step = min(steps) if steps else None
-            out.append({'type': kind, 't_step': chk.number(f'{w}.t_step', t_step, lo=0.0)})
-        elif kind == 'swap':
-            chk.unknown(w, m, ('type', 'frequency', 'window'))
-            if run.get('swap') is None:
-                chk.bad(w, 'a swap metric needs the run key swap')
-            if 'frequency' not in m:
-                chk.bad(f'{w}.frequency', 'required [rad/s]')
-            out.append({'type': kind,
-                        'frequency': chk.number(f'{w}.frequency', m.get('frequency'), lo=0.0,
-                                                lo_open=True),
-                        'window': chk.number(f'{w}.window', m.get('window'), lo=0.0,
-                                             lo_open=True, default=1.0)})
+        kind = string(METRIC_TYPES, required=True)(chk, f'{w}.type', m.get('type'))
+        if kind not in METRIC_RULES:
+            continue
+        if kind == 'max_deviation' and m.get('t_step') is None:
+            steps = [t['t0'] for t in (run['disturbance'] or {}).get('terms', [])
+                     if t['type'] == 'step' and t['t0'] is not None]
+            if not steps:
+                chk.bad(f'{w}.t_step', 'required when the run has no step disturbance')
+            m = dict(m, t_step=min(steps) if steps else None)
+        if kind == 'swap' and run['swap'] is None:
+            chk.bad(w, 'a swap metric needs the run key swap')
+        out.append(chk.fields(w, m, METRIC_RULES[kind]))
     return out
 
 
-def _description(chk, where, value):
-    if value is None:
+def _run_name(chk, where, name):
+    name = string(required=True)(chk, where, name)
+    if name and not _RUN_NAME.match(name):
+        chk.bad(where, f'{name[:100]!r} is not a plain name (letters, digits, _ and -, at '
+                'most 100 characters)')
         return None
-    if not isinstance(value, str) or len(value) > MAX_DESCRIPTION:
-        chk.bad(where, f'must be a string of at most {MAX_DESCRIPTION} characters')
+    if name and name.lower() in RESERVED_RUN_NAMES:
+        chk.bad(where, f'{name!r} is taken by a file of the runner in --out '
+                f'({", ".join(RESERVED_RUN_NAMES)})')
         return None
-    return value
+    return name
+
+
+def _controller_params(chk, where, params, files, variables, base_dir):
+    params = [params] if isinstance(params, str) else params
+    if not isinstance(params, list) or not params:
+        chk.bad(where, 'must be a non-empty list of parameter_files names or paths')
+        return []
+    out = []
+    for i, p in enumerate(params):
+        if not isinstance(p, str) or not p:
+            chk.bad(f'{where}[{i}]', f'must be a name or a path, got {p!r}')
+            continue
+        path = files.get(p) or _path(chk, f'{where}[{i}]', p, variables, base_dir)
+        if path:
+            out.append(path)
+    return out
+
+
+def _path(chk, where, text, variables, base_dir):
+    try:
+        return resolve_path(text, variables, base_dir)
+    except KeyError as err:
+        chk.bad(where, f'unknown variable ${{{err}}}')
+    except LookupError as err:
+        chk.bad(where, str(err))
+    return None
 
 
 def _run(chk, where, entry, defaults, files, variables, base_dir):
     entry = chk.mapping(where, entry)
-    merged = dict(defaults)
-    merged.update(entry)
-    name = chk.string(f'{where}.name', entry.get('name'), required=True)
-    if name and not _RUN_NAME.match(name):
-        chk.bad(f'{where}.name', f'{name[:100]!r} is not a plain name (letters, digits, _ '
-                'and -, at most 100 characters)')
-        name = None
-    elif name and name.lower() in RESERVED_RUN_NAMES:
-        chk.bad(f'{where}.name', f'{name!r} is taken by a file of the runner in --out '
-                f'({", ".join(RESERVED_RUN_NAMES)})')
-        name = None
-    if name:
-        where = f'{where} ({name})'
+    merged = {**defaults, **entry}
+    name = _run_name(chk, f'{where}.name', entry.get('name'))
+    where = f'{where} ({name})' if name else where
     chk.unknown(where, merged, RUN_KEYS)
     run = {'name': name}
-    run['figure'] = chk.string(f'{where}.figure', merged.get('figure'), pattern=_NAME)
-    run['description'] = _description(chk, f'{where}.description', merged.get('description'))
-    run['profile'] = chk.string(f'{where}.profile', merged.get('profile'), pattern=_PARAM,
-                                required=True)
-    run['duration'] = chk.number(f'{where}.duration', merged.get('duration'), lo=0.0,
-                                 lo_open=True)
-    if run['duration'] is None:
-        chk.bad(f'{where}.duration', 'required [s]')
-    run['rate_hz'] = chk.number(f'{where}.rate_hz', merged.get('rate_hz', 1000.0), lo=1.0,
-                                hi=20000.0)
-    run['timing'] = chk.string(f'{where}.timing', merged.get('timing', 'lockstep'), TIMINGS)
-    run['composition'] = chk.string(f'{where}.composition', merged.get('composition'),
-                                    COMPOSITIONS)
-    params = merged.get('controller_params', [])
-    if isinstance(params, str):
-        params = [params]
-    if not isinstance(params, list) or not params:
-        chk.bad(f'{where}.controller_params', 'must be a non-empty list of parameter_files '
-                                              'names or paths')
-        params = []
-    run['controller_params'] = []
-    for i, p in enumerate(params):
-        if not isinstance(p, str) or not p:
-            chk.bad(f'{where}.controller_params[{i}]', f'must be a name or a path, got {p!r}')
-        elif p in files:
-            run['controller_params'].append(files[p])
-        else:
-            try:
-                run['controller_params'].append(resolve_path(p, variables, base_dir))
-            except KeyError as err:
-                chk.bad(f'{where}.controller_params[{i}]', f'unknown variable ${{{err}}}')
-            except LookupError as err:
-                chk.bad(f'{where}.controller_params[{i}]', str(err))
+    run.update(chk.fields(where, {k: v for k, v in merged.items() if k in RUN_RULES},
+                          RUN_RULES))
+    run['controller_params'] = _controller_params(
+        chk, f'{where}.controller_params', merged.get('controller_params', []), files,
+        variables, base_dir)
     run['reference'] = _reference(chk, f'{where}.reference', merged.get('reference'))
     run['disturbance'] = _disturbance(chk, f'{where}.disturbance', merged.get('disturbance'))
-    swap = merged.get('swap')
     run['swap'] = None
-    if swap is not None:
-        s = chk.mapping(f'{where}.swap', swap)
-        chk.unknown(f'{where}.swap', s, ('at', 'to'))
-        at = chk.number(f'{where}.swap.at', s.get('at'), lo=0.0)
-        if at is None:
-            chk.bad(f'{where}.swap.at', 'required [s]')
-        elif run['duration'] is not None and at >= run['duration']:
-            chk.bad(f'{where}.swap.at', f'must be before the end of the run '
-                                        f'({run["duration"]:g} s), got {at:g}')
-        run['swap'] = {'at': at, 'to': chk.string(f'{where}.swap.to', s.get('to'),
-                                                  pattern=_PARAM, required=True)}
-    run['excitation'] = _overrides(chk, f'{where}.excitation', merged.get('excitation'),
-                                   MANAGED_CONTROLLER)
-    run['controller'] = _overrides(chk, f'{where}.controller', merged.get('controller'),
-                                   MANAGED_CONTROLLER)
-    run['simulator'] = _overrides(chk, f'{where}.simulator', merged.get('simulator'),
-                                  MANAGED_SIMULATOR)
+    if merged.get('swap') is not None:
+        run['swap'] = chk.fields(f'{where}.swap', merged['swap'], SWAP_RULES)
+        at, end = run['swap']['at'], run['duration']
+        if at is not None and end is not None and at >= end:
+            chk.bad(f'{where}.swap.at', f'must be before the end of the run ({end:g} s), got '
+                                        f'{at:g}')
     for key in run['excitation']:
         if key in run['controller']:
             chk.bad(f'{where}.excitation.{key}', 'also set in controller')
     run['metrics'] = _metrics(chk, f'{where}.metrics', merged.get('metrics'), run)
-    compare = merged.get('compare')
-    run['compare'] = None
-    if compare is not None:
-        c = chk.mapping(f'{where}.compare', compare)
-        chk.unknown(f'{where}.compare', c, ('group', 'filter'))
-        run['compare'] = {
-            'group': chk.string(f'{where}.compare.group', c.get('group'), pattern=_NAME,
-                                required=True),
-            'filter': chk.string(f'{where}.compare.filter', c.get('filter'),
-                                 ('binomial', 'optimal'), required=True)}
+    run['compare'] = None if merged.get('compare') is None else \
+        chk.fields(f'{where}.compare', merged['compare'], COMPARE_RULES)
     run['side'] = (run['disturbance'] or {}).get('side')
     return run
 
 
+def _entries(chk, runs):
+    """``[(where, entry)]`` of the file's runs with every sweep expanded (its size bounded)."""
+    if not isinstance(runs, list) or not runs:
+        chk.bad('runs', 'must be a non-empty list of runs')
+        return []
+    total, ok = 0, True
+    for i, entry in enumerate(runs):
+        try:
+            total += grid_size(entry['sweep']) if isinstance(entry, dict) and 'sweep' in entry \
+                else 1
+        except SweepError as err:
+            chk.bad(f'runs[{i}].sweep', str(err))
+            ok = False
+    if total > MAX_RUNS:
+        chk.bad('runs', f'{total} runs (sweeps expanded), at most {MAX_RUNS}')
+    if total > MAX_RUNS or not ok:
+        return []
+    out = []
+    for i, entry in enumerate(runs):
+        if not (isinstance(entry, dict) and 'sweep' in entry):
+            out.append((f'runs[{i}]', entry))
+            continue
+        try:
+            out += [(f'runs[{i}].sweep[{k}]', e) for k, e in enumerate(expand(entry))]
+        except SweepError as err:
+            chk.bad(f'runs[{i}].sweep', str(err))
+    return out
+
+
 def validate_document(doc, source='<experiments>', variables=None, base_dir='.'):
-    """Validate a parsed experiment file; return its normalised form.
+    """Validate a parsed experiment file ``doc``; return its normalised form.
 
-    Parameters
-    ----------
-    doc : object
-        The parsed YAML.
-    source : str
-        File name for the messages.
-    variables : dict, optional
-        ``${name}`` values that override the file's ``variables``.
-    base_dir : str
-        Directory that relative paths are relative to.
-
-    Returns
-    -------
-    dict
-        ``source``, ``description``, ``variables``, ``parameter_files`` (name -> absolute
-        path), ``runs`` (list of normalised run dicts, keys as in the module docstring plus
-        ``side``).
-
-    Raises
-    ------
-    ExperimentFileError
-        With one line per bad key.
+    ``source`` names the file in the messages, ``variables`` override the file's,
+    ``base_dir`` is the directory of relative paths. Returns ``source``, ``description``,
+    ``variables``, ``parameter_files`` (name -> absolute path) and ``runs`` (normalised run
+    dicts, keys as in the module docstring plus ``side``, every sweep expanded). Raises
+    ExperimentFileError with one line per bad key.
     """
-    chk = _Checker(source)
+    chk = Checker(source)
     if not isinstance(doc, dict):
         raise ExperimentFileError([f'{source}: top level must be a mapping with format: '
                                    f'{FORMAT} and runs:'])
@@ -468,33 +378,20 @@ def validate_document(doc, source='<experiments>', variables=None, base_dir='.')
         if not isinstance(val, str) or not val:
             chk.bad(f'parameter_files.{key}', f'must be a path, got {val!r}')
             continue
-        try:
-            files[str(key)] = resolve_path(val, var, base_dir)
-        except KeyError as err:
-            chk.bad(f'parameter_files.{key}', f'unknown variable ${{{err}}}')
-        except LookupError as err:
-            chk.bad(f'parameter_files.{key}', str(err))
+        files[str(key)] = _path(chk, f'parameter_files.{key}', val, var, base_dir)
     defaults = chk.mapping('defaults', doc.get('defaults'))
     if 'name' in defaults:
         chk.bad('defaults.name', 'a name is per run')
         defaults = {k: v for k, v in defaults.items() if k != 'name'}
-    runs = doc.get('runs')
-    if not isinstance(runs, list) or not runs:
-        chk.bad('runs', 'must be a non-empty list of runs')
-        runs = []
-    elif len(runs) > MAX_RUNS:
-        chk.bad('runs', f'{len(runs)} runs, at most {MAX_RUNS}')
-        runs = []
     out, seen = [], {}
-    for i, entry in enumerate(runs):
-        run = _run(chk, f'runs[{i}]', entry, defaults, files, var, base_dir)
+    for where, entry in _entries(chk, doc.get('runs')):
+        run = _run(chk, where, entry, defaults, files, var, base_dir)
         if run['name'] in seen:
-            chk.bad(f'runs[{i}].name',
-                    f'{run["name"]!r} already used by runs[{seen[run["name"]]}]')
+            chk.bad(f'{where}.name', f'{run["name"]!r} already used by {seen[run["name"]]}')
         elif run['name']:
-            seen[run['name']] = i
+            seen[run['name']] = where
         out.append(run)
-    description = _description(chk, 'description', doc.get('description'))
+    description = text(chk, 'description', doc.get('description'))
     if chk.problems:
         raise ExperimentFileError(chk.problems)
     return {'source': source, 'description': description, 'variables': var,
@@ -502,12 +399,9 @@ def validate_document(doc, source='<experiments>', variables=None, base_dir='.')
 
 
 def load_experiment_file(path, variables=None):
-    """Read and validate one experiment file (see :func:`validate_document`).
+    """Read and validate one experiment file (:func:`validate_document`).
 
-    Raises
-    ------
-    ExperimentFileError
-        If the file cannot be read, is not YAML or is malformed (one line per problem).
+    Raises ExperimentFileError if the file cannot be read, is not YAML or is malformed.
     """
     from dob_common.files import InputFileError, load_yaml
     try:
@@ -521,11 +415,7 @@ def load_experiment_file(path, variables=None):
 def load_experiment_files(paths, variables=None):
     """Read several experiment files; run names must be unique across them.
 
-    Returns
-    -------
-    dict
-        ``sources`` (list of files) and ``runs`` (all runs, in file order, each with
-        ``source``).
+    Returns ``{'sources': [files], 'runs': [every run, in file order, with its source]}``.
     """
     runs, problems, where = [], [], {}
     for path in paths:
