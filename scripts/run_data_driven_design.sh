@@ -58,19 +58,19 @@ else
 fi
 mkdir -p "$id_bags" "$identified" "$report"
 
-# conditions (index in identification.yaml) and their payloads
+# conditions (c in the run names id_c<c>_<joint> of identification.yaml); identify_joints reads
+# each run's payload, posture and excited joint from its sidecar
 if [ "${QUICK:-0}" = 1 ]; then conds=(2 7); else conds=(0 1 2 3 4 5 6 7 8); fi
-all_payloads=(0 0 0 10 10 10 20 20 20)
-only=(); bags=(); payloads=()
+only=(); bags=()
 for c in "${conds[@]}"; do
   for j in joint1 joint2; do only+=(--only "id_c${c}_$j"); bags+=("$id_bags/id_c${c}_$j"); done
-  payloads+=("${all_payloads[$c]}")
 done
-payload_list=$(IFS=,; echo "${payloads[*]}")
 
 echo "== 2/7 identification runs: ${#bags[@]} runs of $id_file (${#conds[@]} conditions)"
 if [ "${REUSE_BAGS:-0}" = 1 ]; then
-  for b in "${bags[@]}"; do [ -d "$b" ] || fail "REUSE_BAGS=1: no bag $b"; done
+  for b in "${bags[@]}"; do
+    [ -d "$b" ] && [ -f "$b.json" ] || fail "REUSE_BAGS=1: no bag $b with its sidecar $b.json"
+  done
   echo "   reusing $id_bags"
 else
   "$here/ros_run.sh" dob_tools run_experiments "$id_file" "${only[@]}" --out "$id_bags" --overwrite \
@@ -78,8 +78,7 @@ else
 fi
 
 echo "== 3/7 identification: FRFs, fits, W_U, E, W_Q -> design spec"
-"$here/ros_run.sh" dob_tools identify_joints "${bags[@]}" --controller-params "$params" \
-  --profile binomial --payloads "$payload_list" --certify-scales "$scales" \
+"$here/ros_run.sh" dob_tools identify_joints "${bags[@]}" --certify-scales "$scales" \
   --out "$identified" > "$out/identify.log" 2>&1 \
   || fail "identify_joints failed (see $out/identify.log):" "$out/identify.log"
 sed -e 's/^/   /' "$out/identify.log"

@@ -130,12 +130,15 @@ def test_custom_data_that_is_not_a_mapping(tmp_path):
                    'metadata.yaml')
 
 
-def _ctrl_params(path):
-    path.write_text('/**:\n  ros__parameters:\n    joints: [shoulder]\n'
-                    '    shoulder.kp: 1.0\n    shoulder.kd: 1.0\n'
-                    '    shoulder.nominal_inertia: 1.0\n    shoulder.nominal_damping: 1.0\n'
-                    '    shoulder.q_num: [1.0]\n    shoulder.q_den: [1.0, 1.0]\n')
-    return path
+def _sidecar_of(bag):
+    """Write the sidecar beside ``bag``: one excited joint, as run_experiments writes it."""
+    from dob_tools.identify.runs import write_sidecar
+    return write_sidecar(bag, {'joints': ['shoulder'], 'shoulder.kp': 1.0, 'shoulder.kd': 1.0,
+                               'shoulder.nominal_inertia': 1.0,
+                               'shoulder.nominal_damping': 1.0, 'shoulder.q_num': [1.0],
+                               'shoulder.q_den': [1.0, 1.0],
+                               'shoulder.excitation.type': 'multisine',
+                               'shoulder.excitation.period': 10.0}, {'payload': 0.0})
 
 
 @pytest.mark.parametrize('kind', ['crc', 'torn', 'random', 'escape'])
@@ -159,19 +162,18 @@ def test_identify_refuses_four_kinds_of_corrupt_bag(tmp_path, kind):
         needle, names = 'leaves the bag directory', 'metadata.yaml'
     before = tree_digest(bag)
     out = tmp_path / 'out'
-    params = _ctrl_params(tmp_path / 'ctrl.yaml')
-    assert_refused(run_cli(IDENT_CLI, [bag, '--controller-params', params, '--out', out]), 1,
-                   needle, names)
+    _sidecar_of(bag)
+    assert_refused(run_cli(IDENT_CLI, [bag, '--out', out]), 1, needle, names)
     assert tree_digest(bag) == before and not out.exists()
 
 
-def test_identify_refuses_a_fifo_as_controller_params(tmp_path):
+def test_identify_refuses_a_fifo_as_sidecar(tmp_path):
     bag = tmp_path / 'ident'
     string_bag(str(bag))
-    fifo = tmp_path / 'params.yaml'
+    fifo = tmp_path / 'ident.json'
     os.mkfifo(fifo)
-    assert_refused(run_cli(IDENT_CLI, [bag, '--controller-params', fifo, '--out',
-                                       tmp_path / 'out'], timeout=60), 1, 'a FIFO', fifo)
+    assert_refused(run_cli(IDENT_CLI, [bag, '--out', tmp_path / 'out'], timeout=60), 1,
+                   'a FIFO', fifo)
     assert not (tmp_path / 'out').exists()
 
 

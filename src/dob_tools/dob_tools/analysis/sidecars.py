@@ -15,7 +15,8 @@ import os
 
 from dob_common.files import InputFileError, parse_yaml, read_regular
 
-__all__ = ['AnalysisError', 'SIDECAR_FORMAT', 'load_sidecars', 'simulator_parameters']
+__all__ = ['AnalysisError', 'SIDECAR_FORMAT', 'load_sidecar', 'load_sidecars',
+           'simulator_parameters']
 
 
 class AnalysisError(ValueError):
@@ -62,6 +63,28 @@ def _check_sidecar(path, car):
             bad('run.swap', 'a swap metric needs the swap of the run')
     if car['name'] != os.path.splitext(os.path.basename(path))[0]:
         bad('name', f'{car["name"]!r} does not match the file name')
+
+
+def load_sidecar(path):
+    """Return the checked sidecar ``path`` (``<out>/<name>.json`` beside the bag ``<name>/``).
+
+    Raises
+    ------
+    AnalysisError
+        If the file is missing, not a regular file, not JSON or not a sidecar (names the file
+        and the key).
+    """
+    try:
+        car = json.loads(read_regular(path, MAX_SIDECAR_BYTES))
+    except InputFileError as err:
+        raise AnalysisError(str(err)) from None
+    except ValueError as err:
+        raise AnalysisError(f'{path}: not JSON: {err}') from None
+    if not isinstance(car, dict):
+        raise AnalysisError(f'{path}: must be a JSON object (a sidecar)')
+    _check_sidecar(path, car)
+    car['_path'] = path
+    return car
 
 
 def load_sidecars(out_dir):

@@ -1,11 +1,13 @@
 # dob_tools/identify/cli.py - `identify_joints`: bags -> FRFs -> fitted models -> design spec
 """Command line of the data-driven design: identification bags -> design spec.
 
-``identify_joints BAG... --controller-params PARAMS.yaml [--out DIR]``: every bag is one run
-with exactly one joint excited (``<joint>.excitation.*``, an odd- or all-harmonic multisine of
-``--period``); consecutive bags exciting each joint once form one condition (posture,
-payload). Writes ``DIR/identified_design.yaml`` (the input of ``design_qfilter``) and
-``DIR/identification.json`` (fits, W_U bounds, notes); prints one line per joint and the time.
+``identify_joints BAG... [--out DIR]``: every bag is one run of ``run_experiments`` with
+exactly one joint excited; the sidecar ``BAG.json`` beside it says which joint, the multisine
+period, the posture, the payload and the controller that held the arm (:mod:`.runs`). The runs
+of one payload and posture form a condition, whatever the order of the arguments. Writes
+``DIR/identified_design.yaml`` (the input of ``design_qfilter``), ``DIR/identification.json``
+(conditions, fits, W_U bounds, notes, the study) and ``DIR/frfs.npz``; prints one line per
+joint and the time.
 """
 
 import argparse
@@ -20,67 +22,9 @@ import yaml
 
 from dob_tools.identify import pipeline as PL
 from dob_tools.identify.bags import excited_joint, read_recording
-from dob_tools.param_file import ParamFileError, read_parameters
+from dob_tools.identify.runs import group_conditions, load_run
 
-__all__ = ['main', 'controller_from_params', 'group_conditions']
-
-
-def controller_from_params(path, profile=None):
-    """Return ``(names, controller dict)`` from a ``dob_controller`` parameter YAML.
-
-    ``profile``: the profile the runs had active (default the file's ``active_profile``).
-    """
-    try:
-        p = read_parameters([path], 'dob_controller')
-    except ParamFileError as err:
-        raise ValueError(str(err)) from None
-    if 'joints' not in p:
-        raise ValueError(f'{path}: no ros__parameters with joints')
-    if not isinstance(p['joints'], list) or not all(isinstance(j, str) for j in p['joints']):
-        raise ValueError(f'{path}: key joints: expected a list of joint names')
-    names = list(p['joints'])
-    active = (p.get('active_profile') or '') if profile is None else profile
-    if active and active not in (p.get('profiles') or []):
-        raise ValueError(f"{path}: profile {active!r} not among {p.get('profiles') or []}")
-    ctrl = {'kp': [], 'kd': [], 'j_n': [], 'b_n': [], 'filters': [],
-            'dob_enabled': bool(p.get('dob_enabled', True))}
-    for j in names:
-        for key, name in (('kp', 'kp'), ('kd', 'kd'), ('j_n', 'nominal_inertia'),
-                          ('b_n', 'nominal_damping')):
-            v = p.get(f'{j}.{name}')
-            if v is None:
-                raise ValueError(f'{path}: key {j}.{name} missing')
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise ValueError(f'{path}: key {j}.{name}: expected a number, got {v!r:.40}')
-            ctrl[key].append(float(v))
-        stem = f'profile.{active}.{j}' if active else j
-        num, den = p.get(f'{stem}.q_num'), p.get(f'{stem}.q_den')
-        if num is None or den is None:
-            raise ValueError(f'{path}: key {stem}.q_num/q_den missing')
-        if not all(isinstance(c, list) and 0 < len(c) <= 20 for c in (num, den)):
-            raise ValueError(f'{path}: key {stem}.q_num/q_den: expected lists of at most 20 '
-                             'coefficients')
-        ctrl['filters'].append((list(num), list(den)))
-    return names, ctrl
-
-
-def group_conditions(recs):
-    """Group runs into conditions: consecutive runs exciting every joint once, any order."""
-    groups, current = [], {}
-    for rec in recs:
-        j = excited_joint(rec)
-        if j in current:
-            raise ValueError(f"{rec.meta.get('bag')}: joint {rec.names[j]} excited twice in "
-                             'one condition before every joint was')
-        current[j] = rec
-        if len(current) == len(rec.names):
-            groups.append([current[i] for i in range(len(rec.names))])
-            current = {}
-    if current:
-        names = recs[0].names
-        missing = [names[i] for i in range(len(names)) if i not in current]
-        raise ValueError(f'the last condition lacks runs for joints {missing}')
-    return groups
+__all__ = ['main', 'run']
 
 
 def _save_frfs(path, idents, groups):
@@ -103,7 +47,7 @@ def _save_frfs(path, idents, groups):
     np.savez_compressed(path, **arrays)
 
 
-def _study(idents, ctrl, design, dt, payloads=None):
+def _study(idents, ctrl, design, dt, payloads):
     """Return the :mod:`.study` record: data bounds of (11), nominal sweep, deployed loop."""
     from dob_tools.identify import study as S
     out = {'joints': []}
@@ -121,37 +65,44 @@ def _study(idents, ctrl, design, dt, payloads=None):
                                for a, b, m in S.gain_scale_sweep(
                                    idents, i, rec['J_n'], rec['B_n'], kp, kd,
                                    (1.0, 0.5, 0.3, 0.2, 0.15, 0.1, 0.05))]}
-        if payloads is not None:
-            row['payload_subsets'] = [{'payloads': list(k), **v} for k, v in S.subset_bounds(
-                idents, i, rec['J_n'], rec['B_n'], kp, kd, payloads).items()]
+        row['payload_subsets'] = [{'payloads': list(k), **v} for k, v in S.subset_bounds(
+            idents, i, rec['J_n'], rec['B_n'], kp, kd, payloads).items()]
         out['joints'].append(row)
     return out
 
 
-def run(bags, params_path, out_dir, period, wu_order=4, wu_margin=0.1, structure=(3, 1, 2),
-        quiet=False, profile=None, payloads=None, certify_scales=(), study=True):
-    """Identify from ``bags``; return ``(design, paths, seconds)``.
+def run(bags, out_dir, wu_order=4, wu_margin=0.1, structure=(3, 1, 2), quiet=False,
+        certify_scales=(), study=True):
+    """Identify from ``bags`` (each with its sidecar); return ``(design, paths, seconds)``.
 
     ``seconds`` is the time from bags to spec (reading, FRFs, fits, W_U, E, W_Q, writing the
     spec and the record); the study and the search of ``certify_scales`` (PD gain scales at
     which the designer certifies, :func:`.study.find_certifying_scale`) come after it.
     """
     t0 = time.perf_counter()
-    names, ctrl = controller_from_params(params_path, profile)
-    recs = []
-    for b in bags:
-        rec = read_recording(b)
-        if list(rec.names) != names:
-            raise ValueError(f'{b}: joints {list(rec.names)} differ from {names} of '
-                             f'{params_path}')
-        j = excited_joint(rec)
-        rec.meta['excitation'] = {rec.names[j]: {'type': 'multisine', 'period': period}}
-        recs.append(rec)
-    groups = group_conditions(recs)
-    if payloads is not None and len(payloads) != len(groups):
-        raise ValueError(f'--payloads lists {len(payloads)} values for {len(groups)} '
-                         'conditions')
-    dt = recs[0].dt
+    if not bags:
+        raise ValueError('no bag given')
+    runs = [load_run(b) for b in bags]
+    conditions = group_conditions(runs)
+    names, ctrl, period = runs[0]['names'], runs[0]['controller'], runs[0]['period']
+    groups = []
+    for _, cond in conditions:
+        recs = []
+        for r in cond:
+            rec = read_recording(r['bag'])
+            if list(rec.names) != names:
+                raise ValueError(f'{r["bag"]}: recorded joints {list(rec.names)} differ from '
+                                 f'{names} of {r["sidecar"]}')
+            if excited_joint(rec) != r['excited']:
+                raise ValueError(f'{r["bag"]}: the recorded excitation is on '
+                                 f'{names[excited_joint(rec)]}, its sidecar excites '
+                                 f'{names[r["excited"]]}')
+            rec.meta['excitation'] = {names[r['excited']]: {'type': 'multisine',
+                                                            'period': period}}
+            recs.append(rec)
+        groups.append(recs)
+    payloads = [key[0] for key, _ in conditions]
+    dt = groups[0][0].dt
     idents = PL.identify_conditions(groups, dt)
 
     def build(idn, controller):
@@ -168,7 +119,9 @@ def run(bags, params_path, out_dir, period, wu_order=4, wu_margin=0.1, structure
     write_atomic(paths['spec'], '# Design spec identified from data by identify_joints '
                  '(dob_tools.identify)\n' + yaml.safe_dump(design['spec'], sort_keys=False))
     record = {'conditions': [[r.meta.get('bag') for r in g] for g in groups],
-              'payloads': payloads, 'dt': dt, 'controller': ctrl,
+              'payloads': payloads, 'postures': [list(cond[0]['posture'])
+                                                 for _, cond in conditions],
+              'period': period, 'dt': dt, 'controller': ctrl,
               'fits': [d['fit'] for d in idents],
               'joints': [{'name': r['name'], 'J_n': r['J_n'], 'B_n': r['B_n'],
                           'W_U': [np.asarray(r['W_U'][0]).tolist(),
@@ -226,43 +179,32 @@ def main(argv=None):
     ap = argparse.ArgumentParser(prog='identify_joints',
                                  description='Identify flexible joints from excitation bags and '
                                              'write a Q-filter design spec.')
-    ap.add_argument('bags', nargs='+', help='bag directories, one excited joint each')
-    ap.add_argument('--controller-params', required=True,
-                    help='the dob_controller parameter YAML the runs used')
+    ap.add_argument('bags', nargs='+', help='bag directories of run_experiments, one excited '
+                                            'joint each (the sidecar BAG.json beside each)')
     ap.add_argument('--out', default='identified', help='output folder')
-    ap.add_argument('--period', type=float, default=PL.DEFAULT_EXCITATION['period'],
-                    help='multisine period of the runs [s]')
     ap.add_argument('--wu-order', type=int, default=4)
     ap.add_argument('--wu-margin', type=float, default=0.1)
-    ap.add_argument('--profile', default=None,
-                    help="the profile active in the runs (default the file's active_profile)")
-    ap.add_argument('--payloads', default=None,
-                    help='payload of each condition, comma separated (for the study table)')
     ap.add_argument('--certify-scales', default='',
                     help='PD gain scales to try, comma separated, when no filter certifies at '
                          'the gains of the runs (writes identified_design_scaled.yaml)')
     ap.add_argument('--quiet', action='store_true')
     args = ap.parse_args(argv)
     try:
-        payloads = None if args.payloads is None else \
-            [float(v) for v in args.payloads.split(',')]
         scales = [float(v) for v in args.certify_scales.split(',') if v.strip()]
     except ValueError:
-        print('identify_joints: error: --payloads and --certify-scales take comma-separated '
-              'numbers', file=sys.stderr)
+        print('identify_joints: error: --certify-scales takes comma-separated numbers',
+              file=sys.stderr)
         return 1
     if any(not (np.isfinite(a) and 0 < a <= 1) for a in scales):
         print('identify_joints: error: --certify-scales must lie in (0, 1]', file=sys.stderr)
         return 1
-    if not (np.isfinite(args.period) and args.period > 0) or args.wu_order < 1 or \
-            not (np.isfinite(args.wu_margin) and args.wu_margin >= 0):
-        print('identify_joints: error: --period must be > 0, --wu-order >= 1, '
-              '--wu-margin >= 0', file=sys.stderr)
+    if args.wu_order < 1 or not (np.isfinite(args.wu_margin) and args.wu_margin >= 0):
+        print('identify_joints: error: --wu-order must be >= 1, --wu-margin >= 0',
+              file=sys.stderr)
         return 1
     try:
-        _, _, seconds = run(args.bags, args.controller_params, args.out, args.period,
-                            args.wu_order, args.wu_margin, quiet=args.quiet,
-                            profile=args.profile, payloads=payloads, certify_scales=scales)
+        _, _, seconds = run(args.bags, args.out, args.wu_order, args.wu_margin,
+                            quiet=args.quiet, certify_scales=scales)
     except (ValueError, OSError, KeyError) as exc:
         print(f'identify_joints: error: {exc}', file=sys.stderr)
         return 1

@@ -155,6 +155,7 @@ def test_reads_what_identify_joints_writes(tmp_path, capsys):
     from dob_tools.identify.bags import write_recording
     from dob_tools.identify.cli import main as identify_main
     from dob_tools.identify.plants import PendulumJointPlant
+    from dob_tools.identify.runs import write_sidecar
     from flexible_arm_sim.model import JointParams
     b1 = paper.binomial_filter(3, 1, 2, paper.BINOMIAL_CUTOFF['joint1'])
     ctrl = {'kp': [1200.0], 'kd': [1000.0], 'j_n': [200.0], 'b_n': [80.0],
@@ -163,14 +164,17 @@ def test_reads_what_identify_joints_writes(tmp_path, capsys):
     exps = PL.simulate_experiments(lambda m: PendulumJointPlant(jp, 60.0, 40.0, name='shoulder'),
                                    [{'posture': [0.5], 'payload': 0.0}], ctrl, periods=3)
     bag = write_recording(exps[0][1][0], str(tmp_path / 'run_shoulder'))
+    live = {'joints': ['shoulder'], 'shoulder.kp': 1200.0, 'shoulder.kd': 1000.0,
+            'shoulder.nominal_inertia': 200.0, 'shoulder.nominal_damping': 80.0,
+            'shoulder.q_num': list(b1[0]), 'shoulder.q_den': list(b1[1]),
+            'shoulder.reference.offset': 0.5, 'shoulder.excitation.type': 'multisine',
+            'shoulder.excitation.period': PL.DEFAULT_EXCITATION['period']}
+    write_sidecar(bag, live, {'payload': 0.0})
     params = tmp_path / 'ctrl.yaml'
     params.write_text(yaml.safe_dump({'/**': {'ros__parameters': {
-        'joints': ['shoulder'], 'shoulder.kp': 1200.0, 'shoulder.kd': 1000.0,
-        'shoulder.nominal_inertia': 200.0, 'shoulder.nominal_damping': 80.0,
-        'shoulder.q_num': list(b1[0]), 'shoulder.q_den': list(b1[1])}}}))
+        k: v for k, v in live.items() if '.excitation.' not in k and '.reference.' not in k}}}))
     out = tmp_path / 'identified'
-    assert identify_main([bag, '--controller-params', str(params), '--out', str(out),
-                          '--quiet']) == 0
+    assert identify_main([bag, '--out', str(out), '--quiet']) == 0
     capsys.readouterr()
     rc, text, err, rec = _run(capsys, tmp_path, params, '--data', out)
     assert rc == 1 and err == '', err
