@@ -1,20 +1,21 @@
 """The experiment files of the data-driven loop and ``scripts/run_data_driven_design.sh``.
 
-The identification file holds, per condition of the paper arm, one run per joint with that
-joint's multisine and the condition's posture, payload and realistic sensing, in the order
-``identify_joints`` groups them; the Fig. 10/11 file pairs every data-driven run with the
-paper's; the script parses (``bash -n``) and names only runs that exist. The whole loop runs
+The identification file's sweeps hold, per condition of the paper arm, one run per joint with
+that joint's multisine and the condition's posture, payload and realistic sensing (the runs
+written out one by one here, as an independent product); the Fig. 10/11 file pairs every
+data-driven run with the paper's; the script parses (``bash -n``), names only runs that exist
+and leaves the runs' facts to their sidecars. The whole loop runs
 ROS processes for tens of minutes (one identification run takes 1-4 min of wall time on the
 shared 2-core machine), so it is not run here: its pieces are (this file, ``test_study.py``,
 ``test_identify_cli.py``, ``test_identify.py``).
 """
 
+import json
 import math
 import os
-import re
 import subprocess
 
-from dob_tools.experiments.schema import load_experiment_file
+from dob_tools.experiments.schema import load_experiment_file, validate_document
 from dob_tools.identify.pipeline import DEFAULT_EXCITATION
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -22,31 +23,75 @@ CONFIG = os.path.join(HERE, '..', '..', 'config', 'experiments')
 SCRIPT = os.path.join(HERE, '..', '..', '..', '..', 'scripts', 'run_data_driven_design.sh')
 
 
-def test_identification_file():
-    """9 conditions x 2 joints; the excited joint's multisine is the estimator's default."""
-    doc = load_experiment_file(os.path.join(CONFIG, 'identification.yaml'))
-    runs = doc['runs']
-    assert [r['name'] for r in runs] == [f'id_c{c}_{j}' for c in range(9)
-                                         for j in ('joint1', 'joint2')]
-    seen = set()
-    for r in runs:
-        c, joint = re.match(r'id_c(\d)_(joint\d)', r['name']).groups()
-        other = 'joint2' if joint == 'joint1' else 'joint1'
+def _hand_expanded_runs():
+    """Return the 9 x 2 identification runs written out: payload, then q2, then joint."""
+    runs = []
+    for pi, payload in enumerate((0.0, 10.0, 20.0)):
+        for qi, q2 in enumerate((0.0, math.pi / 2, math.pi)):
+            c = 3 * pi + qi
+            for j, joint in enumerate(('joint1', 'joint2')):
+                exc = {'type': 'multisine', 'amplitude': 100.0, 'band_lo': 0.5,
+                       'band_hi': 150.0, 'period': 12.566, 'phases': 'schroeder', 'seed': 0.0,
+                       'harmonics': 'odd', 'start_time': 0.0, 'duration': 100000.0}
+                runs.append({
+                    'name': f'id_c{c}_{joint}', 'figure': None,
+                    'description': f'identification, payload {payload:g} kg, q2 = {q2:.6f} '
+                                   f'rad, {joint} excited',
+                    'reference': {'joint1': {'type': 'hold', 'offset': 0.0},
+                                  'joint2': {'type': 'hold', 'offset': q2}},
+                    'excitation': {f'{joint}.excitation.{k}': v for k, v in exc.items()},
+                    'simulator': {'payload': payload, 'initial_positions': [0.0, q2],
+                                  'sensing.link_resolution': 2 * math.pi / 2 ** 19,
+                                  'sensing.motor_resolution': MOTOR_RESOLUTION,
+                                  'sensing.velocity_noise_std': 0.002,
+                                  'sensing.delay_samples': 1,
+                                  'sensing.seed': 100 * c + j + 1}})
+    return runs
+
+
+#: 14-bit x 100 motor encoder, 2 pi/(2^14 100) as written in the file (to the last digit).
+MOTOR_RESOLUTION = 3.8349519697141037e-06
+
+
+def test_identification_sweep_expands_to_the_hand_written_runs():
+    """The sweep of the id_c runs is the 9 x 2 runs written out, value for value, type for type."""
+    assert math.isclose(MOTOR_RESOLUTION, 2 * math.pi / (2 ** 14 * 100), rel_tol=1e-15)
+    path = os.path.join(CONFIG, 'identification.yaml')
+    got = [r for r in load_experiment_file(path)['runs'] if r['name'].startswith('id_c')]
+    defaults = {'rate_hz': 1000.0, 'timing': 'lockstep', 'profile': 'binomial',
+                'controller_params': ['base'], 'duration': 50.3}
+    want = validate_document({'format': 'dob_experiments/1', 'defaults': defaults,
+                              'parameter_files': {'base': got[0]['controller_params'][0]},
+                              'runs': _hand_expanded_runs()}, source=path)['runs']
+    assert len(got) == 18
+    assert [json.dumps(r, sort_keys=True) for r in got] == \
+        [json.dumps(r, sort_keys=True) for r in want]
+    exc = {k.split('.', 2)[2]: v for k, v in got[0]['excitation'].items()}
+    assert exc['period'] == DEFAULT_EXCITATION['period'] and got[0]['duration'] >= 4 * 12.566
+
+
+def test_fine_runs_cover_the_worst_posture_with_dense_lines():
+    """id_fine: q2 = pi/6 at every payload, each joint once, lines <= 0.25 rad/s in 2-8 rad/s."""
+    runs = load_experiment_file(os.path.join(CONFIG, 'identification.yaml'))['runs']
+    fine = [r for r in runs if r['name'].startswith('id_fine_')]
+    assert {(r['simulator']['payload'], r['simulator']['initial_positions'][1],
+             next(k for k in r['excitation']).split('.')[0]) for r in fine} == \
+        {(m, math.pi / 6, j) for m in (0.0, 10.0, 20.0) for j in ('joint1', 'joint2')}
+    assert len(fine) == 6
+    seeds = [r['simulator']['sensing.seed'] for r in runs]
+    assert len(set(seeds)) == len(seeds) == 24
+    for r in fine:
         exc = {k.split('.', 2)[2]: v for k, v in r['excitation'].items()}
-        assert all(k.startswith(f'{joint}.excitation.') for k in r['excitation'])
-        assert not any(k.startswith(other) for k in r['excitation'])
-        assert exc['type'] == 'multisine' and exc['harmonics'] == 'odd'
-        assert exc['period'] == DEFAULT_EXCITATION['period']
-        assert r['duration'] >= 4 * exc['period']
-        sim = r['simulator']
-        q2 = sim['initial_positions'][1]
-        assert r['reference']['joint2']['offset'] == q2        # held where it starts
-        assert sim['sensing.delay_samples'] == 1
-        assert math.isclose(sim['sensing.link_resolution'], 2 * math.pi / 2 ** 19)
-        assert r['profile'] == 'binomial'
-        seen.add((sim['payload'], round(q2, 6)))
-    assert seen == {(m, round(q, 6)) for m in (0.0, 10.0, 20.0)
-                    for q in (0.0, math.pi / 2, math.pi)}
+        period = exc['period']
+        assert round(period * 1000) == period * 1000          # a whole number of samples
+        w0 = 2 * math.pi / period
+        lines = [k * w0 for k in range(1, int(exc['band_hi'] / w0) + 1, 2)
+                 if exc['band_lo'] <= k * w0 <= exc['band_hi']]
+        band = [w for w in lines if 2.0 <= w <= 8.0]
+        assert band[0] - 2.0 <= 0.25 and 8.0 - band[-1] <= 0.25
+        assert max(b - a for a, b in zip(band, band[1:])) <= 0.25
+        assert r['duration'] >= 4 * period and r['reference']['joint2']['offset'] == \
+            r['simulator']['initial_positions'][1]
 
 
 def test_fig_file_pairs_data_driven_with_paper_runs():
@@ -68,6 +113,7 @@ def test_script_parses_and_names_existing_runs():
     subprocess.run(['bash', '-n', SCRIPT], check=True)
     text = open(SCRIPT, encoding='utf-8').read()
     assert '|| true' not in text
+    assert '--payloads' not in text and '--period' not in text   # the sidecars say them
     ident = {r['name'] for r in load_experiment_file(
         os.path.join(CONFIG, 'identification.yaml'))['runs']}
     figs = {r['name'] for r in load_experiment_file(
