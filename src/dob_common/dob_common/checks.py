@@ -32,12 +32,14 @@ def finite(x):
 class Checker:
     """Collects the problems of one document as ``SOURCE: where: reason`` lines."""
 
-    def __init__(self, source):
+    def __init__(self, source=None):
         self.source = source
         self.problems = []
 
     def bad(self, where, reason):
-        self.problems.append(f'{self.source}: {where}: {reason}')
+        """Add the line ``SOURCE: where: reason`` (``where: reason`` without a source)."""
+        self.problems.append(f'{self.source}: {where}: {reason}' if self.source else
+                             f'{where}: {reason}')
 
     def unknown(self, where, mapping, allowed):
         for key in mapping:
@@ -60,8 +62,8 @@ class Checker:
         """
         value = self.mapping(where, value)
         self.unknown(where, value, tuple(rules))
-        return {key: rule(self, f'{where}.{key}', value.get(key)) for key, rule in rules.items()
-                if not given_only or key in value}
+        return {key: rule(self, f'{where}.{key}' if where else key, value.get(key))
+                for key, rule in rules.items() if not given_only or key in value}
 
 
 def number(lo=None, lo_open=False, hi=None, default=None, required=None):

@@ -23,6 +23,7 @@ import math
 from pathlib import Path
 
 from dob_common import params as common
+from dob_common.checks import Checker, number
 import yaml
 
 from flexible_arm_sim.model import ArmParams, JointParams, LinkParams
@@ -48,24 +49,19 @@ __all__ = [
 PACKAGE_NAME = 'flexible_arm_sim'
 DEFAULT_CONFIG = 'paper_arm.yaml'
 
-# field name -> (required, lower bound, bound is strict)
-_LINK_FIELDS = {
-    'length': (True, 0.0, True),
-    'com': (True, 0.0, False),
-    'mass': (True, 0.0, True),
-    'inertia_com': (True, 0.0, False),
-    'rotor_mass': (False, 0.0, False),
-    'rotor_inertia': (False, 0.0, False),
-    'gear_ratio': (False, 0.0, True),
-}
-_JOINT_FIELDS = {
-    'K_f': (True, 0.0, True),
-    'B': (True, 0.0, False),
-    'B_M': (True, 0.0, False),
-    'J_M': (True, 0.0, True),
-    'J_n': (True, 0.0, True),
-}
-_TOP_FIELDS = {'gravity': (False, 0.0, False), 'payload': (False, 0.0, False)}
+
+def _field(lo_open, required=True):
+    """Return the rule of a number >= 0 (``lo_open``: > 0); ``missing`` when required."""
+    return number(0.0, lo_open=lo_open, required='missing' if required else None)
+
+
+_LINK_FIELDS = {'length': _field(True), 'com': _field(False), 'mass': _field(True),
+                'inertia_com': _field(False), 'rotor_mass': _field(False, False),
+                'rotor_inertia': _field(False, False), 'gear_ratio': _field(True, False)}
+_JOINT_FIELDS = {'name': lambda chk, where, value: value, 'K_f': _field(True),
+                 'B': _field(False), 'B_M': _field(False), 'J_M': _field(True),
+                 'J_n': _field(True)}
+_TOP_FIELDS = {'gravity': _field(False, False), 'payload': _field(False, False)}
 
 
 def default_config_path():
@@ -89,34 +85,6 @@ def default_config_path():
     return source
 
 
-def _check_number(where, name, value, lower, strict, reasons):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        reasons.append(f'{where}{name} must be a number, got {value!r}')
-        return
-    if not math.isfinite(value):
-        reasons.append(f'{where}{name} must be finite, got {value!r}')
-    elif strict and not value > lower:
-        reasons.append(f'{where}{name} must be > {lower}, got {value!r}')
-    elif not strict and not value >= lower:
-        reasons.append(f'{where}{name} must be >= {lower}, got {value!r}')
-
-
-def _check_fields(where, entry, fields, reasons, extra=()):
-    if not isinstance(entry, dict):
-        reasons.append(f'{where.rstrip(".")} must be a mapping, got {entry!r}')
-        return
-    for key in entry:
-        if key not in fields and key not in extra:
-            reasons.append(f'{where}{key} is not a known field (known: '
-                           f'{", ".join(list(fields) + list(extra))})')
-    for name, (required, lower, strict) in fields.items():
-        if name not in entry:
-            if required:
-                reasons.append(f'{where}{name} is missing')
-            continue
-        _check_number(where, name, entry[name], lower, strict, reasons)
-
-
 def validate_arm_dict(data):
     """Check a parameter mapping; return the reasons it is unusable (empty list = ok).
 
@@ -131,40 +99,36 @@ def validate_arm_dict(data):
         Human-readable reasons.
 
     """
-    reasons = []
     if not isinstance(data, dict):
         return [f'top level must be a mapping, got {type(data).__name__}']
-    _check_fields('', {k: v for k, v in data.items() if k in _TOP_FIELDS}, _TOP_FIELDS,
-                  reasons)
-    for key in data:
-        if key not in _TOP_FIELDS and key not in ('links', 'joints'):
-            reasons.append(f'{key} is not a known top-level key')
+    chk = Checker()
+    chk.unknown('', data, (*_TOP_FIELDS, 'links', 'joints'))
+    chk.fields('', {k: v for k, v in data.items() if k in _TOP_FIELDS}, _TOP_FIELDS)
     links, joints = data.get('links'), data.get('joints')
     for key, value in (('links', links), ('joints', joints)):
         if not isinstance(value, list) or not value:
-            reasons.append(f'{key} must be a non-empty list, got {value!r}')
-    if reasons:
-        return reasons
+            chk.bad(key, f'must be a non-empty list, got {value!r}')
+    if chk.problems:
+        return chk.problems
     if len(links) != len(joints):
-        reasons.append(f'links has {len(links)} entries but joints has {len(joints)}')
+        chk.bad('links', f'{len(links)} entries but joints has {len(joints)}')
     for i, entry in enumerate(links):
-        _check_fields(f'links[{i}].', entry, _LINK_FIELDS, reasons)
-        if isinstance(entry, dict) and all(
-                isinstance(entry.get(k), (int, float)) for k in ('com', 'length')):
-            if entry['com'] > entry['length']:
-                reasons.append(f'links[{i}].com ({entry["com"]}) exceeds links[{i}].length '
-                               f'({entry["length"]})')
+        link = chk.fields(f'links[{i}]', entry, _LINK_FIELDS)
+        if link.get('com') is not None and link.get('length') is not None \
+                and link['com'] > link['length']:
+            chk.bad(f'links[{i}].com', f'{link["com"]:g} exceeds links[{i}].length '
+                                       f'({link["length"]:g})')
     names = []
     for i, entry in enumerate(joints):
-        _check_fields(f'joints[{i}].', entry, _JOINT_FIELDS, reasons, extra=('name',))
+        chk.fields(f'joints[{i}]', entry, _JOINT_FIELDS)
         if isinstance(entry, dict):
             name = entry.get('name', f'joint{i + 1}')
             if not isinstance(name, str) or not name:
-                reasons.append(f'joints[{i}].name must be a non-empty string, got {name!r}')
+                chk.bad(f'joints[{i}].name', f'must be a non-empty string, got {name!r}')
             names.append(name)
     if len(set(names)) != len(names):
-        reasons.append(f'joint names must be unique, got {names}')
-    return reasons
+        chk.bad('joints', f'names must be unique, got {names}')
+    return chk.problems
 
 
 def arm_from_dict(data, source='<dict>'):

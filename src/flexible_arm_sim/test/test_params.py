@@ -56,20 +56,20 @@ def _mutate(data, path, value):
 
 
 @pytest.mark.parametrize('path, value, fragment', [
-    (('links', 0, 'mass'), -1.0, 'links[0].mass must be > 0'),
-    (('links', 1, 'length'), 0.0, 'links[1].length must be > 0'),
-    (('joints', 0, 'K_f'), float('nan'), 'joints[0].K_f must be finite'),
-    (('joints', 1, 'J_M'), float('inf'), 'joints[1].J_M must be finite'),
-    (('joints', 0, 'B'), -0.1, 'joints[0].B must be >= 0'),
-    (('joints', 0, 'B_M'), 'forty', 'joints[0].B_M must be a number'),
-    (('joints', 1, 'J_n'), KeyError, 'joints[1].J_n is missing'),
+    (('links', 0, 'mass'), -1.0, 'links[0].mass: must be > 0'),
+    (('links', 1, 'length'), 0.0, 'links[1].length: must be > 0'),
+    (('joints', 0, 'K_f'), float('nan'), 'joints[0].K_f: must be a finite number'),
+    (('joints', 1, 'J_M'), float('inf'), 'joints[1].J_M: must be a finite number'),
+    (('joints', 0, 'B'), -0.1, 'joints[0].B: must be >= 0'),
+    (('joints', 0, 'B_M'), 'forty', 'joints[0].B_M: must be a finite number'),
+    (('joints', 1, 'J_n'), KeyError, 'joints[1].J_n: missing'),
     (('links', 0, 'com'), 2.0, 'exceeds links[0].length'),
-    (('links', 0, 'colour'), 1.0, 'not a known field'),
-    (('gravity',), -9.8, 'gravity must be >= 0'),
-    (('payload',), True, 'payload must be a number'),
-    (('joints', 1, 'name'), 'joint1', 'unique'),
-    (('joints',), [], 'joints must be a non-empty list'),
-    (('extra',), 1, 'not a known top-level key'),
+    (('links', 0, 'colour'), 1.0, 'links[0].colour: unknown key'),
+    (('gravity',), -9.8, 'gravity: must be >= 0'),
+    (('payload',), True, 'payload: must be a finite number'),
+    (('joints', 1, 'name'), 'joint1', 'names must be unique'),
+    (('joints',), [], 'joints: must be a non-empty list'),
+    (('extra',), 1, 'extra: unknown key'),
 ])
 def test_malformed_file_raises_naming_file(tmp_path, paper_dict, path, value, fragment):
     data = copy.deepcopy(paper_dict)
@@ -85,7 +85,7 @@ def test_malformed_file_raises_naming_file(tmp_path, paper_dict, path, value, fr
 def test_mismatched_lengths(paper_dict):
     data = copy.deepcopy(paper_dict)
     data['joints'] = data['joints'][:1]
-    assert any('links has 2 entries but joints has 1' in r for r in validate_arm_dict(data))
+    assert any('links: 2 entries but joints has 1' in r for r in validate_arm_dict(data))
 
 
 @pytest.mark.parametrize('text', ['links: [1, 2\n', '- 1\n- 2\n', ''])
