@@ -57,7 +57,7 @@ runs:
       payload: [0.0, 10.0, 20.0]
       q2: [0.5235987755982988]
       excite: [joint1, joint2]
-    name: id_fine_c${3 * payload_index + q2_index}_${excite}
+    name: id_fine_m${payload_index}_q${q2_index}_${excite}
     figure: null
     description: identification, 0.25 rad/s lines, payload ${payload:g} kg, q2 = ${q2:.6f} rad,
       ${excite} excited
@@ -68,4 +68,4 @@ runs:
       ${excite}.excitation.period: 50.266
     simulator:
       <<: *simulator
-      sensing.seed: ${1000 + 100 * (3 * payload_index + q2_index) + excite_index + 1}
+      sensing.seed: ${1000 + 100 * (10 * payload_index + q2_index) + excite_index + 1}

@@ -2,7 +2,8 @@
 """Experiments as data (ROS-free schema, a runner that starts the processes).
 
 :mod:`dob_tools.experiments.schema` reads and validates an experiment file (format
-``dob_experiments/1``, e.g. ``config/experiments/paper.yaml``);
+``dob_experiments/1``, e.g. ``config/experiments/paper.yaml``), :mod:`.sweep` expands its
+sweep entries into grids of runs;
 :mod:`dob_tools.experiments.plan` turns one run into the command lines of its processes;
 :mod:`dob_tools.experiments.runner` (console script ``run_experiments``) executes the runs,
 side by side with ``--jobs N``, each in its own ROS domain; a lockstep run's nodes in one
