@@ -3,8 +3,9 @@
 Modules: :mod:`.plants` (plants of eq. (19) for the harness), :mod:`.harness` (the lockstep
 closed loop in Python), :mod:`.bags` and :mod:`.columns` (runs from MCAP bags, decoded as
 columns), :mod:`.runs` (what a run was - controller, excited joint, period, posture, payload -
-from its sidecar; conditions), :mod:`.frf` (closed-loop-safe FRF estimation), :mod:`.truth` (linearisation with
-the other joints' loops), :mod:`.fit` (nominal model, Delta, W_U, E, W_Q, spec),
+from its sidecar; conditions), :mod:`.frf` (closed-loop-safe FRF estimation), :mod:`.truth`
+(linearisation with the other joints' loops), :mod:`.fit` (nominal model, Delta, W_U, E, W_Q,
+spec),
 :mod:`.pipeline` (the chain, the data certificates), :mod:`.study` (what certifies, and why
 not), :mod:`.deploy` (the identified nominal model as a parameter file), :mod:`.report` (the
 report of ``scripts/run_data_driven_design.sh``).
