@@ -94,6 +94,7 @@ def integer(lo, default):
         value = default if value is None else value
         if isinstance(value, bool) or not isinstance(value, int) or value < lo:
             chk.bad(where, f'must be an integer >= {lo}, got {value!r}')
+            return None
         return value
     return rule
 

@@ -52,7 +52,7 @@ def test_design_sizes_are_bounded_before_any_work(tmp_path, mutate, key):
     path = _spec(tmp_path, mutate)
     out = tmp_path / 'out'
     assert_refused(run_cli(DESIGN, [path, '--out-dir', out, '--quiet', '--no-plots']), 1,
-                   f'key {key!r}', path)
+                   f'{key}: ', path)
     assert not out.exists()
 
 

@@ -31,11 +31,11 @@ the file itself at most 4 MiB and 200000 YAML nodes with its aliases expanded
 each name at most 64 characters; ``{values: [..]}`` at most 1000 values; a transfer function's
 ``num``/``den`` at most 20 coefficients; at most 16 ``reference_filters``; a numeric
 ``binomial_cutoff`` inside ``design.grid`` ``[lo, hi]``; ``source`` at most 1000 characters.
+Every problem is reported as ``FILE: key: reason``, all of them in one line; the sections are
+rule tables of :mod:`dob_common.checks`, as in the experiment file and the arm file.
 """
 
-import math
-import numbers
-
+from dob_common.checks import Checker, integer, number, string
 from dob_common.files import InputFileError, load_yaml
 from dob_controller.dob import CHOSEN_DOB_VELOCITY, CHOSEN_PD_VELOCITY, VELOCITY_SOURCES
 
@@ -49,202 +49,171 @@ MAX_COEFFS = 20
 MAX_REFERENCE_FILTERS = 16
 MAX_SOURCE = 1000
 
-_PLANT_KEYS = ('J', 'K_f', 'B', 'B_M', 'J_M')
+
+def _num(allow_zero=False, default=None):
+    """Return the rule of a number > 0 (``allow_zero``: >= 0), ``missing`` without a default."""
+    return number(0.0, lo_open=not allow_zero, default=default,
+                  required=None if default is not None else 'missing')
 
 
-class _Err:
-    def __init__(self, path):
-        self.path = path
-
-    def __call__(self, key, msg):
-        return ValueError(f'{self.path}: key {key!r}: {msg}')
-
-
-def _num(err, key, v, positive=True, allow_zero=False):
-    if isinstance(v, bool) or not isinstance(v, numbers.Real):
-        raise err(key, f'expected a number, got {v!r}')
-    v = float(v)
-    if not math.isfinite(v):
-        raise err(key, f'must be finite, got {v!r}')
-    if positive and (v < 0 or (v == 0 and not allow_zero)):
-        raise err(key, f'must be {">= 0" if allow_zero else "> 0"}, got {v!r}')
-    return v
+def _listed(chk, where, seq, limit, item):
+    """Check a non-empty list of at most ``limit`` items, each by the rule ``item``."""
+    if not isinstance(seq, list) or not seq:
+        chk.bad(where, 'expected a non-empty list of numbers')
+        return None
+    if len(seq) > limit:
+        chk.bad(where, f'{len(seq)} values, at most {limit}')
+        return None
+    return [item(chk, where, x) for x in seq]
 
 
-def _value_or_range(err, key, v, allow_zero=False):
-    if isinstance(v, dict):
-        if set(v) != {'values'} or not isinstance(v['values'], list) or not v['values']:
-            raise err(key, 'expected {values: [..]}')
-        if len(v['values']) > MAX_VALUES:
-            raise err(key, f'{len(v["values"])} values, at most {MAX_VALUES}')
-        return {'values': [_num(err, key, x, allow_zero=allow_zero) for x in v['values']]}
-    if isinstance(v, list):
-        if len(v) != 2:
-            raise err(key, f'a range must be [lo, hi], got {v!r}')
-        lo, hi = (_num(err, key, x, allow_zero=allow_zero) for x in v)
-        if lo > hi:
-            raise err(key, f'range lo > hi: {v!r}')
-        return [lo, hi]
-    return _num(err, key, v, allow_zero=allow_zero)
+def _value_or_range(allow_zero=False):
+    """Return the rule of a plant value: a number, ``[lo, hi]`` or ``{values: [...]}``."""
+    one = _num(allow_zero)
+
+    def rule(chk, where, v):
+        if isinstance(v, dict):
+            if set(v) != {'values'}:
+                chk.bad(where, 'expected {values: [..]}')
+                return None
+            return {'values': _listed(chk, where, v['values'], MAX_VALUES, one)}
+        if isinstance(v, list):
+            if len(v) != 2:
+                chk.bad(where, f'a range must be [lo, hi], got {v!r:.60}')
+                return None
+            lo, hi = (one(chk, where, x) for x in v)
+            if lo is not None and hi is not None and lo > hi:
+                chk.bad(where, f'range lo > hi: {v!r}')
+            return [lo, hi]
+        return one(chk, where, v)
+    return rule
 
 
-def _tf(err, key, v):
+def _tf(chk, where, v):
+    """Check a transfer function ``{num: [...], den: [...]}`` (finite coefficients)."""
     if not isinstance(v, dict) or set(v) != {'num', 'den'}:
-        raise err(key, 'expected {num: [...], den: [...]}')
-    out = {}
-    for part in ('num', 'den'):
-        seq = v[part]
-        if not isinstance(seq, list) or not seq:
-            raise err(f'{key}.{part}', 'expected a non-empty list of numbers')
-        if len(seq) > MAX_COEFFS:
-            raise err(f'{key}.{part}', f'{len(seq)} coefficients, at most {MAX_COEFFS}')
-        out[part] = [_num(err, f'{key}.{part}', x, positive=False) for x in seq]
-    if not any(out['den']):
-        raise err(f'{key}.den', 'denominator is zero')
+        chk.bad(where, 'expected {num: [...], den: [...]}')
+        return None
+    out = {part: _listed(chk, f'{where}.{part}', v[part], MAX_COEFFS, number())
+           for part in ('num', 'den')}
+    if out['den'] and None not in out['den'] and not any(out['den']):
+        chk.bad(f'{where}.den', 'denominator is zero')
     return out
 
 
-def _velocity(err, key, ctrl, name, default):
-    v = ctrl.get(name, default)
-    if not isinstance(v, str) or v not in VELOCITY_SOURCES:
-        raise err(f'{key}.controller.{name}',
-                  f"expected one of {', '.join(map(repr, VELOCITY_SOURCES))}, got {v!r}")
-    return v
+def _weight(chk, where, v):
+    return 'derive' if v is None or v == 'derive' else _tf(chk, where, v)
 
 
-_ROOT_KEYS = ('source', 'design', 'joints')
-_DESIGN_KEYS = ('grid', 'margin')
-_GRID_KEYS = ('lo', 'hi', 'points')
-_JOINT_KEYS = ('nominal', 'plant', 'controller', 'structure', 'weights', 'binomial_cutoff',
-               'reference_filters')
-_SUB_KEYS = {'nominal': ('J_n', 'B_n'), 'plant': _PLANT_KEYS + ('payload',),
-             'controller': ('kp', 'kd', 'pd_velocity', 'dob_velocity'),
-             'structure': ('n', 'k', 'q'), 'weights': ('W_U', 'W_Q', 'W_C')}
+def _section(rules):
+    """Return the rule of a required mapping checked by ``rules``."""
+    def rule(chk, where, v):
+        if v is None:
+            chk.bad(where, 'missing')
+            return {}
+        return chk.fields(where, v, rules)
+    return rule
 
 
-def _known(err, key, mapping, allowed):
-    """Refuse the first key of ``mapping`` that is not in ``allowed`` (a typo is no default)."""
-    for k in mapping:
-        if k not in allowed:
-            where = f'{key}.{k}' if key else str(k)
-            raise err(where, f"unknown key (expected one of {', '.join(allowed)})")
+def _payload(chk, where, v):
+    if v is not None and (not isinstance(v, dict) or set(v) != {'mass', 'arm_sq'}):
+        chk.bad(where, 'expected {mass: .., arm_sq: ..}')
+        return None
+    return v and {k: _value_or_range(True)(chk, f'{where}.{k}', v[k]) for k in ('mass', 'arm_sq')}
 
 
-def _section(err, key, parent, name, kind=dict):
-    if name not in parent:
-        raise err(f'{key}.{name}', 'missing')
-    v = parent[name]
-    if not isinstance(v, kind):
-        raise err(f'{key}.{name}', f'expected a {kind.__name__}')
-    if kind is dict and name in _SUB_KEYS:
-        _known(err, f'{key}.{name}', v, _SUB_KEYS[name])
-    return v
+def _references(chk, where, v):
+    v = chk.mapping(where, v or {})
+    if len(v) > MAX_REFERENCE_FILTERS:
+        chk.bad(where, f'{len(v)} filters, at most {MAX_REFERENCE_FILTERS}')
+        return {}
+    return {name: _tf(chk, f'{where}.{name}', tf) for name, tf in v.items()}
+
+
+def _cutoff(chk, where, v):
+    return 'max' if v is None or v == 'max' else _num()(chk, where, v)
+
+
+_GRID = {'lo': _num(default=1e-2), 'hi': _num(default=1e3), 'points': integer(50, 3000)}
+_DESIGN = {'grid': lambda chk, where, v: chk.fields(where, v or {}, _GRID),
+           'margin': number(0.0, lo_open=True, default=0.02)}
+_JOINT = {
+    'nominal': _section({'J_n': _num(), 'B_n': _num(True)}),
+    'plant': _section({'J': _value_or_range(), 'K_f': _value_or_range(),
+                       'B': _value_or_range(True), 'B_M': _value_or_range(True),
+                       'J_M': _value_or_range(), 'payload': _payload}),
+    'controller': _section({'kp': _num(), 'kd': _num(),
+                            'pd_velocity': string(VELOCITY_SOURCES, default=CHOSEN_PD_VELOCITY),
+                            'dob_velocity': string(VELOCITY_SOURCES,
+                                                   default=CHOSEN_DOB_VELOCITY)}),
+    'structure': _section({k: integer(0, None) for k in ('n', 'k', 'q')}),
+    'weights': _section({'W_U': _weight, 'W_Q': _weight,
+                         'W_C': lambda chk, where, v: {'lambda': 1e-3} if v is None else
+                         chk.fields(where, v, {'lambda': _num()})}),
+    'binomial_cutoff': _cutoff, 'reference_filters': _references}
+
+
+def _joint(chk, key, name, j, grid):
+    """Return the normalised spec of joint ``name`` (problems into ``chk``)."""
+    j = chk.fields(key, j, _JOINT)
+    nom, ctrl, st, w = j['nominal'], j['controller'], j['structure'], j['weights']
+    n, k, q = (st.get(x) for x in ('n', 'k', 'q'))
+    if None not in (n, k, q) and not (1 <= n <= 6 and 1 <= k <= n and 0 <= q <= n - k):
+        chk.bad(f'{key}.structure', f'need 1 <= n <= 6, 1 <= k <= n, 0 <= q <= n - k; got '
+                                    f'(n, k, q) = ({n}, {k}, {q})')
+    cut = j['binomial_cutoff']
+    if cut not in ('max', None) and None not in (grid['lo'], grid['hi']) \
+            and not grid['lo'] <= cut <= grid['hi']:
+        chk.bad(f'{key}.binomial_cutoff', f'{cut!r} rad/s lies outside design.grid '
+                                          f'[{grid["lo"]:g}, {grid["hi"]:g}]')
+    return {'name': name, 'J_n': nom.get('J_n'), 'B_n': nom.get('B_n'), 'kp': ctrl.get('kp'),
+            'kd': ctrl.get('kd'), 'pd_velocity': ctrl.get('pd_velocity'),
+            'dob_velocity': ctrl.get('dob_velocity'),
+            'plant': {pk: pv for pk, pv in j['plant'].items() if pv is not None},
+            'structure': st,
+            'weights': {'W_U': w.get('W_U'), 'W_Q': w.get('W_Q'),
+                        'lambda': (w.get('W_C') or {}).get('lambda')},
+            'binomial_cutoff': cut, 'reference_filters': j['reference_filters']}
 
 
 def validate_spec(raw, path='<spec>'):
-    """Return the normalised spec dict or raise ``ValueError`` naming ``path`` and the key."""
-    err = _Err(path)
+    """Return the normalised spec dict or raise ``ValueError`` naming ``path`` and every key.
+
+    The rules are :mod:`dob_common.checks` tables; every problem is ``path: key: reason``,
+    all of them in one line (``; ``-separated).
+    """
+    chk = Checker(str(path))
     if not isinstance(raw, dict):
-        raise err('<root>', 'expected a mapping')
-    _known(err, '', raw, _ROOT_KEYS)
-    design = raw.get('design') or {}
-    if not isinstance(design, dict):
-        raise err('design', 'expected a mapping')
-    _known(err, 'design', design, _DESIGN_KEYS)
-    grid = design.get('grid', {})
-    if not isinstance(grid, dict):
-        raise err('design.grid', 'expected a mapping')
-    _known(err, 'design.grid', grid, _GRID_KEYS)
-    points = grid.get('points', 3000)
-    if isinstance(points, bool) or not isinstance(points, int):
-        raise err('design.grid.points', f'expected an integer, got {points!r}')
-    g = {'lo': _num(err, 'design.grid.lo', grid.get('lo', 1e-2)),
-         'hi': _num(err, 'design.grid.hi', grid.get('hi', 1e3)),
-         'points': points}
-    if g['lo'] >= g['hi'] or g['points'] < 50:
-        raise err('design.grid', 'need lo < hi and points >= 50')
-    if g['points'] > MAX_GRID_POINTS:
-        raise err('design.grid.points', f'{points} points, at most {MAX_GRID_POINTS}')
+        raise ValueError(f'{path}: <root>: expected a mapping')
+    chk.unknown('', raw, ('source', 'design', 'joints'))
+    design = chk.fields('design', raw.get('design'), _DESIGN)
+    g = design.get('grid') or {}
+    if None not in (g.get('lo'), g.get('hi'), g.get('points')):
+        if g['lo'] >= g['hi']:
+            chk.bad('design.grid', 'need lo < hi')
+        if g['points'] > MAX_GRID_POINTS:
+            chk.bad('design.grid.points', f'{g["points"]} points, at most {MAX_GRID_POINTS}')
+    if design.get('margin') is not None and design['margin'] >= 0.5:
+        chk.bad('design.margin', 'must be < 0.5')
     if len(str(raw.get('source', ''))) > MAX_SOURCE:
-        raise err('source', f'longer than {MAX_SOURCE} characters')
-    margin = _num(err, 'design.margin', design.get('margin', 0.02))
-    if margin >= 0.5:
-        raise err('design.margin', 'must be < 0.5')
+        chk.bad('source', f'longer than {MAX_SOURCE} characters')
     joints_raw = raw.get('joints')
     if not isinstance(joints_raw, dict) or not joints_raw:
-        raise err('joints', 'expected a non-empty mapping of joint name -> joint spec')
-    if len(joints_raw) > MAX_JOINTS:
-        raise err('joints', f'{len(joints_raw)} joints, at most {MAX_JOINTS}')
+        chk.bad('joints', 'expected a non-empty mapping of joint name -> joint spec')
+        joints_raw = {}
+    elif len(joints_raw) > MAX_JOINTS:
+        chk.bad('joints', f'{len(joints_raw)} joints, at most {MAX_JOINTS}')
+        joints_raw = {}
     joints = []
     for name, j in joints_raw.items():
         key = f'joints.{str(name)[:MAX_NAME]}'
         if not isinstance(name, str) or not name.isidentifier() or len(name) > MAX_NAME:
-            raise err(key, f'joint name must be an identifier-like string of at most '
-                      f'{MAX_NAME} characters')
-        if not isinstance(j, dict):
-            raise err(key, 'expected a mapping')
-        _known(err, key, j, _JOINT_KEYS)
-        nom = _section(err, key, j, 'nominal')
-        plant = _section(err, key, j, 'plant')
-        ctrl = _section(err, key, j, 'controller')
-        struct = _section(err, key, j, 'structure')
-        weights = _section(err, key, j, 'weights')
-        out = {'name': name,
-               'J_n': _num(err, f'{key}.nominal.J_n', nom.get('J_n')),
-               'B_n': _num(err, f'{key}.nominal.B_n', nom.get('B_n'), allow_zero=True),
-               'kp': _num(err, f'{key}.controller.kp', ctrl.get('kp')),
-               'kd': _num(err, f'{key}.controller.kd', ctrl.get('kd')),
-               'pd_velocity': _velocity(err, key, ctrl, 'pd_velocity', CHOSEN_PD_VELOCITY),
-               'dob_velocity': _velocity(err, key, ctrl, 'dob_velocity', CHOSEN_DOB_VELOCITY)}
-        pl = {}
-        for pk in _PLANT_KEYS:
-            if pk not in plant:
-                raise err(f'{key}.plant.{pk}', 'missing')
-            pl[pk] = _value_or_range(err, f'{key}.plant.{pk}', plant[pk],
-                                     allow_zero=pk in ('B', 'B_M'))
-        if 'payload' in plant:
-            pay = plant['payload']
-            if not isinstance(pay, dict) or set(pay) != {'mass', 'arm_sq'}:
-                raise err(f'{key}.plant.payload', 'expected {mass: .., arm_sq: ..}')
-            pl['payload'] = {k2: _value_or_range(err, f'{key}.plant.payload.{k2}', pay[k2],
-                                                 allow_zero=True) for k2 in ('mass', 'arm_sq')}
-        out['plant'] = pl
-        nkq = {}
-        for sk in ('n', 'k', 'q'):
-            v = struct.get(sk)
-            if isinstance(v, bool) or not isinstance(v, int):
-                raise err(f'{key}.structure.{sk}', f'expected an integer, got {v!r}')
-            nkq[sk] = v
-        n, k, q = nkq['n'], nkq['k'], nkq['q']
-        if not (1 <= n <= 6 and 1 <= k <= n and 0 <= q <= n - k):
-            raise err(f'{key}.structure', f'need 1 <= n <= 6, 1 <= k <= n, 0 <= q <= n - k; '
-                      f'got (n, k, q) = ({n}, {k}, {q})')
-        out['structure'] = nkq
-        w_out = {}
-        for wk in ('W_U', 'W_Q'):
-            v = weights.get(wk, 'derive')
-            w_out[wk] = 'derive' if v == 'derive' else _tf(err, f'{key}.weights.{wk}', v)
-        wc = weights.get('W_C', {'lambda': 1e-3})
-        if not isinstance(wc, dict) or set(wc) != {'lambda'}:
-            raise err(f'{key}.weights.W_C', 'expected {lambda: <small positive number>}')
-        w_out['lambda'] = _num(err, f'{key}.weights.W_C.lambda', wc['lambda'])
-        out['weights'] = w_out
-        bc = j.get('binomial_cutoff', 'max')
-        out['binomial_cutoff'] = 'max' if bc == 'max' else _num(
-            err, f'{key}.binomial_cutoff', bc)
-        if bc != 'max' and not g['lo'] <= out['binomial_cutoff'] <= g['hi']:
-            raise err(f'{key}.binomial_cutoff', f'{bc!r} rad/s lies outside design.grid '
-                      f'[{g["lo"]:g}, {g["hi"]:g}]')
-        refs = j.get('reference_filters', {}) or {}
-        if not isinstance(refs, dict):
-            raise err(f'{key}.reference_filters', 'expected a mapping name -> {num, den}')
-        if len(refs) > MAX_REFERENCE_FILTERS:
-            raise err(f'{key}.reference_filters', f'{len(refs)} filters, at most '
-                      f'{MAX_REFERENCE_FILTERS}')
-        out['reference_filters'] = {rn: _tf(err, f'{key}.reference_filters.{rn}', rv)
-                                    for rn, rv in refs.items()}
-        joints.append(out)
-    return {'path': str(path), 'grid': g, 'margin': margin, 'joints': joints,
+            chk.bad(key, f'joint name must be an identifier-like string of at most {MAX_NAME} '
+                         'characters')
+        joints.append(_joint(chk, key, name, j, g))
+    if chk.problems:
+        raise ValueError('; '.join(chk.problems))
+    return {'path': str(path), 'grid': g, 'margin': design['margin'], 'joints': joints,
             'source': str(raw.get('source', ''))}
 
 

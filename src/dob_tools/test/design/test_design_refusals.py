@@ -112,7 +112,7 @@ def test_bad_spec_named_by_key(tmp_path, label, mutate, key):
     with pytest.raises(ValueError) as exc:
         load_spec(path)
     msg = str(exc.value)
-    assert path in msg and f'key {key!r}' in msg, msg
+    assert f'{path}: {key}: ' in msg, msg
     assert main([path, '--out-dir', str(tmp_path / 'out'), '--quiet', '--no-plots']) == 1
     assert not (tmp_path / 'out').exists()
 
@@ -137,7 +137,7 @@ def test_yaml_nan_literal_refused(tmp_path):
     text = open(SPEC).read().replace('K_f: 12000.0', 'K_f: .nan', 1)
     path = _write(tmp_path, text)
     rc, _, err = _cli([path, '--out-dir', str(tmp_path / 'out'), '--quiet', '--no-plots'])
-    assert rc == 1 and "key 'joints.joint1.plant.K_f': must be finite" in err, err
+    assert rc == 1 and 'joints.joint1.plant.K_f: must be a finite number' in err, err
 
 
 @pytest.mark.parametrize('node', ['', 'dob_controller', '/bad name', '/1x', '/a//b'])
