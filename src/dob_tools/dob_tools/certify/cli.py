@@ -46,8 +46,8 @@ def _parser():
                       help='certify on the model over a workspace (default: the paper arm '
                            'workspace config/certify/paper_workspace.yaml)')
     form.add_argument('--data', metavar='IDENT_DIR', help='certify on the measured open-loop '
-                      'matrices of an identify_joints output folder (lines only: never '
-                      'certified, fails on a line that fails)')
+                      'matrices of an identify_joints output folder, bounded between the '
+                      'lines by its fitted models (without them: lines-only, never certified)')
     p.add_argument('--json', metavar='OUT.json', help='write the result as JSON')
     p.add_argument('--plot', metavar='OUT.png', help='write alpha per condition and the '
                    'Nyquist determinant of the worst condition')
@@ -77,10 +77,15 @@ def format_table(result):
     for r in rows:
         w = r['alpha_frequency']
         lines.append(f"{r['payload']:>12g}" + ''.join(f'{r[k]:>11.4g}' for k in keys)
-                     + f"{r['unstable_poles']:>10d}{r['alpha']:>9.3f}"
+                     + f"{_count(r['unstable_poles']):>10}{r['alpha']:>9.3f}"
                      + (f'{w:>14.3f}' if math.isfinite(w) else f"{'-':>14}")
                      + f"  {r['verdict']}")
     return '\n'.join(lines)
+
+
+def _count(v):
+    """Return a pole count as text (``unknown``: the lines cannot decide it)."""
+    return 'unknown' if v is None else str(int(v))
 
 
 def _finite(v):
@@ -89,9 +94,12 @@ def _finite(v):
 
 def json_record(result, extra=None):
     """Return the JSON-ready record of a result (non-finite numbers as null)."""
+    def clean(v):
+        return {k: clean(x) for k, x in v.items()} if isinstance(v, dict) else _finite(v)
+
     out = {'certified': bool(result['certified']), 'form': result['form'],
            'min_alpha': result['min_alpha'],
-           'conditions': [{k: _finite(v) for k, v in r.items() if not k.startswith('_')}
+           'conditions': [{k: clean(v) for k, v in r.items() if not k.startswith('_')}
                           for r in result['conditions']]}
     out.update(extra or {})
     return out
@@ -140,10 +148,12 @@ def _data(args, ctrl):
     from dob_tools.certify.data_form import certify_data
     result = certify_data(ctrl, args.data, args.min_alpha)
     result['source'] = str(args.data)
+    between = ('between the lines: the fitted models with an allowance for their misfit'
+               if result['between_lines'] else 'no fitted models: nothing known between the '
+               'lines (lines-only)')
     return result, (f'on the data of {args.data}: measured open-loop matrices, relative '
                     f'Nyquist det(I - (K_new - K_id) G) and disk margin on the measured lines '
-                    f'({len(result["conditions"])} conditions; lines-only: nothing between '
-                    'lines)')
+                    f'({len(result["conditions"])} conditions);\n  {between}')
 
 
 def _curve(result, row):
@@ -177,15 +187,18 @@ def run(args):
         plot_certificate(result, worst, *_curve(result, rows[worst]), args.plot,
                          f'{PROG} ({result["form"]}): {label} of {os.path.basename(args.params)}')
     r = rows[worst]
-    summary = (f"{_describe(r)}: {r['unstable_poles']} unstable poles, alpha = "
+    summary = (f"{_describe(r)}: {_count(r['unstable_poles'])} unstable poles, alpha = "
                f"{r['alpha']:.3g}")
     n_fail = sum(row['verdict'] == 'fail' for row in rows)
     if result['certified']:
         print(f'CERTIFIED: every condition passes; smallest margin at {summary}')
         return 0
     if n_fail == 0:
-        print(f'NOT CERTIFIED (lines-only): every measured line of the {len(rows)} conditions '
-              f'passes, nothing is known between them; smallest margin at {summary}')
+        only = [row for row in rows if row['verdict'] == 'lines-only']
+        why = only[0]['bound']['reason'] if only[0].get('bound') else 'no fitted model'
+        print(f'NOT CERTIFIED (lines-only): {len(only)} of {len(rows)} conditions pass on the '
+              f'measured lines only, nothing bounds them between the lines (first: '
+              f'{_describe(only[0])}: {why}); smallest margin at {summary}')
         return 1
     print(f'NOT CERTIFIED ({n_fail} of {len(rows)} conditions fail): worst condition {summary}')
     return 1

@@ -1,4 +1,4 @@
-# dob_tools/certify/data_form.py - the certificate on measured frequency responses (lines only)
+# dob_tools/certify/data_form.py - the certificate on measured frequency responses
 r"""Certificate of a candidate on the measured open-loop matrices of identified conditions.
 
 Reads an ``identify_joints`` output folder: ``identification.json`` (the controller of the
@@ -15,26 +15,40 @@ and the motor velocity, observer fed the previous torque):
   have as many poles on it - the observers' ``q + 1`` poles at ``z = 1``), with
   :math:`D = \det(I - (K_{new} - K_{id})\,G)`, :math:`G = P (I - K_{id} P)^{-1}` the measured
   closed loop of the runs (the phase is unwrapped from line to line and taken as constant
-  outside the measured band);
+  outside the measured band). The lines decide the count only where the phase steps less
+  than :data:`MAX_PHASE_STEP` from line to line and the turns are within
+  :data:`TURN_TOLERANCE` of a whole number; else it is unknown (``None``), never rounded;
 - the multiloop input disk margin on the lines, :math:`1/\max_\omega \mu(S_i - I/2)`,
   :math:`S_i = (I - K_{new} P)^{-1}`.
 
-Between lines nothing is known: a condition is at best ``'lines-only'`` (never certified), and
-``'fail'`` when a line shows ``U > 0`` or ``alpha < min_alpha``.
+Between the lines, the fitted models of the folder (``fits``) with an allowance for their
+misfit on the lines (:mod:`.between`) decide the count exactly and bound ``alpha`` on the set.
+A condition passes when that bound decides 0 unstable poles and ``alpha >= min_alpha``;
+without fits, or where the bound cannot decide, it is at best ``'lines-only'`` (never
+certified); it fails when a line or the decided bound shows ``U > 0`` or
+``alpha < min_alpha``.
 """
 
+import dataclasses
 import json
 from pathlib import Path
 
 from dob_controller.qfilter import discretise
 import numpy as np
 
+from dob_tools.certify.between import bound_condition
 from dob_tools.certify.disk import disk_margin
 from dob_tools.certify.inputs import CertifyInputError
 from dob_tools.identify.truth import joint_controller_response
 
-__all__ = ['load_identification', 'controller_response', 'controller_pole_counts',
-           'certify_condition_data', 'certify_data']
+__all__ = ['MAX_PHASE_STEP', 'TURN_TOLERANCE', 'load_identification', 'controller_response',
+           'controller_pole_counts', 'winding', 'certify_condition_data', 'certify_data']
+
+#: Largest phase step of the relative determinant between two lines [rad] that still counts
+#: its winding (beyond it a wrap can hide between the lines).
+MAX_PHASE_STEP = np.pi / 3
+#: Largest distance of the turn count from a whole number that still counts it.
+TURN_TOLERANCE = 0.1
 
 
 def load_identification(folder):
@@ -111,27 +125,60 @@ def controller_pole_counts(filters, j_n, b_n, dt, tol=1e-6):
     return outside, on
 
 
-def certify_condition_data(cond, K_new, K_id, min_alpha, extra_unstable=0):
+def winding(D, max_step=MAX_PHASE_STEP, tol=TURN_TOLERANCE):
+    r"""Return ``(turns, count, max_step)`` of the relative determinant on the lines.
+
+    ``turns``: :math:`-\Delta\arg D/\\pi` from the first line to the last (``D`` real at
+    ``0`` and at the Nyquist frequency, the phase constant outside the band); ``count``: the
+    nearest whole number, ``None`` when the lines cannot decide it (a phase step between two
+    lines of more than ``max_step`` [rad], or ``turns`` off a whole number by more than
+    ``tol``).
+    """
+    phase = np.unwrap(np.angle(D))
+    step = float(np.max(np.abs(np.diff(phase)))) if D.size > 1 else 0.0
+    turns = -(phase[-1] - phase[0]) / np.pi
+    count = int(round(turns))
+    if step > max_step or abs(turns - count) > tol:
+        count = None
+    return float(turns), count, step
+
+
+def certify_condition_data(cond, K_new, K_id, min_alpha, extra_unstable=0, bound=None):
     """Return the data result of one condition (JSON keys of ``certify``).
 
-    ``extra_unstable``: :math:`U_{K,new} - U_{K,id}` (:func:`controller_pole_counts`).
+    ``extra_unstable``: :math:`U_{K,new} - U_{K,id}` (:func:`controller_pole_counts`);
+    ``bound``: :func:`.between.bound_condition` of the condition (``None``: lines only).
+    ``unstable_poles`` is the bound's count where it decides, else the lines' count, ``None``
+    (unknown) where the lines cannot decide it. Verdict: ``'fail'`` when a line shows an
+    unstable pole or ``alpha < min_alpha``, or the decided bound does; ``'pass'`` when the
+    bound decides 0 unstable poles and ``alpha >= min_alpha`` over the lines and the set;
+    else ``'lines-only'``.
     """
     P, w = cond['P'], cond['w']
     n = P.shape[-1]
     eye = np.eye(n)
     G = P @ np.linalg.inv(eye - K_id @ P)
     D = np.linalg.det(eye - (K_new - K_id) @ G)
-    turn = -(np.unwrap(np.angle(D))[-1] - np.angle(D[0])) / np.pi
-    n_unstable = max(int(round(turn)) + int(extra_unstable), 0)
+    turn, count, step = winding(D)
+    lines_count = None if count is None else max(count + int(extra_unstable), 0)
     S = np.linalg.inv(eye - K_new @ P)
     lines = {float(v): k for k, v in enumerate(w)}
     dm = disk_margin(lambda wv: S[[lines[float(v)] for v in wv]], w, between=False)
-    alpha = dm['alpha']
-    fail = n_unstable > 0 or alpha < min_alpha
-    out = {'payload': cond['payload'], 'unstable_poles': n_unstable, 'alpha': float(alpha),
-           'alpha_frequency': float(dm['frequency']), 'nyquist_turns': float(turn),
-           'lines': int(w.size), 'band': [float(w[0]), float(w[-1])],
-           'verdict': 'fail' if fail else 'lines-only', '_w': w, '_det': D}
+    alpha, w_alpha = float(dm['alpha']), float(dm['frequency'])
+    decided = bound is not None and bound['decided']
+    n_unstable = bound['unstable_poles'] if decided else lines_count
+    line_fail = bool(lines_count) or alpha < min_alpha
+    if decided and bound['alpha'] < alpha:
+        alpha, w_alpha = float(bound['alpha']), float(bound['alpha_frequency'])
+    if line_fail or (decided and (n_unstable > 0 or alpha < min_alpha)):
+        verdict = 'fail'
+    else:
+        verdict = 'pass' if decided else 'lines-only'
+    out = {'payload': cond['payload'], 'unstable_poles': n_unstable, 'alpha': alpha,
+           'alpha_frequency': w_alpha, 'nyquist_turns': turn, 'max_phase_step': step,
+           'lines_unstable_poles': lines_count, 'lines_alpha': float(dm['alpha']),
+           'lines': int(w.size), 'band': [float(w[0]), float(w[-1])], 'verdict': verdict,
+           'bound': None if bound is None else dict(bound), '_w': w, '_det': D}
     for i, v in enumerate(cond['q']):
         out[f'q{i + 1}'] = v
     return out
@@ -164,13 +211,23 @@ def certify_data(ctrl, folder, min_alpha):
                                 f'poles on the unit circle as the runs had ({on_id}); the '
                                 f'candidate has {on_new} (observers of another internal-model '
                                 'order, or the DOB off): certify it on the model')
+    fits = record.get('fits')
+    if fits is not None and len(fits) != len(conds):
+        raise CertifyInputError(f'{folder}: fits: {len(fits)} fitted models for '
+                                f'{len(conds)} conditions')
+    ctrl_id = dataclasses.replace(ctrl, kp=tuple(kid['kp']), kd=tuple(kid['kd']),
+                                  j_n=tuple(kid['j_n']), b_n=tuple(kid['b_n']),
+                                  filters=tuple(id_filters))
+
+    def k_of(c, z):
+        return controller_response(c.kp, c.kd, c.filters, c.j_n, c.b_n, c.dt, z)
+
     rows = []
-    for cond in conds:
+    for c, cond in enumerate(conds):
         z = np.exp(1j * cond['w'] * ctrl.dt)
-        K_new = controller_response(ctrl.kp, ctrl.kd, ctrl.filters, ctrl.j_n, ctrl.b_n,
-                                    ctrl.dt, z)
-        K_id = controller_response(kid['kp'], kid['kd'], id_filters, kid['j_n'], kid['b_n'],
-                                   ctrl.dt, z)
-        rows.append(certify_condition_data(cond, K_new, K_id, min_alpha, out_new - out_id))
-    return {'certified': False, 'form': 'data', 'min_alpha': float(min_alpha),
+        bound = None if fits is None else bound_condition(cond, fits[c], ctrl, ctrl_id, k_of)
+        rows.append(certify_condition_data(cond, k_of(ctrl, z), k_of(ctrl_id, z), min_alpha,
+                                           out_new - out_id, bound))
+    return {'certified': all(r['verdict'] == 'pass' for r in rows), 'form': 'data',
+            'min_alpha': float(min_alpha), 'between_lines': fits is not None,
             'conditions': rows}

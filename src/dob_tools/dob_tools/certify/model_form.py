@@ -80,13 +80,13 @@ def certify_model(ctrl, arm, conditions, min_alpha=DEFAULT_MIN_ALPHA, w=None):
 def worst_index(rows):
     """Return the index of the worst condition.
 
-    Most unstable poles, then the fastest growth (largest ``|z|``) among unstable ones, then the
-    smallest ``alpha``.
+    Most unstable poles (an unknown count as none), then the fastest growth (largest ``|z|``)
+    among unstable ones, then the smallest ``alpha``.
     """
     def key(i):
         r = rows[i]
-        return (-r['unstable_poles'],
-                -r.get('max_abs_eigenvalue', 0.0) if r['unstable_poles'] else 0.0, r['alpha'])
+        u = r['unstable_poles'] or 0            # None: unknown (the lines cannot decide)
+        return (-u, -r.get('max_abs_eigenvalue', 0.0) if u else 0.0, r['alpha'])
     return min(range(len(rows)), key=key)
 
 

@@ -63,7 +63,8 @@ def plot_certificate(result, worst, w, det, path, title=''):
     ax2.set_ylabel('Im')
     r = rows[worst]
     ax2.set_title(f'det(I + L_i(e^jwT)), worst: {condition_label(r)}\n'
-                  f"{r['unstable_poles']} unstable poles, alpha = {r['alpha']:.3g}",
+                  f"{'unknown' if r['unstable_poles'] is None else r['unstable_poles']} "
+                  f"unstable poles, alpha = {r['alpha']:.3g}",
                   fontsize=9)
     ax2.legend(fontsize=8)
     ax2.grid(True, alpha=0.3)

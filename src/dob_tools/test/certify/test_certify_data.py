@@ -1,10 +1,13 @@
 """``certify --data`` on an identification folder whose matrices are the linearised arm's.
 
-The folder is written here as ``identify_joints`` writes it (``identification.json``,
-``frfs.npz``), the open-loop matrices taken from :func:`dob_tools.identify.truth.open_loop_truth`
-(the ZOH-discretised Jacobian of eq. (19) with a one-sample sensing delay) on the lines of the
-identification runs (0.5, 1.5, ..., 149.5 rad/s), the runs' controller the paper's binomial pair.
-The verdicts are compared with the model form at the same conditions.
+The folder is written here as ``identify_joints`` writes it (``identification.json`` with the
+fitted models ``fits``, ``frfs.npz``), the open-loop matrices taken from
+:func:`dob_tools.identify.truth.open_loop_truth` (the ZOH-discretised Jacobian of eq. (19) with a
+one-sample sensing delay) on the lines of the identification runs (0.5, 1.5, ..., 149.5 rad/s),
+the runs' controller the paper's binomial pair. The "fitted" models are the linearisation's
+parameters read off the Jacobian, off by a stated error (the misfit the bound must allow for).
+The verdicts are compared with the model form at the same conditions and with closed-loop
+eigenvalues computed here from the simulator's own step and the deployed observer bank.
 """
 
 import json
@@ -12,40 +15,78 @@ import math
 import os
 
 from dob_controller import paper
+from dob_controller.dob import DobBank
 from flexible_arm_sim.params import load_arm_params
 import numpy as np
 import pytest
+import yaml
 
 from dob_tools.certify.cli import main
+from dob_tools.certify.data_form import certify_data
+from dob_tools.certify.inputs import load_candidate
 from dob_tools.identify.plants import ArmPlant
-from dob_tools.identify.truth import open_loop_truth
+from dob_tools.identify.truth import jacobian, open_loop_truth
 
-PARAMS = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', '..', '..',
-                      'dob_controller', 'config', 'paper_dob.yaml')
+HERE = os.path.dirname(os.path.abspath(__file__))
+PARAMS = os.path.join(HERE, '..', '..', '..', 'dob_controller', 'config', 'paper_dob.yaml')
+EXPERIMENTS = os.path.join(HERE, '..', '..', 'config', 'experiments', 'identification.yaml')
 CONDITIONS = [(0.0, (0.0, math.pi)), (20.0, (0.0, 0.0))]
 LINES = np.arange(0.5, 150.0, 1.0)
+ARM = load_arm_params()
+DT = 1e-3
+BIN = [paper.binomial_filter(3, 1, 2, paper.BINOMIAL_CUTOFF[j]) for j in paper.JOINTS]
+OPT = [paper.Q_OPT[j] for j in paper.JOINTS]
+RUNS = {'kp': [1200.0, 1800.0], 'kd': [1000.0, 900.0], 'j_n': [200.0, 130.0],
+        'b_n': [80.0, 80.0], 'filters': [[list(n), list(d)] for n, d in BIN],
+        'dob_enabled': True}
+
+
+#: Lines dense enough to decide the optimal pair's turns on their own at 20 kg.
+DENSE = np.unique(np.r_[np.arange(0.001, 1.0, 0.002), np.arange(1.0, 150.0, 0.05),
+                        np.arange(4.0, 4.6, 0.002)])
+
+
+def fit_from_truth(payload, q0, error=0.01):
+    """Return a fit record (``fit_arm_model`` keys) of the linearisation, J_M and K_f off.
+
+    ``J`` and ``K_g`` are read off the Jacobian of eq. (19) (``qdd`` rows: ``-J^-1 (K_f +
+    K_g)``, ``J^-1 K_f``); the motor inertias are taken ``1 + error`` and the shaft
+    stiffnesses ``1 - error`` times the arm's.
+    """
+    A = jacobian(ArmPlant(ARM, payload), q0)[0]
+    n = len(ARM.joints)
+    K = np.diag([j.K_f for j in ARM.joints])
+    J = np.linalg.inv(A[n:2 * n, 2 * n:3 * n] @ np.linalg.inv(K))
+    J = 0.5 * (J + J.T)
+    Kg = -J @ A[n:2 * n, :n] - K
+    return {'J': J.tolist(), 'K_g': (0.5 * (Kg + Kg.T)).tolist(),
+            'J_M': [j.J_M * (1 + error) for j in ARM.joints], 'B_M': [j.B_M for j in ARM.joints],
+            'B': [j.B for j in ARM.joints], 'K_f': [j.K_f * (1 - error) for j in ARM.joints],
+            'delay': 1.5 * DT}
+
+
+def write_folder(folder, conditions, lines, error=0.01, controller=None):
+    """Write an identification folder of ``conditions`` on ``lines`` (``error``: no fits)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    arrays = {}
+    for c, (payload, q0) in enumerate(conditions):
+        pv, pq = open_loop_truth(ArmPlant(ARM, payload), q0, lines, DT, 1)
+        arrays.update({f'c{c}_mimo_w': lines, f'c{c}_mimo_motor_velocity': pv,
+                       f'c{c}_mimo_link_angle': pq, f'c{c}_posture': np.array(q0)})
+    np.savez_compressed(folder / 'frfs.npz', **arrays)
+    record = {'dt': DT, 'payloads': [p for p, _ in conditions],
+              'conditions': [[f'c{c}_j1', f'c{c}_j2'] for c in range(len(conditions))],
+              'joints': [{'name': j} for j in paper.JOINTS],
+              'controller': controller or RUNS}
+    if error is not None:
+        record['fits'] = [fit_from_truth(p, q0, error) for p, q0 in conditions]
+    (folder / 'identification.json').write_text(json.dumps(record), encoding='utf-8')
+    return folder
 
 
 @pytest.fixture(scope='module')
 def ident_dir(tmp_path_factory):
-    folder = tmp_path_factory.mktemp('identified')
-    arm = load_arm_params()
-    arrays = {}
-    for c, (payload, q0) in enumerate(CONDITIONS):
-        pv, pq = open_loop_truth(ArmPlant(arm, payload), q0, LINES, 1e-3, 1)
-        arrays.update({f'c{c}_mimo_w': LINES, f'c{c}_mimo_motor_velocity': pv,
-                       f'c{c}_mimo_link_angle': pq, f'c{c}_posture': np.array(q0)})
-    np.savez_compressed(folder / 'frfs.npz', **arrays)
-    binomial = [paper.binomial_filter(3, 1, 2, paper.BINOMIAL_CUTOFF[j]) for j in paper.JOINTS]
-    record = {'dt': 1e-3, 'payloads': [p for p, _ in CONDITIONS],
-              'conditions': [[f'c{c}_j1', f'c{c}_j2'] for c in range(len(CONDITIONS))],
-              'joints': [{'name': j} for j in paper.JOINTS],
-              'controller': {'kp': [1200.0, 1800.0], 'kd': [1000.0, 900.0],
-                             'j_n': [200.0, 130.0], 'b_n': [80.0, 80.0],
-                             'filters': [[list(n), list(d)] for n, d in binomial],
-                             'dob_enabled': True}}
-    (folder / 'identification.json').write_text(json.dumps(record), encoding='utf-8')
-    return folder
+    return write_folder(tmp_path_factory.mktemp('identified'), CONDITIONS, LINES)
 
 
 def _run(capsys, tmp_path, *argv):
@@ -55,25 +96,46 @@ def _run(capsys, tmp_path, *argv):
     return rc, out, err, (json.loads(js.read_text()) if js.exists() else None)
 
 
-def test_binomial_is_lines_only_with_the_model_margin(ident_dir, tmp_path, capsys):
+def test_binomial_passes_on_the_data_with_the_model_margin(ident_dir, tmp_path, capsys):
     rc, out, err, rec = _run(capsys, tmp_path, PARAMS, '--profile', 'binomial', '--data',
                              ident_dir, '--plot', tmp_path / 'd.png')
-    assert rc == 1, out + err
-    assert out.strip().splitlines()[-1].startswith('NOT CERTIFIED (lines-only)')
-    assert rec['certified'] is False and rec['form'] == 'data'
+    assert rc == 0, out + err
+    assert out.strip().splitlines()[-1].startswith('CERTIFIED')
+    assert rec['certified'] is True and rec['form'] == 'data'
     ws = tmp_path / 'ws.yaml'
     ws.write_text('q1: [0.0]\nq2: [0.0, 3.141592653589793]\npayload: [0.0, 20.0]\n')
     _, _, _, model = _run(capsys, tmp_path, PARAMS, '--profile', 'binomial', '--model', ws)
     by_cond = {(c['payload'], round(c['q2'], 6)): c for c in model['conditions']}
     for c in rec['conditions']:
         m = by_cond[(c['payload'], round(c['q2'], 6))]
-        assert c['verdict'] == 'lines-only' and c['unstable_poles'] == 0
+        assert c['verdict'] == 'pass' and c['unstable_poles'] == 0
+        assert c['bound']['decided'] and c['bound']['allowance'] < 1.0
         assert abs(c['nyquist_turns']) < 0.1
         # the lines see less than the whole axis: never a smaller margin; 1 rad/s apart they
-        # miss the peak at 4.3 rad/s of 20 kg (alpha 0.23 on the lines, 0.185 on the model):
-        # why a lines-only verdict never certifies
-        assert m['alpha'] <= c['alpha'] <= 1.3 * m['alpha']
+        # miss the peak at 4.3 rad/s of 20 kg (alpha 0.23 on the lines, 0.185 on the model);
+        # the bound between the lines finds it, less the misfit allowance
+        assert m['alpha'] <= c['lines_alpha'] <= 1.3 * m['alpha']
+        assert 0.75 * m['alpha'] <= c['alpha'] <= 1.02 * m['alpha']
+    heavy = [c for c in rec['conditions'] if c['payload'] == 20.0][0]
+    assert heavy['alpha_frequency'] == pytest.approx(4.3, abs=0.1)
     assert (tmp_path / 'd.png').stat().st_size > 10000
+
+
+def test_without_fitted_models_the_binomial_is_lines_only(tmp_path, capsys):
+    folder = write_folder(tmp_path / 'nofits', CONDITIONS, LINES, error=None)
+    rc, out, err, rec = _run(capsys, tmp_path, PARAMS, '--profile', 'binomial', '--data', folder)
+    assert rc == 1, out + err
+    assert out.strip().splitlines()[-1].startswith('NOT CERTIFIED (lines-only): 2 of 2')
+    assert rec['certified'] is False
+    assert all(c['verdict'] == 'lines-only' and c['bound'] is None for c in rec['conditions'])
+
+
+def test_a_misfit_too_large_to_bound_leaves_the_lines_only(tmp_path):
+    # a "fit" 10 % off: its allowance covers the critical point, the bound decides nothing
+    folder = write_folder(tmp_path / 'bad', CONDITIONS[1:], LINES, error=0.1)
+    row = certify_data(load_candidate(PARAMS, 'binomial')[0], folder, 0.15)['conditions'][0]
+    assert row['verdict'] == 'lines-only' and not row['bound']['decided']
+    assert 'misfit allowance' in row['bound']['reason'] and row['bound']['allowance'] >= 1.0
 
 
 def test_optimal_pair_fails_on_the_data_at_20_kg(ident_dir, tmp_path, capsys):
@@ -83,9 +145,14 @@ def test_optimal_pair_fails_on_the_data_at_20_kg(ident_dir, tmp_path, capsys):
     last = out.strip().splitlines()[-1]
     assert last.startswith('NOT CERTIFIED (1 of 2') and 'payload 20 kg' in last
     heavy = [c for c in rec['conditions'] if c['payload'] == 20.0][0]
-    assert heavy['verdict'] == 'fail'
+    assert heavy['verdict'] == 'fail' and heavy['unstable_poles'] == 2
+    assert heavy['q2'] == 0.0 and '2 unstable poles' in last
     light = [c for c in rec['conditions'] if c['payload'] == 0.0][0]
-    assert light['verdict'] == 'lines-only'
+    # the filters differ above the band: the turns on the lines are not a whole number, the
+    # count is unknown there (never rounded); the bound decides it
+    assert abs(light['nyquist_turns'] - round(light['nyquist_turns'])) > 0.1
+    assert light['lines_unstable_poles'] is None
+    assert light['verdict'] == 'pass' and light['unstable_poles'] == 0
 
 
 def test_the_runs_controller_changes_nothing_for_the_same_candidate(ident_dir, tmp_path,
@@ -107,34 +174,28 @@ def test_an_older_identification_folder_is_one_line(ident_dir, tmp_path, capsys)
     assert len(err.strip().splitlines()) == 1 and 'c0_mimo_w: missing' in err
 
 
-def test_lines_1_rad_s_apart_miss_the_unstable_pair_denser_lines_count_it(tmp_path):
-    # the optimal pair's RHP pair at 4.27 rad/s is 0.02 1/s from the axis: the relative
-    # determinant passes the origin within a fraction of a line spacing of 1 rad/s
-    from dob_tools.certify.data_form import certify_data
-    from dob_tools.certify.inputs import load_candidate
-    arm = load_arm_params()
+def test_an_unstable_design_that_passes_on_the_lines_is_caught_between_them(tmp_path):
+    # the optimal pair's RHP pair at 4.27 rad/s is 0.02 1/s from the axis; lines 1 rad/s apart
+    # at 3.7 and 4.7 rad/s see a margin of 0.27 and no decidable turn: on the lines alone the
+    # design passes (lines-only); the fitted model between the lines counts the pair
     ctrl = load_candidate(PARAMS, 'optimal')[0]
-    counts = {}
-    for step in (1.0, 0.05):
-        folder = tmp_path / f'step{step}'
-        folder.mkdir()
-        w = np.arange(step / 2, 150.0, step)
-        pv, pq = open_loop_truth(ArmPlant(arm, 20.0), (0.0, 0.0), w, 1e-3, 1)
-        np.savez(folder / 'frfs.npz', c0_mimo_w=w, c0_mimo_motor_velocity=pv,
-                 c0_mimo_link_angle=pq, c0_posture=np.zeros(2))
-        binomial = [paper.binomial_filter(3, 1, 2, paper.BINOMIAL_CUTOFF[j])
-                    for j in paper.JOINTS]
-        (folder / 'identification.json').write_text(json.dumps({
-            'dt': 1e-3, 'payloads': [20.0], 'conditions': [['a', 'b']],
-            'joints': [{'name': j} for j in paper.JOINTS],
-            'controller': {'kp': list(ctrl.kp), 'kd': list(ctrl.kd), 'j_n': list(ctrl.j_n),
-                           'b_n': list(ctrl.b_n),
-                           'filters': [[list(n), list(d)] for n, d in binomial]}}))
-        row = certify_data(ctrl, folder, 0.15)['conditions'][0]
-        counts[step] = (row['unstable_poles'], row['nyquist_turns'], row['alpha'])
-    assert counts[1.0][0] == 0                       # not seen on the identification's lines
-    assert counts[0.05][0] == 2                      # the model's count (test_certify_loop)
-    assert counts[0.05][1] == pytest.approx(2.0, abs=0.01)
+    rows = {}
+    for key, lines, error in (('lines', np.arange(0.7, 150.0, 1.0), None),
+                              ('bound', np.arange(0.7, 150.0, 1.0), 0.01),
+                              ('dense', DENSE, None)):
+        folder = write_folder(tmp_path / key, CONDITIONS[1:], lines, error)
+        rows[key] = certify_data(ctrl, folder, 0.15)['conditions'][0]
+    lines = rows['lines']
+    assert lines['verdict'] == 'lines-only' and lines['lines_alpha'] >= 0.15
+    assert lines['unstable_poles'] is None and lines['max_phase_step'] > 1.0
+    bound = rows['bound']
+    assert bound['verdict'] == 'fail' and bound['unstable_poles'] == 2
+    assert bound['bound']['decided'] and bound['lines_unstable_poles'] is None
+    # lines dense enough for the phase steps (0.002 rad/s at the slow observer modes and the
+    # pair) decide the same count on their own
+    dense = rows['dense']
+    assert dense['lines_unstable_poles'] == 2 == dense['unstable_poles']
+    assert dense['nyquist_turns'] == pytest.approx(2.0, abs=0.01)
 
 
 def test_a_candidate_without_the_runs_integrators_is_refused(ident_dir, tmp_path, capsys):
@@ -178,4 +239,83 @@ def test_reads_what_identify_joints_writes(tmp_path, capsys):
     # the candidate is the runs' controller: nothing turns; the pendulum at q = 0.5 held
     assert row['nyquist_turns'] == pytest.approx(0.0, abs=1e-9)
     assert row['unstable_poles'] == 0 and row['q1'] == pytest.approx(0.5, abs=0.05)
-    assert row['verdict'] in ('lines-only', 'fail') and row['lines'] > 50
+    assert row['verdict'] in ('pass', 'lines-only', 'fail') and row['lines'] > 50
+    assert row['bound'] is not None               # identify_joints writes the fitted models
+
+
+def _identified_loops():
+    """Return ``(name, payload, posture, excited joint index)`` of every identification run."""
+    with open(EXPERIMENTS, encoding='utf-8') as fh:
+        runs = yaml.safe_load(fh)['runs']
+    out = []
+    for r in runs:
+        joint = next(iter(r['excitation'])).split('.')[0]
+        out.append((r['name'], float(r['simulator']['payload']),
+                    tuple(float(v) for v in r['simulator']['initial_positions']),
+                    paper.JOINTS.index(joint)))
+    return out
+
+
+def _eig_count(filters, j_n, payload, q0, eps=1e-6):
+    """Return the unstable eigenvalues of the loop, computed here from eq. (19) directly.
+
+    The plant: central differences of the arm's right-hand side about the equilibrium, exact
+    zero-order hold by the matrix exponential; the controller: the deployed observer bank
+    and the PD law one tick late, their one-tick map differentiated (state: plant, observers,
+    previous torque, the last measured ``(q, qd_M)``).
+    """
+    from scipy.linalg import expm
+    plant = ArmPlant(ARM, payload)
+    n = plant.n_joints
+    tau0, x0 = plant.equilibrium(np.asarray(q0, dtype=float))
+    nx = x0.size
+    cols = [(plant.dynamics(x0 + eps * e, tau0) - plant.dynamics(x0 - eps * e, tau0)) / (2 * eps)
+            for e in np.eye(nx)]
+    cols += [(plant.dynamics(x0, tau0 + eps * e) - plant.dynamics(x0, tau0 - eps * e))
+             / (2 * eps) for e in np.eye(n)]
+    F = np.zeros((nx + n, nx + n))
+    F[:nx] = np.array(cols).T
+    Phi = expm(F * DT)
+    Ad, Bd = Phi[:nx, :nx], Phi[:nx, nx:]
+    bank = DobBank(filters, j_n, RUNS['b_n'], DT, d_limit=1e12)
+    ns = bank.state.size
+    kp, kd = np.array(RUNS['kp']), np.array(RUNS['kd'])
+    cuts = np.cumsum((0, nx, ns, n, 2 * n))
+
+    def tick(s):
+        dx, xo, tau_prev, meas = (s[cuts[i]:cuts[i + 1]] for i in range(4))
+        bank._xu[:ns] = xo
+        tau = -kp * meas[:n] - kd * meas[n:] + bank.step(meas[n:], tau_prev)
+        return np.concatenate([Ad @ dx + Bd @ tau, bank.state, tau, dx[:n], dx[3 * n:]])
+
+    N = cuts[-1]
+    J = np.array([(tick(eps * e) - tick(-eps * e)) / (2 * eps) for e in np.eye(N)]).T
+    return int(np.count_nonzero(np.abs(np.linalg.eigvals(J)) > 1.0 + 1e-9))
+
+
+@pytest.mark.slow
+def test_the_count_of_every_identified_loop_is_that_of_its_eigenvalues(tmp_path):
+    # every run of the identification (9 conditions x the excited joint): the candidate puts
+    # the paper's optimal filter on the excited joint at 0.4 times its J_n (the other joint as
+    # in the runs); the data form on the identification's lines, bounded by fitted models
+    # 0.5 % off, counts the unstable poles the eigenvalues of eq. (19) in the loop show
+    import dataclasses
+    base = load_candidate(PARAMS, 'binomial')[0]
+    counts = []
+    for name, payload, q0, j in _identified_loops():
+        folder = tmp_path / name
+        if not folder.exists():
+            write_folder(folder, [(payload, q0)], LINES, error=0.005)
+        filters = list(BIN)
+        filters[j] = OPT[j]
+        j_n = list(RUNS['j_n'])
+        j_n[j] *= 0.4
+        ctrl = dataclasses.replace(base, filters=tuple(filters), j_n=tuple(j_n))
+        row = certify_data(ctrl, folder, 0.15)['conditions'][0]
+        expected = _eig_count(filters, j_n, payload, q0)
+        assert row['bound']['decided'], (name, row['bound']['reason'])
+        assert row['unstable_poles'] == expected, name
+        if row['lines_unstable_poles'] is not None:     # where the lines decide, they agree
+            assert row['lines_unstable_poles'] == expected, name
+        counts.append(expected)
+    assert len(counts) == 18 and 0 < counts.count(0) < 18     # stable and unstable loops
