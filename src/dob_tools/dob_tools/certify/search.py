@@ -14,8 +14,9 @@ over the candidate's; a candidate's score is its smallest joint ratio. The chose
 certified candidate with the best score (then the largest margin).
 
 With ``data_dir`` (an ``identify_joints`` output folder) a model-certified candidate is also
-checked on the measured lines (:func:`.data_form.certify_data`) and chosen only when no line
-fails (the data form is lines-only: it can refuse, never certify).
+checked on the data (:func:`.data_form.certify_data`: the measured lines, and between them
+the fitted models with their misfit allowance) and chosen only when no condition of the data
+fails.
 
 Per ``scale`` the factors are tried in increasing order and the row stops at the first that
 fails (a wider filter was never certified where a narrower one failed on the paper's arm;
@@ -79,7 +80,7 @@ def candidate(base, classes, factor, scale):
 
 
 def _data_ok(ctrl, data_dir, min_alpha):
-    """Return ``None`` (no data), else whether no measured line of ``data_dir`` fails."""
+    """Return ``None`` (no data), else whether no condition of ``data_dir`` fails."""
     if data_dir is None:
         return None
     from dob_tools.certify.data_form import certify_data
@@ -137,7 +138,7 @@ def format_rows(rows, joints):
     """Return the candidate table as text."""
     head = (f"{'factor':>7}{'J_n scale':>10}{'min alpha':>10}{'unstable':>9}  "
             + ''.join(f'{"1-Q " + j:>14}' for j in joints) + f"{'ratio':>8}  verdict")
-    data = {None: '', True: ', data lines pass', False: ', a data line FAILS'}
+    data = {None: '', True: ', the data do not refuse it', False: ', the data REFUSE it'}
     out = [head, '-' * len(head)]
     for r in rows:
         alpha = f"{r['min_alpha']:>10.3f}" if r['evaluated'] else f"{'-':>10}"

@@ -95,31 +95,22 @@ def test_found_pair_holds_raised_postures_the_binomial_pair_does_not(tmp_path, c
     assert all(r['verdict'] == 'pass' for r in f)
 
 
-def test_a_candidate_a_measured_line_refuses_is_not_chosen(tmp_path):
-    """--data: the model-certified J_n x 3 pair is refused on the lines, so nothing is chosen.
+def test_a_candidate_the_data_refuse_is_not_chosen(tmp_path):
+    """--data: the wider model-certified J_n x 3 pair is refused on the data, not chosen.
 
-    The lines are the linearised arm's own (as test_certify_data writes them), 0.5 to 149.5
-    rad/s; the relative Nyquist count of that pair does not close below the first line.
+    The data are the linearised arm's own with their fitted models
+    (:func:`certify_synthetic.write_folder`, 0.5 to 149.5 rad/s), measured under the narrower
+    pair with 30 kg on the arm at q2 = 0 - more than the model's workspace (20 kg, q2 = pi/2)
+    declares: there the wider pair's margin is 0.07 between the lines (0.26 on them), the
+    narrower one's 0.54.
     """
+    from certify_synthetic import RUNS, write_folder
     from flexible_arm_sim.params import load_arm_params
-    from dob_tools.identify.plants import ArmPlant
-    from dob_tools.identify.truth import open_loop_truth
     arm = load_arm_params(None)
-    lines = np.arange(0.5, 150.0, 1.0)
-    arrays, conds = {}, [{'payload': 20.0, 'q': (0.0, np.pi / 2)}]
-    for c, cond in enumerate(conds):
-        pv, pq = open_loop_truth(ArmPlant(arm, cond['payload']), cond['q'], lines, 1e-3, 1)
-        arrays.update({f'c{c}_mimo_w': lines, f'c{c}_mimo_motor_velocity': pv,
-                       f'c{c}_mimo_link_angle': pq, f'c{c}_posture': np.array(cond['q'])})
-    np.savez_compressed(tmp_path / 'frfs.npz', **arrays)
+    write_folder(tmp_path, [(30.0, (0.0, 0.0))], np.arange(0.5, 150.0, 1.0),
+                 controller=dict(RUNS, j_n=[3.0 * j for j in RUNS['j_n']]))
     base, _ = load_candidate(PARAMS, 'binomial')
-    record = {'dt': 1e-3, 'payloads': [20.0], 'conditions': [['c0_j1', 'c0_j2']],
-              'joints': [{'name': j} for j in base.joints],
-              'controller': {'kp': list(base.kp), 'kd': list(base.kd), 'j_n': list(base.j_n),
-                             'b_n': list(base.b_n), 'filters': [[list(n), list(d)] for n, d
-                                                                in base.filters],
-                             'dob_enabled': True}}
-    (tmp_path / 'identification.json').write_text(json.dumps(record), encoding='utf-8')
+    conds = [{'payload': 20.0, 'q': (0.0, np.pi / 2)}]
     rows, best = S.search(base, arm, conds, factors=(1.0, 2.5), scales=(3.0,),
                           data_dir=str(tmp_path))
     assert [(r['certified'], r['data_ok']) for r in rows] == [(True, True), (True, False)]
