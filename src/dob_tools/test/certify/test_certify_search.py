@@ -132,3 +132,36 @@ def test_cli_refuses_a_non_binomial_start(tmp_path, capsys):
     rc = S.main([PARAMS, '--profile', 'optimal', '--factors', '1', '--scales', '1'])
     _, err = capsys.readouterr()
     assert rc == 2 and err.count('\n') == 1 and 'not binomial' in err
+
+
+def test_the_noise_budget_of_the_spec_bounds_the_cutoff(tmp_path, capsys):
+    # eq. (23) of the paper's spec, W_Q = (s + 3)/8.2 (joint 1), (s + 2.2)/6.2 (joint 2): the
+    # binomial Q tends to 3 wc / s, so |W_Q Q| tends to 3 wc / 8.2 - the paper's cutoffs sit on
+    # the budget (equality), 2.5 times them 2.5 times over it
+    spec = os.path.join(HERE, '..', '..', 'config', 'design', 'paper_design.yaml')
+    base, _ = load_candidate(PARAMS, 'binomial')
+    budget = S.load_budget(spec, base.joints)
+    for f, (wq_num, wq_den) in zip(base.filters, budget[0]):
+        wc = paper.binomial_cutoff(f[1])
+        assert S.noise_gain(*f, (wq_num, wq_den), budget[1]) == pytest.approx(
+            3.0 * wc * wq_num[0] / wq_den[0], rel=1e-3)
+    js = tmp_path / 's.json'
+    rc = S.main([PARAMS, '--factors', '1,2.5', '--scales', '3', '--spec', spec,
+                 '--json', str(js)])
+    out = capsys.readouterr().out
+    rows = json.loads(js.read_text())['rows']
+    assert rc == 0 and 'noise budget max |W_Q Q| <= 1' in out
+    assert [r['noise_ok'] for r in rows] == [True, False]
+    assert [r['evaluated'] for r in rows] == [True, False]   # over the budget: not certified
+    assert max(rows[1]['noise']) == pytest.approx(2.5 * max(rows[0]['noise']), rel=1e-3)
+    assert 'over the noise budget' in out and 'cutoffs x 1, J_n x 3' in out.splitlines()[-1]
+
+
+def test_a_spec_without_a_stated_budget_is_one_line(tmp_path, capsys):
+    spec = tmp_path / 'spec.yaml'
+    text = open(os.path.join(HERE, '..', '..', 'config', 'design', 'paper_design.yaml'),
+                encoding='utf-8').read()
+    spec.write_text(text.replace('W_Q: {num: [1.0, 3.0], den: [8.2]}', 'W_Q: derive'))
+    rc = S.main([PARAMS, '--factors', '1', '--scales', '1', '--spec', str(spec)])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count('\n') == 1 and 'joint1.weights.W_Q' in err
