@@ -181,13 +181,13 @@ def test_reads_what_identify_joints_writes(tmp_path, capsys):
                           '--quiet']) == 0
     capsys.readouterr()
     rc, text, err, rec = _run(capsys, tmp_path, params, '--data', out)
-    assert rc == 1 and err == '', err
+    assert rc == 0 and err == '', err
     row = rec['conditions'][0]
     # the candidate is the runs' controller: nothing turns; the pendulum at q = 0.5 held
     assert row['nyquist_turns'] == pytest.approx(0.0, abs=1e-9)
     assert row['unstable_poles'] == 0 and row['q1'] == pytest.approx(0.5, abs=0.05)
-    assert row['verdict'] in ('pass', 'lines-only', 'fail') and row['lines'] > 50
-    assert row['bound'] is not None               # identify_joints writes the fitted models
+    # identify_joints writes the fitted model: it bounds the gaps, the runs' loop passes
+    assert row['verdict'] == 'pass' and row['bound']['decided'] and row['lines'] > 50
 
 
 def _identified_loops():
