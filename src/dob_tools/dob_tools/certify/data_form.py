@@ -128,7 +128,7 @@ def controller_pole_counts(filters, j_n, b_n, dt, tol=1e-6):
 def winding(D, max_step=MAX_PHASE_STEP, tol=TURN_TOLERANCE):
     r"""Return ``(turns, count, max_step)`` of the relative determinant on the lines.
 
-    ``turns``: :math:`-\Delta\arg D/\\pi` from the first line to the last (``D`` real at
+    ``turns``: :math:`-\Delta\arg D/\pi` from the first line to the last (``D`` real at
     ``0`` and at the Nyquist frequency, the phase constant outside the band); ``count``: the
     nearest whole number, ``None`` when the lines cannot decide it (a phase step between two
     lines of more than ``max_step`` [rad], or ``turns`` off a whole number by more than
@@ -160,7 +160,9 @@ def certify_condition_data(cond, K_new, K_id, min_alpha, extra_unstable=0, bound
     G = P @ np.linalg.inv(eye - K_id @ P)
     D = np.linalg.det(eye - (K_new - K_id) @ G)
     turn, count, step = winding(D)
-    lines_count = None if count is None else max(count + int(extra_unstable), 0)
+    lines_count = None if count is None else count + int(extra_unstable)
+    if lines_count is not None and lines_count < 0:     # no pole count is negative: the
+        lines_count = None                              # phase outside the band is not flat
     S = np.linalg.inv(eye - K_new @ P)
     lines = {float(v): k for k, v in enumerate(w)}
     dm = disk_margin(lambda wv: S[[lines[float(v)] for v in wv]], w, between=False)
@@ -184,13 +186,37 @@ def certify_condition_data(cond, K_new, K_id, min_alpha, extra_unstable=0, bound
     return out
 
 
+_FIT_SHAPES = {'J': 2, 'K_g': 2, 'J_M': 1, 'B_M': 1, 'B': 1, 'K_f': 1, 'delay': 0}
+
+
+def _check_fits(folder, fits, n_conditions, n):
+    """Raise :class:`CertifyInputError` unless ``fits`` are a fitted model per condition."""
+    if not isinstance(fits, list) or len(fits) != n_conditions:
+        raise CertifyInputError(f'{folder}: fits: {len(fits) if isinstance(fits, list) else 0}'
+                                f' fitted models for {n_conditions} conditions')
+    for c, fit in enumerate(fits):
+        for key, dims in _FIT_SHAPES.items():
+            try:
+                v = np.asarray(fit[key], dtype=float)
+            except (KeyError, TypeError, ValueError):
+                raise CertifyInputError(f'{folder}: fits[{c}].{key}: missing or not numbers '
+                                        '(not identify_joints output)') from None
+            if v.shape != (n,) * dims or not np.all(np.isfinite(v)):
+                what = ('a number', f'{n} numbers', f'{n} x {n} numbers')[dims]
+                raise CertifyInputError(f'{folder}: fits[{c}].{key}: expected {what}, finite')
+
+
 def certify_data(ctrl, folder, min_alpha):
-    """Return ``{'certified': False, 'form': 'data', 'conditions'}`` of ``ctrl`` on ``folder``.
+    """Return ``{'certified', 'form': 'data', 'between_lines', 'conditions'}`` of ``ctrl``.
+
+    ``certified``: every condition passes (which needs the fitted models, ``fits``, of the
+    folder); ``between_lines``: the folder has them.
 
     Raises
     ------
     CertifyInputError
-        As :func:`load_identification`; joints or period other than the candidate's.
+        As :func:`load_identification`; joints or period other than the candidate's; fitted
+        models that are not one per condition of the joints' size.
 
     """
     record, conds = load_identification(folder)
@@ -212,9 +238,8 @@ def certify_data(ctrl, folder, min_alpha):
                                 f'candidate has {on_new} (observers of another internal-model '
                                 'order, or the DOB off): certify it on the model')
     fits = record.get('fits')
-    if fits is not None and len(fits) != len(conds):
-        raise CertifyInputError(f'{folder}: fits: {len(fits)} fitted models for '
-                                f'{len(conds)} conditions')
+    if fits is not None:
+        _check_fits(folder, fits, len(conds), len(names))
     ctrl_id = dataclasses.replace(ctrl, kp=tuple(kid['kp']), kd=tuple(kid['kd']),
                                   j_n=tuple(kid['j_n']), b_n=tuple(kid['b_n']),
                                   filters=tuple(id_filters))

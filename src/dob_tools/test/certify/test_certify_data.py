@@ -266,3 +266,19 @@ def test_the_count_of_every_identified_loop_is_that_of_its_eigenvalues(tmp_path)
             assert row['lines_unstable_poles'] == expected, name
         counts.append(expected)
     assert len(counts) == 18 and 0 < counts.count(0) < 18     # stable and unstable loops
+
+
+def test_a_broken_fitted_model_is_one_line(ident_dir, tmp_path, capsys):
+    bad = tmp_path / 'bad'
+    bad.mkdir()
+    (bad / 'frfs.npz').write_bytes((ident_dir / 'frfs.npz').read_bytes())
+    record = json.loads((ident_dir / 'identification.json').read_text())
+    record['fits'][1]['K_g'] = [[0.0, float('nan')], [0.0, 0.0]]
+    (bad / 'identification.json').write_text(json.dumps(record))
+    rc, out, err, rec = _run(capsys, tmp_path, PARAMS, '--data', bad)
+    assert rc == 2 and out == '' and rec is None
+    assert err.count('\n') == 1 and 'fits[1].K_g: expected 2 x 2 numbers, finite' in err
+    del record['fits'][0]
+    (bad / 'identification.json').write_text(json.dumps(record))
+    rc, _, err, _ = _run(capsys, tmp_path, PARAMS, '--data', bad)
+    assert rc == 2 and 'fits: 1 fitted models for 2 conditions' in err
