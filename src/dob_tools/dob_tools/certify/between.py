@@ -6,19 +6,19 @@ open-loop matrices (:func:`dob_tools.identify.fit.fit_arm_model`, ``fits`` of
 ``identification.json``). Its discrete plant ``P_f`` (zero-order hold at the period, the
 fitted delay less the hold's half sample in whole samples, as
 :class:`dob_tools.identify.pipeline.FittedPlant` in the loops) misses the measurement by
-``E_k = P_k - P_f(w_k)`` on line ``k``; what a controller ``K`` sees of it is the relative
-misfit of its loop gain, :math:`\Delta = K E (K P_f)^{-1}`, ``L = (I + Delta) L_f``. Between
-and beyond the lines the truth is taken to lie in the set
+``E_k = P_k - P_f(w_k)`` on line ``k``. Between and beyond the lines the truth is taken to lie
+in the set where both relative misfits stay below those of the two neighbouring lines (the
+larger of the two; held below the first line and above the last): the loop gain's,
+:math:`\Delta = K E (K P_f)^{-1}` (``L = (I + Delta) L_f``), :math:`\bar\sigma(\Delta) \le
+\rho`, and each measured row's (a link angle or a motor velocity),
+:math:`\|E_{r,:}\| \le e_r = \rho_r \|P_{f,r,:}\|`. For every such ``P``, with
+:math:`S = (I - L_f)^{-1}` and :math:`T = L_f S`,
+:math:`I - L = (I - \Delta T)(I - L_f) = (I - L_f)(I - S K E)`, and
 
-.. math:: \bar\sigma(\Delta(\omega)) \le \rho(\omega),
+.. math:: \bar\sigma(\Delta T) \le \rho\, \bar\sigma(T), \quad
+          \bar\sigma(S K E) \le \textstyle\sum_r \|(S K)_{:,r}\|\, e_r;
 
-``rho`` the larger of :math:`\bar\sigma(\Delta_k)` at the two neighbouring lines (held below
-the first line and above the last). For every such ``P``, with :math:`S = (I - L_f)^{-1}` and
-:math:`T = L_f S`, :math:`I - L = (I - \Delta T)(I - L_f)`, so
-
-.. math:: \bar\sigma(\Delta T) \le b = \rho\, \bar\sigma(T) < 1
-
-keeps :math:`\det(I - K P)` off zero. When that holds for
+the smaller, ``b``, below 1 keeps :math:`\det(I - K P)` off zero. When that holds for
 the candidate and for the controller of the runs at every point of a grid refined around
 every mode (poles of the fitted plant and of both fitted closed loops), the relative
 determinant :math:`\det(I - (K_{new} - K_{id}) G)` of the truth winds as that of the model (a
@@ -29,8 +29,9 @@ from the eigenvalues. The disk margin then holds on the whole set with
 .. math:: \mu(S' - I/2) \le \bar\sigma(D (S - I/2) D^{-1}) + \kappa(D)\, \frac{b}{1 - b}\,
           \bar\sigma(S)
 
-(:math:`S' = S (I - \Delta T)^{-1}`, any positive diagonal ``D``, :math:`\kappa` its condition
-number: the Perron scaling everywhere, the optimal one at the peaks, :mod:`.disk`).
+(:math:`S' = S (I - \Delta T)^{-1} = (I - S K E)^{-1} S`, any positive diagonal ``D``,
+:math:`\kappa` its condition number: the Perron scaling everywhere, the optimal one at the
+peaks, :mod:`.disk`).
 Where the allowance reaches the critical point (``b >= 1``) or the fitted loop of the runs
 is not stable, the bound decides nothing and the condition stays ``lines-only``.
 """
@@ -114,11 +115,15 @@ def _discrete_poles(loop, dt):
     return np.log(z.astype(complex)) / dt
 
 
-def _sens_bound(K, P, rho):
-    r"""Return ``(S, b)``: the input sensitivity and :math:`\rho \bar\sigma(L_f S)`."""
+def _sens_bound(K, P, rho, e):
+    r"""Return ``(S, b)``: the input sensitivity and the smaller of the two bounds of the misfit.
+
+    :math:`\rho \bar\sigma(L_f S)` (loop gain) and :math:`\sum_r \|(S K)_{:,r}\| e_r` (rows).
+    """
     L = K @ P
     S = np.linalg.inv(np.eye(P.shape[-1]) - L)
-    return S, rho * _smax(L @ S)
+    rows = np.sum(np.linalg.norm(S @ K, axis=1) * e, axis=-1)
+    return S, np.minimum(rho * _smax(L @ S), rows)
 
 
 def _kappa(d):
@@ -165,7 +170,7 @@ def bound_condition(cond, fit, ctrl_new, ctrl_id, k_of, points=1500):
     dict
         ``decided`` (bool), ``unstable_poles`` (int, ``None`` undecided), ``alpha`` and
         ``alpha_frequency`` over the set, ``allowance`` (the largest ``b``) and its
-        ``allowance_frequency``, ``misfit`` (largest relative loop misfit on the lines),
+        ``allowance_frequency``, ``misfit`` (largest relative loop-gain misfit on the lines),
         ``points``, ``reason`` (why undecided, else ``''``).
 
     """
@@ -176,6 +181,7 @@ def bound_condition(cond, fit, ctrl_new, ctrl_id, k_of, points=1500):
     z_lines = np.exp(1j * w_lines * dt)
     P_lines = plant_response(A, B, delay, dt, w_lines)
     rho = [loop_misfit(k_of(c, z_lines), cond['P'], P_lines) for c in (ctrl_new, ctrl_id)]
+    rows = np.linalg.norm(cond['P'] - P_lines, axis=-1) / np.linalg.norm(P_lines, axis=-1)
     out = {'decided': False, 'unstable_poles': None, 'alpha': float('nan'),
            'alpha_frequency': float('nan'), 'allowance': float('nan'),
            'allowance_frequency': float('nan'), 'misfit': float(np.max(rho[0])),
@@ -192,14 +198,15 @@ def bound_condition(cond, fit, ctrl_new, ctrl_id, k_of, points=1500):
     w = dense_grid(w_lines, dt, poles, points)
     P = plant_response(A, B, delay, dt, w)
     z = np.exp(1j * w * dt)
-    S, b_new = _sens_bound(k_of(ctrl_new, z), P, allowance(w_lines, rho[0], w))
-    _, b_id = _sens_bound(k_of(ctrl_id, z), P, allowance(w_lines, rho[1], w))
+    e = allowance(w_lines, rows, w) * np.linalg.norm(P, axis=-1)
+    S, b_new = _sens_bound(k_of(ctrl_new, z), P, allowance(w_lines, rho[0], w), e)
+    _, b_id = _sens_bound(k_of(ctrl_id, z), P, allowance(w_lines, rho[1], w), e)
     b = np.maximum(b_new, b_id)
     k = int(np.argmax(b))
     out.update(allowance=float(b[k]), allowance_frequency=float(w[k]), points=int(w.size))
     if not b[k] < 1.0:
         out['reason'] = (f'the misfit allowance reaches the critical point at {w[k]:.4g} '
-                         f'rad/s (sigma(Delta T) <= {b[k]:.3g})')
+                         f'rad/s (misfit bound {b[k]:.3g} >= 1)')
         return out
     out.update(decided=True, unstable_poles=int(u_new))
     if u_new:
