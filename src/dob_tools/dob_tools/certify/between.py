@@ -30,8 +30,8 @@ from the eigenvalues. The disk margin then holds on the whole set with
           \bar\sigma(S)
 
 (:math:`S' = S (I - \Delta T)^{-1} = (I - S K E)^{-1} S`, any positive diagonal ``D``,
-:math:`\kappa` its condition number: the Perron scaling everywhere, the optimal one at the
-peaks, :mod:`.disk`).
+:math:`\kappa` its condition number: the Perron scaling and ``D = I`` everywhere, the
+optimal one at the peaks, :mod:`.disk`).
 Where the allowance reaches the critical point (``b >= 1``) or the fitted loop of the runs
 is not stable, the bound decides nothing and the condition stays ``lines-only``.
 """
@@ -136,7 +136,7 @@ def robust_mu(S, b, max_refine=40):
     M = S - 0.5 * np.eye(n)
     grow = b / (1.0 - b) * _smax(S)
     mu, d = perron_bound(M)
-    bound = mu + _kappa(d) * grow
+    bound = np.minimum(mu + _kappa(d) * grow, _smax(M) + grow)     # D = Perron, D = I
     done = np.zeros(bound.size, dtype=bool)
     for _ in range(max_refine):
         i = int(np.argmax(bound))
