@@ -140,10 +140,10 @@ def test_excitation_is_added_to_the_motor_torque():
 
 
 @pytest.mark.parametrize('key, value, needle', [
-    ('type', 'noise', "excitation type 'noise'"),
+    ('type', 'noise', 'excitation type must be none, multisine or chirp'),
     ('band_lo', 200.0, 'band_lo < band_hi'),
     ('seed', 1.5, 'seed must be a non-negative integer'),
-    ('phases', 'zero', "phases 'zero'"),
+    ('phases', 'zero', 'phases must be schroeder or random'),
     ('period', 0.05, 'holds no harmonic'),
     ('amplitude', float('nan'), 'j0.excitation.amplitude must be finite'),
 ])
