@@ -151,7 +151,7 @@ class Run:
             argv = [exe('dob_tools', 'compose')]
             if record:
                 self.bag_dir = tempfile.mkdtemp(prefix='dob-loopcost-bag-')
-                argv += ['dob_tools.recorder_node:RecorderNode', '--ros-args', '-p',
+                argv += ['dob_tools.bag.recorder:RecorderNode', '--ros-args', '-p',
                          f'output:={os.path.join(self.bag_dir, "bag")}', '--']
             argv += ['dob_controller.controller_node:ControllerNode', '--ros-args',
                      '--params-file', PARAMS, '-p', f'rate_hz:={rate}',

@@ -25,7 +25,7 @@ from dob_common.params import readme_table, replace_readme_table  # noqa: E402
 def tables():
     """Return ``[(readme path, key, markdown)]`` of every node table."""
     from dob_controller.params import schema_markdown
-    from dob_tools.recorder_node import SCHEMA as RECORDER
+    from dob_tools.bag.recorder import SCHEMA as RECORDER
     from dob_common.params import markdown
     from flexible_arm_sim.params import node_schema_markdown
     from flexible_arm_sim.command_echo import SCHEMA as command_echo

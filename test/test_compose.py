@@ -18,7 +18,7 @@ from rosbags.typesys import get_typestore, Stores
 pytestmark = pytest.mark.ros
 
 PARAMS = os.path.join(WORKSPACE, 'src', 'dob_controller', 'config', 'paper_dob.yaml')
-RECORDER = 'dob_tools.recorder_node:RecorderNode'
+RECORDER = 'dob_tools.bag.recorder:RecorderNode'
 CONTROLLER = 'dob_controller.controller_node:ControllerNode'
 SIMULATOR = 'flexible_arm_sim.sim_node:SimNode'
 RATE = 500

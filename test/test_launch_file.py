@@ -30,7 +30,7 @@ def installed():
 def node_specs():
     """Return ``{node name: set of parameter names}`` of each executable's own table."""
     from dob_controller import params as controller
-    from dob_tools import recorder_node
+    from dob_tools.bag import recorder as recorder_node
     from flexible_arm_sim import params as sim
     return {'flexible_arm_sim': {s.name for s in sim.NODE_SCHEMA},
             'dob_controller': {s.name for s in controller.SCHEMA},

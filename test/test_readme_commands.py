@@ -156,7 +156,7 @@ def parser():
 
 def _node_tables():
     from dob_controller import params as controller
-    from dob_tools import recorder_node
+    from dob_tools.bag import recorder as recorder_node
     from flexible_arm_sim import params as sim
     return {'/dob_controller': [s.name for s in controller.SCHEMA + controller.PROFILE_SCHEMA],
             '/flexible_arm_sim': [s.name for s in sim.NODE_SCHEMA],

@@ -17,7 +17,7 @@ pytestmark = pytest.mark.ros
 def test_close_after_shutdown_drains_queued_messages(tmp_path):
     from sensor_msgs.msg import JointState
 
-    from dob_tools.recorder_node import RecorderNode
+    from dob_tools.bag.recorder import RecorderNode
     rclpy.init()
     try:
         pub_node = rclpy.create_node('drain_publisher')

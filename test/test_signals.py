@@ -47,7 +47,7 @@ def _argv(node):
     if node == 'compose':               # the three in one process (the simulator built last)
         bag = os.path.join(tempfile.mkdtemp(prefix='dob_signals_'), 'bag')
         return [installed_executable('dob_tools', 'compose'),
-                'dob_tools.recorder_node:RecorderNode', '--ros-args', '-p', f'output:={bag}',
+                'dob_tools.bag.recorder:RecorderNode', '--ros-args', '-p', f'output:={bag}',
                 '--', 'dob_controller.controller_node:ControllerNode', '--ros-args',
                 '--params-file', CONTROLLER_PARAMS,
                 '--', 'flexible_arm_sim.sim_node:SimNode', '--ros-args',

@@ -27,8 +27,8 @@ def compose(argv=None):
 
 
 def recorder_node(args=None):
-    """Record until SIGINT/SIGTERM (:func:`dob_tools.recorder_node.main`)."""
-    return run_entry('dob_tools.recorder_node:main', args)
+    """Record until SIGINT/SIGTERM (:func:`dob_tools.bag.recorder.main`)."""
+    return run_entry('dob_tools.bag.recorder:main', args)
 
 
 def set_profile(argv=None):

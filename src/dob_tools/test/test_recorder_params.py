@@ -5,7 +5,7 @@ import os
 from dob_common.params import check_rows, defaults, markdown, readme_table
 import pytest
 
-from dob_tools.recorder_node import SCHEMA
+from dob_tools.bag.recorder import SCHEMA
 
 PKG = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -14,7 +14,8 @@ def test_readme_table_is_the_generated_one():
     with open(os.path.join(PKG, 'README.md'), encoding='utf-8') as f:
         readme = f.read()
     assert readme_table(readme, 'recorder_node') == markdown(SCHEMA), \
-        'README table differs from recorder_node.SCHEMA: run scripts/update_param_tables.py'
+        ('README table differs from dob_tools.bag.recorder.SCHEMA: run '
+         'scripts/update_param_tables.py')
 
 
 def test_defaults_are_valid_and_every_row_is_read_only():
@@ -44,6 +45,6 @@ def test_smallest_positive_period_is_accepted():
 def test_executables_import_no_rclpy_before_their_handlers():
     import subprocess
     import sys
-    code = ('import sys, dob_tools.recorder_node, dob_tools.set_profile, dob_tools.entry_points; '
+    code = ('import sys, dob_tools.bag.recorder, dob_tools.set_profile, dob_tools.entry_points; '
             'assert "rclpy" not in sys.modules')
     subprocess.run([sys.executable, '-c', code], check=True, cwd=PKG)

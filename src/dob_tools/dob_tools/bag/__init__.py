@@ -1,7 +1,7 @@
 # dob_tools/bag/__init__.py - rosbag2-compatible MCAP bags without rosbag2 (ROS-free).
 """Write, read, check and recover rosbag2-compatible MCAP bags (``ros2msg`` schemas, metadata).
 
-Nothing here imports rclpy at import time: :mod:`dob_tools.recorder_node` feeds the writer
+Nothing here imports rclpy at import time: :mod:`dob_tools.bag.recorder` feeds the writer
 serialized CDR bytes; :mod:`dob_tools.bag.play` and :func:`~dob_tools.bag.readiness.
 wait_recorder_ready` import rclpy only when called.
 

@@ -1,7 +1,7 @@
 # dob_tools/bag/loss.py - what a bag says about lost messages, for the analysis (ROS-free).
 """Read the loss report a dob_tools recorder leaves in a bag, and find gaps in header stamps.
 
-The recorder (:mod:`dob_tools.recorder_node`) writes into ``metadata.yaml`` ``custom_data``
+The recorder (:mod:`dob_tools.bag.recorder`) writes into ``metadata.yaml`` ``custom_data``
 (and, at close, into the MCAP file's ``rosbag2`` metadata record):
 
 - ``dob_recorder.loss``: JSON ``{topic: {"lost": n, "dds": n, "sequence": n, "queue": n}}``

@@ -72,7 +72,7 @@ SIDECAR_FORMAT = 'dob_experiment_sidecar/1'
 CONTROLLER = '/dob_controller'
 SIMULATOR = '/flexible_arm_sim'
 RECORDER = '/dob_recorder'
-RECORDER_CLASS = 'dob_tools.recorder_node:RecorderNode'
+RECORDER_CLASS = 'dob_tools.bag.recorder:RecorderNode'
 CONTROLLER_CLASS = 'dob_controller.controller_node:ControllerNode'
 SIMULATOR_CLASS = 'flexible_arm_sim.sim_node:SimNode'
 #: The controller's parameter services in a composed run: served in the container's process

@@ -1,32 +1,22 @@
-# dob_tools/recorder_node.py - record ROS 2 topics into a rosbag2-compatible MCAP bag.
-"""Recorder node: raw subscriptions to discovered topics, written with :mod:`dob_tools.bag`.
+# dob_tools/bag/recorder.py - record ROS 2 topics into a rosbag2-compatible MCAP bag.
+"""Recorder node (``recorder_node``): raw subscriptions to discovered topics, written to a bag.
 
 The node only moves bytes: it finds topics, matches the publishers' QoS, takes the serialized CDR
 of every message with its receive info and hands it to :class:`dob_tools.bag.BagWriter`, which
 owns the file format. ``ros2 bag record -s mcap`` writes the same layout where rosbag2 exists.
 
 Three threads, so that taking messages from DDS never waits for Python callbacks or the disk:
-
-- the *main* thread spins an executor for discovery, status, progress and the subscriptions'
-  DDS events (matched publishers, sample lost); it also owns the signal flag;
-- the *taker* thread takes every subscription's queued samples in batches, directly from the
-  subscription (``take_message(raw=True)``; the subscriptions sit in a callback group that no
-  executor runs, so there is no executor round trip per message), checks the publishers'
-  sequence numbers for gaps and appends ``(topic, cdr, times)`` to an in-memory queue;
-- the *writer* thread appends the queue to the MCAP file, compresses chunks and flushes
-  (``flush_period``) - a slow disk or a compression burst only lengthens the queue.
+the node's executor (discovery, status, progress, the subscriptions' DDS events: matched
+publishers, sample lost), and the *taker* and *writer* of :mod:`dob_tools.bag.recording`.
 
 The module imports only the standard library at import time and :func:`main` installs the
 SIGINT/SIGTERM handlers before rclpy is even imported, so a signal at any moment ends the
 recording cleanly (also a SIGINT that the shell started us with as ignored).
 """
 
-import collections
 import dataclasses
-import json
 import os
 import sys
-import threading
 import time
 
 from dob_common import params as common
@@ -38,7 +28,6 @@ NODE_NAME = 'dob_recorder'
 SUBSCRIPTION_DEPTH = 10000      # keep_last depth of every recording subscription (10 s at 1 kHz)
 STATUS_PERIOD = 1.0             # [s] ~/status also on every change of matched counts or losses
 EVENT_POLL_PERIOD = 0.1        # [s] subscription events (matched, lost) are run this often
-TAKE_PERIOD = 0.002             # [s] the taker sleeps this long when every queue was empty
 DETECTION = ('dds_message_lost_events; publication sequence gaps on topics that never had more '
              'than one publisher; queue overflow')
 
@@ -70,34 +59,6 @@ def _normalize(name):
     return name if name.startswith('/') else '/' + name
 
 
-class _TopicState:
-    """Counters of one recorded topic (taker thread writes, others read)."""
-
-    __slots__ = ('name', 'type', 'sub', 'received', 'written', 'lost_dds', 'lost_sequence',
-                 'lost_queue', 'last_seq', 'multi')
-
-    def __init__(self, name, type_name, sub):
-        self.name = name
-        self.type = type_name
-        self.sub = sub
-        self.received = 0
-        self.written = 0
-        self.lost_dds = 0
-        self.lost_sequence = 0
-        self.lost_queue = 0
-        self.last_seq = None
-        self.multi = False      # ever more than one publisher: sequence numbers interleave
-
-    @property
-    def lost(self):
-        # DDS events and sequence gaps may see the same samples: count the larger once
-        return max(self.lost_dds, self.lost_sequence) + self.lost_queue
-
-    def loss(self):
-        return {'lost': self.lost, 'dds': self.lost_dds, 'sequence': self.lost_sequence,
-                'queue': self.lost_queue}
-
-
 def _node_class():
     """Define :class:`RecorderNode` (imports rclpy: called after the signal handlers exist)."""
     from builtin_interfaces.msg import Time
@@ -110,24 +71,12 @@ def _node_class():
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.subscription import Subscription
 
-    from dob_tools.bag import BagWriter, MessageNotFoundError, qos_dict
-    from dob_tools.bag.loss import COMPLETE_KEY, DETECTION_KEY, LOSS_KEY
+    from dob_tools.bag import BagWriter, MessageNotFoundError
+    from dob_tools.bag.loss import COMPLETE_KEY, DETECTION_KEY
+    from dob_tools.bag.recording import import_message, qos_as_dict, Recording, TopicState
 
     status_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-    def import_message(type_name):
-        import importlib
-        pkg, kind, name = type_name.split('/')
-        return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
-
-    def qos_as_dict(qos):
-        return qos_dict(
-            history=qos.history.name, depth=qos.depth, reliability=qos.reliability.name,
-            durability=qos.durability.name, deadline_ns=qos.deadline.nanoseconds,
-            lifespan_ns=qos.lifespan.nanoseconds, liveliness=qos.liveliness.name,
-            liveliness_lease_duration_ns=qos.liveliness_lease_duration.nanoseconds,
-            avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions)
 
     def wall_stamp():
         ns = time.time_ns()
@@ -164,9 +113,8 @@ def _node_class():
         and ``/parameter_events`` are recorded like any other topic. Hidden topics (``/_...``)
         and the recorder's own ``~/status`` are not.
 
-        Parameters: the table :data:`SCHEMA` (``output``, ``topics``, ``exclude``, periods,
-        ``depth``, ``max_queue``, ``compression``; the package README renders it). All are
-        read-only: a bad value refuses the start with one line, nothing written.
+        Parameters: the table :data:`SCHEMA` (the package README renders it), all read-only:
+        a bad value refuses the start with one line, nothing written.
 
         Notes
         -----
@@ -202,21 +150,13 @@ def _node_class():
             periods = {k: values[k]
                        for k in ('discovery_period', 'flush_period', 'progress_period')}
             self._depth = values['depth']
-            self._max_queue = values['max_queue']
-            compression = values['compression']
-            self._flush_period = float(periods['flush_period'])
             self.output = os.path.abspath(str(values['output']))
-            self._writer = BagWriter(self.output, compression=compression)   # OSError: caller
-            self._writer.set_custom_data(DETECTION_KEY, DETECTION)
-            self._writer.set_custom_data(COMPLETE_KEY, 'false')
-            self._topics = {}                   # name -> _TopicState (main thread adds)
-            self._take_list = ()                # snapshot the taker iterates
-            self._queue = collections.deque()
-            self._queue_event = threading.Event()
-            self._stop_taking = threading.Event()
-            self._taker_done = threading.Event()
-            self._writer_stop = threading.Event()
-            self._writer_lock = threading.Lock()
+            writer = BagWriter(self.output, compression=values['compression'])  # OSError: caller
+            writer.set_custom_data(DETECTION_KEY, DETECTION)
+            writer.set_custom_data(COMPLETE_KEY, 'false')
+            self._rec = Recording(writer, self._depth, values['max_queue'],
+                                  periods['flush_period'])
+            self._topics = self._rec.topics     # name -> TopicState (this thread adds)
             self._error = None
             self._state = RecorderStatus.STATE_RECORDING
             self._skipped = set()
@@ -234,11 +174,7 @@ def _node_class():
             self.create_timer(periods['progress_period'], self._on_progress_timer, clock=steady)
             self.create_timer(STATUS_PERIOD, self.publish_status, clock=steady)
             self.create_timer(0.1, self._on_change_timer, clock=steady)
-            self._taker = threading.Thread(target=self._take_loop, name='taker', daemon=True)
-            self._writer_thread = threading.Thread(target=self._write_loop, name='writer',
-                                                   daemon=True)
-            self._taker.start()
-            self._writer_thread.start()
+            self._rec.start()
             self.get_logger().info(f'recording to {self.output}'
                                    + (f' (topics {sorted(self._only)})' if self._only else ''))
             self._on_discovery_timer()
@@ -247,7 +183,7 @@ def _node_class():
         def between(self, executor):
             """Run the event callbacks after a bounded spin; True: a write error, stop."""
             self.poll_events(executor)
-            return self._error is not None
+            return self.error is not None
 
         def finish(self):
             """Finish the bag (also after a signal); return the exit status (0, or 1)."""
@@ -285,7 +221,7 @@ def _node_class():
             return not any(part.startswith('_') for part in topic.split('/'))
 
         def _on_discovery_timer(self):
-            if self._closed or self._error:
+            if self._closed or self.error:
                 return
             for topic, types in self.get_topic_names_and_types():
                 if topic in self._topics or not self._wanted(topic):
@@ -310,10 +246,10 @@ def _node_class():
                               if p.topic_type == type_name), '')
             try:
                 # the writer thread is the only other user of the writer: hold it still
-                with self._writer_lock:
-                    self._writer.add_topic(topic, type_name,
-                                           [qos_as_dict(q) for q in offered],
-                                           type_hash=type_hash)
+                with self._rec.lock:
+                    self._rec.writer.add_topic(topic, type_name,
+                                               [qos_as_dict(q) for q in offered],
+                                               type_hash=type_hash)
             except MessageNotFoundError as err:
                 self._skip(topic, str(err))
                 return
@@ -360,8 +296,7 @@ def _node_class():
             sub = self.create_subscription(msg_class, topic, lambda *_: None, qos, raw=True,
                                            callback_group=self._group,
                                            event_callbacks=events)
-            self._topics[topic] = _TopicState(topic, type_name, sub)
-            self._take_list = tuple(self._topics.values())
+            self._rec.add(TopicState(topic, type_name, sub))
             self.get_logger().info(
                 f'subscribed to {topic} [{type_name}] ({qos.reliability.name.lower()}, '
                 f'{qos.durability.name.lower()}, {len(offered)} publisher(s))')
@@ -371,114 +306,16 @@ def _node_class():
             self._skipped.add(topic)
             self.get_logger().warning(f'not recording {topic}: {reason}')
 
-        # -- taking (taker thread) ----------------------------------------------------------
-        def _take_loop(self):
-            while not self._stop_taking.is_set():
-                if not self._take_all(limit=self._depth):
-                    self._stop_taking.wait(TAKE_PERIOD)
-            self._take_all(limit=2 * self._depth)   # what DDS holds at the signal
-            self._taker_done.set()
-            self._queue_event.set()
-
-        def _take_all(self, limit):
-            """Take what every subscription holds (``limit`` per topic); return the count."""
-            total = 0
-            for state in self._take_list:
-                sub = state.sub
-                try:
-                    count = sub.get_publisher_count()
-                except Exception:     # noqa: B902 - destroyed during shutdown: nothing to take
-                    continue
-                if count > 1:
-                    state.multi = True
-                taken = 0
-                while limit is None or taken < limit:
-                    try:
-                        with sub.handle:
-                            item = sub.handle.take_message(sub.msg_type, True)
-                    except Exception:  # noqa: B902 - destroyed during shutdown
-                        item = None
-                    if item is None:
-                        break
-                    data, info = item
-                    taken += 1
-                    self._on_taken(state, data, info)
-                if taken:
-                    try:
-                        if sub.get_publisher_count() > 1:
-                            state.multi = True
-                    except Exception:  # noqa: B902 - destroyed during shutdown
-                        pass
-                total += taken
-            return total
-
-        def _on_taken(self, state, data, info):
-            received = info.get('received_timestamp') or time.time_ns()
-            source = info.get('source_timestamp') or received
-            seq = info.get('publication_sequence_number') or 0
-            state.received += 1
-            if not state.multi:
-                last = state.last_seq
-                if seq and last is not None and seq > last + 1:
-                    state.lost_sequence += seq - last - 1
-                state.last_seq = seq or None    # a smaller one: a new publisher, no loss
-            if len(self._queue) >= self._max_queue:
-                state.lost_queue += 1
-                return
-            self._queue.append((state, data, received, source, seq))
-            if len(self._queue) == 1:
-                self._queue_event.set()
-
-        # -- writing (writer thread) --------------------------------------------------------
-        def _write_loop(self):
-            next_flush = time.monotonic() + self._flush_period
-            queue = self._queue
-            try:
-                while True:
-                    try:
-                        state, data, received, source, seq = queue.popleft()
-                    except IndexError:
-                        if self._taker_done.is_set():
-                            break
-                        self._queue_event.clear()
-                        if not queue:
-                            self._queue_event.wait(0.05)
-                    else:
-                        with self._writer_lock:
-                            self._writer.write(state.name, data, received, source, seq)
-                        state.written += 1
-                    if time.monotonic() >= next_flush:
-                        next_flush = time.monotonic() + self._flush_period
-                        with self._writer_lock:
-                            self._update_loss_metadata()
-                            self._writer.flush()
-            except Exception as err:   # noqa: B902 - disk full, I/O error: stop and report
-                reason = getattr(err, 'strerror', None) or str(err)
-                where = getattr(err, 'filename', None) or self._writer.mcap_path
-                self._error = f'{where}: {reason}'
-                self._stop_taking.set()
-                self._writer.abort()
-
-        def _update_loss_metadata(self):
-            loss = {s.name: s.loss() for s in self._take_list}
-            self._writer.set_custom_data(LOSS_KEY, json.dumps(loss, sort_keys=True))
-
         # -- status -------------------------------------------------------------------------
         @property
         def error(self):
             """Return the write error that stopped the recording, or None."""
-            return self._error
+            return self._error or self._rec.error
 
         def _status_key(self):
-            return (self._state, self._error,
-                    tuple((s.name, self._matched_count(s), s.lost)
+            return (self._state, self.error,
+                    tuple((s.name, s.publisher_count(), s.lost)
                           for s in self._topics.values()))
-
-        def _matched_count(self, state):
-            try:
-                return state.sub.get_publisher_count()
-            except Exception:          # noqa: B902 - destroyed at close
-                return 0
 
         def _on_change_timer(self):
             if self._status_key() != self._last_status_key:
@@ -497,12 +334,12 @@ def _node_class():
             msg.stamp = wall_stamp()
             msg.output = self.output
             msg.state = self._state
-            msg.error = self._error or ''
+            msg.error = self.error or ''
             for state in self._topics.values():
                 entry = RecorderTopicStatus()
                 entry.name = state.name
                 entry.type = state.type
-                entry.matched_publishers = self._matched_count(state)
+                entry.matched_publishers = state.publisher_count()
                 entry.received = state.received
                 entry.written = state.written
                 entry.lost = state.lost
@@ -512,12 +349,12 @@ def _node_class():
                 msg.topics.append(entry)
             msg.received = sum(e.received for e in msg.topics)
             msg.written = sum(e.written for e in msg.topics)
-            msg.queued = len(self._queue)
+            msg.queued = self._rec.queued
             msg.lost = sum(e.lost for e in msg.topics)
             self._status_pub.publish(msg)
 
         def _on_progress_timer(self):
-            counts = {s.name: s.written for s in self._take_list}
+            counts = {s.name: s.written for s in self._topics.values()}
             # /rosout alone does not count as progress: this very line would feed it forever
             if all(n == self._reported.get(t, 0) for t, n in counts.items() if t != '/rosout'):
                 return
@@ -525,13 +362,13 @@ def _node_class():
                      for t, n in sorted(counts.items())]
             self._reported = counts
             self.get_logger().info(f'recorded {sum(counts.values())}: ' + ', '.join(parts)
-                                   + f' (queued {len(self._queue)})')
+                                   + f' (queued {self._rec.queued})')
 
         # -- shutdown -----------------------------------------------------------------------
         @property
         def writer(self):
             """Return the :class:`~dob_tools.bag.BagWriter` of this recording."""
-            return self._writer
+            return self._rec.writer
 
         def close(self):
             """Take what DDS holds, write it, finish the bag, report; then destroy the node.
@@ -543,28 +380,27 @@ def _node_class():
 
             """
             if self._closed:
-                return self._error
+                return self.error
             self._closed = True
-            self._stop_taking.set()
-            self._taker.join()
-            self._writer_thread.join()
+            self._rec.stop()
+            self._error = self._rec.error
             if self._error is None:
                 try:
-                    self._update_loss_metadata()
-                    self._writer.set_custom_data(COMPLETE_KEY, 'true')
-                    self._writer.close()
+                    self._rec.update_loss_metadata()
+                    self.writer.set_custom_data(COMPLETE_KEY, 'true')
+                    self.writer.close()
                     self._state = RecorderStatus.STATE_CLOSED
                 except Exception as err:   # noqa: B902 - disk full at the very end
                     self._error = (f'{getattr(err, "filename", None) or self.output}: '
                                    f'{getattr(err, "strerror", None) or err}')
-                    self._writer.abort()
+                    self.writer.abort()
             if self._error is not None:
                 self._state = RecorderStatus.STATE_FAILED
             try:
                 self.publish_status()
             except Exception:          # noqa: B902 - context already down
                 pass
-            counts = {s.name: s.written for s in self._take_list}
+            counts = {s.name: s.written for s in self._topics.values()}
             lost = {s.name: s.loss() for s in self._topics.values() if s.lost}
             verdict = ('closed' if self._error is None
                        else 'FAILED (bag left recoverable: dob_bag recover)')
@@ -604,7 +440,7 @@ def main(args=None):
     """
     # first thing: also replaces an inherited SIG_IGN (background job of a non-interactive shell)
     install_signal_handlers()
-    return run_node('dob_tools.recorder_node:RecorderNode', args, executor='single',
+    return run_node('dob_tools.bag.recorder:RecorderNode', args, executor='single',
                     period=EVENT_POLL_PERIOD, between=lambda node, ex: node.between(ex),
                     finish=lambda node: node.finish(),
                     user_errors=(OSError,), shield_construction=True)
