@@ -25,6 +25,7 @@ from dob_tools.bag.writer import qos_dict
 __all__ = ['import_message', 'qos_as_dict', 'Recording', 'TopicState']
 
 TAKE_PERIOD = 0.002             # [s] the taker sleeps this long when every queue was empty
+WRITE_BATCH = 1000              # messages the writer writes in one hold of the writer's lock
 
 
 def import_message(type_name):
@@ -139,68 +140,70 @@ class Recording:
         self._queue_event.set()
 
     def _take_all(self, limit):
-        """Take what every subscription holds (``limit`` per topic); return the count."""
-        total = 0
+        """Take what every subscription holds (``limit`` per topic); return the count.
+
+        Per message only a raw take and a few integer operations: the handle is held for the
+        whole batch, and the publisher count (sequence numbers of several publishers
+        interleave) is asked once per pass, until a second publisher was seen.
+        """
+        total, queue = 0, self._queue
         for state in self._take_list:
             sub = state.sub
+            taken, room = 0, self._max_queue - len(queue)
+            check, last = not state.multi, state.last_seq
             try:
-                count = sub.get_publisher_count()
-            except Exception:     # noqa: B902 - destroyed during shutdown: nothing to take
-                continue
-            if count > 1:
-                state.multi = True
-            taken = 0
-            while taken < limit:
-                try:
-                    with sub.handle:
-                        item = sub.handle.take_message(sub.msg_type, True)
-                except Exception:  # noqa: B902 - destroyed during shutdown
-                    item = None
-                if item is None:
-                    break
-                data, info = item
-                taken += 1
-                self._on_taken(state, data, info)
-            if taken and state.publisher_count() > 1:
-                state.multi = True
+                if check and sub.get_publisher_count() > 1:
+                    state.multi = True
+                    check = False
+                with sub.handle:
+                    take, msg_type = sub.handle.take_message, sub.msg_type
+                    while taken < limit:
+                        item = take(msg_type, True)
+                        if item is None:
+                            break
+                        data, info = item
+                        taken += 1
+                        received = info['received_timestamp'] or time.time_ns()
+                        seq = info['publication_sequence_number']
+                        if check:
+                            if seq and last is not None and seq > last + 1:
+                                state.lost_sequence += seq - last - 1
+                            last = seq or None  # a smaller one: a new publisher, no loss
+                        if room <= 0:
+                            state.lost_queue += 1
+                            continue
+                        room -= 1
+                        queue.append((state, data, received,
+                                      info['source_timestamp'] or received, seq))
+            except Exception:     # noqa: B902 - destroyed during shutdown: nothing more to take
+                pass
+            if check:
+                state.last_seq = last
+            state.received += taken
             total += taken
-        return total
-
-    def _on_taken(self, state, data, info):
-        received = info.get('received_timestamp') or time.time_ns()
-        source = info.get('source_timestamp') or received
-        seq = info.get('publication_sequence_number') or 0
-        state.received += 1
-        if not state.multi:
-            last = state.last_seq
-            if seq and last is not None and seq > last + 1:
-                state.lost_sequence += seq - last - 1
-            state.last_seq = seq or None    # a smaller one: a new publisher, no loss
-        if len(self._queue) >= self._max_queue:
-            state.lost_queue += 1
-            return
-        self._queue.append((state, data, received, source, seq))
-        if len(self._queue) == 1:
+        if total:
             self._queue_event.set()
+        return total
 
     # -- writing (writer thread) ----------------------------------------------------------
     def _write_loop(self):
         next_flush = time.monotonic() + self._flush_period
-        queue = self._queue
+        queue, write = self._queue, self.writer.write
         try:
             while True:
-                try:
-                    state, data, received, source, seq = queue.popleft()
-                except IndexError:
-                    if self._taker_done.is_set():
+                done = self._taker_done.is_set()    # before looking at the queue: then it
+                if not queue:                       # holds everything the taker took
+                    if done:
                         break
                     self._queue_event.clear()
                     if not queue:
                         self._queue_event.wait(0.05)
                 else:
-                    with self.lock:
-                        self.writer.write(state.name, data, received, source, seq)
-                    state.written += 1
+                    with self.lock:                 # what is queued now, in one hold
+                        for _ in range(min(len(queue), WRITE_BATCH)):
+                            state, data, received, source, seq = queue.popleft()
+                            write(state.name, data, received, source, seq)
+                            state.written += 1
                 if time.monotonic() >= next_flush:
                     next_flush = time.monotonic() + self._flush_period
                     with self.lock:
