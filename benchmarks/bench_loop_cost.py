@@ -16,19 +16,14 @@ side in each mode (unless ``--no-pair``): a table of separate vs composed.
 For each: the real-time factor (simulated steps per wall second over the window, from the
 simulator's ``~/status``), and the CPU per cycle of every process from its own CPU time
 (``utime + stime`` of ``/proc/<pid>/stat``) over the same window, divided by the cycles
-simulated in it. Then, unless ``--no-profile``, run 3 is run once more and every process is
-sampled by ``py-spy`` (a sampling profiler attached by PID, pinned in requirements/pins.txt)
-over the same kind of window: idle samples are left out, so the samples are the process's CPU
-time, and each is put in the category of the innermost frame that has one: message
-construction, publishing, taking, logging, writing (MCAP), timers, callbacks (our code,
-numpy included), executor (wait sets, dispatch, rclpy internals) and other. Each category's
-share of the samples times the process's measured CPU per cycle gives its ms per cycle.
-
-Then, unless ``--no-latency``, the real-time latency: the simulator in real-time mode at
-``--rate``, answered first by ``command_echo`` (the raw round trip), then by the controller,
-the recorder recording every topic in both; the state-to-command latency of every cycle is
-taken from the bag (reception times at the recorder); the controller's p99 over the raw p99
-(target 1.5).
+simulated in it. Then, unless ``--no-profile``, the recorded run of each mode once more: the
+CPU per cycle of every thread (``/proc/<pid>/task``; Python threads named by ``py-spy dump``),
+and the main threads sampled by ``py-spy`` (pinned in requirements/pins.txt), idle samples left
+out, each sample in the category of its innermost frame that has one (message construction,
+publishing, taking, logging, writing (MCAP), timers, executor: wait sets, dispatch, rclpy
+internals; the simulator's, controller's, recorder's Python code, numpy included; other); a
+category's share times the thread's CPU per cycle is its ms per cycle. (The controller's
+real-time latency against the raw round trip: ``benchmarks/bench_ros_loop.py``.)
 
 Ends with one line ``loop cost: total X ms/cycle, RTF Y (recorded), floor Z``.
 
@@ -39,6 +34,7 @@ Every process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and this run's R
 import argparse
 import collections
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -56,6 +52,7 @@ from ros_harness import WORKSPACE  # noqa: E402
 
 PARAMS = os.path.join(WORKSPACE, 'src', 'dob_controller', 'config', 'paper_dob.yaml')
 TICK = os.sysconf('SC_CLK_TCK')
+SPY = os.path.join(os.path.dirname(sys.executable), 'py-spy')
 
 # profile categories of a py-spy frame 'function (file:line)'; the innermost frame that
 # matches one decides the sample's category
@@ -64,22 +61,43 @@ CATEGORIES = (
     ('publishing', ('publish (',)),
     ('taking', ('take_message', '_take', 'take (')),
     ('logging', ('rcutils_logger', 'logging')),
-    ('writing (MCAP)', ('mcap', 'dob_tools/bag/')),
+    ('writing (MCAP)', ('mcap/', 'bag/writer.py')),
     ('timers', ('timer.py', 'clock.py')),
     # the executor's own (C++) time - taking, deserialising, dispatching - shows as the line of
-    # run_node that called spin: it goes to 'executor' (listed first), not to our code
-    ('executor', ('rclpy/', 'executors', 'events_executor', 'dob_common/spinning.py')),
-    ('callbacks (our code)', ('dob_controller/', 'flexible_arm_sim/', 'dob_tools/',
-                              'dob_common/')),
+    # run_node (or of the container) that called spin: it goes to 'executor', not to our code
+    ('executor', ('rclpy/', 'executors', 'events_executor', 'dob_common/spinning.py',
+                  'dob_common/compose.py')),
+    ('simulator (Python, numpy)', ('flexible_arm_sim/',)),
+    ('controller (Python, numpy)', ('dob_controller/',)),
+    ('recorder (Python)', ('dob_tools/',)),
 )
 OTHER = 'other'
 
 
-def cpu_seconds(pid):
-    """Return utime + stime [s] of process ``pid`` (and its threads)."""
-    with open(f'/proc/{pid}/stat') as f:
+def cpu_seconds(pid, tid=None):
+    """Return utime + stime [s] of process ``pid`` (all its threads), or of its thread ``tid``."""
+    with open(f'/proc/{pid}/stat' if tid is None else f'/proc/{pid}/task/{tid}/stat') as f:
         fields = f.read().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / TICK
+
+
+def thread_cpu(pid):
+    """Return {thread id: utime + stime [s]} of the threads of process ``pid``."""
+    out = {}
+    for tid in os.listdir(f'/proc/{pid}/task'):
+        try:
+            out[int(tid)] = cpu_seconds(pid, tid)
+        except OSError:             # ended meanwhile
+            pass
+    return out
+
+
+def thread_names(pid):
+    """Return {thread id: name} of the Python threads of ``pid`` (``py-spy dump``)."""
+    text = subprocess.run([SPY, 'dump', '--pid', str(pid)], capture_output=True,
+                          text=True, timeout=60).stdout
+    return {int(m.group(1)): m.group(2)
+            for m in re.finditer(r'^Thread (\d+) \(\w+\): "([^"]*)"', text, re.M)}
 
 
 # ---- the floor: a minimal lockstep pinger ----------------------------------------------------
@@ -140,6 +158,7 @@ class Run:
         self.label = label
         self.rate = rate
         self.procs = {}
+        self.threads = {}
         self.bag_dir = None
         self.domain = next_domain()
         exe = installed_executable
@@ -207,10 +226,10 @@ class Run:
         c0 = {k: cpu_seconds(p.pid) for k, p in self.procs.items()}
         spies = []
         if profile_dir:
-            spy = os.path.join(os.path.dirname(sys.executable), 'py-spy')
+            t0 = {k: thread_cpu(p.pid) for k, p in self.procs.items()}
             for k, p in self.procs.items():
                 spies.append(subprocess.Popen(
-                    [spy, 'record', '--pid', str(p.pid), '--duration', str(int(seconds)),
+                    [SPY, 'record', '--pid', str(p.pid), '--duration', str(int(seconds)),
                      '--rate', '200', '--nonblocking', '--format', 'raw', '--output',
                      os.path.join(profile_dir, k + '.txt')],
                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
@@ -221,11 +240,18 @@ class Run:
         spin_until(lambda: len(status) > n1, 5.0)
         s1, w1 = status[-1].steps, time.monotonic()
         c1 = {k: cpu_seconds(p.pid) for k, p in self.procs.items()}
+        steps = s1 - s0
+        if profile_dir:
+            for k, p in self.procs.items():      # {process: {thread name: ms per cycle}}
+                t1, names = thread_cpu(p.pid), thread_names(p.pid)
+                per = collections.Counter()
+                for tid, sec in t1.items():
+                    per[names.get(tid, 'native (DDS, ...)')] += sec - t0[k].get(tid, 0.0)
+                self.threads[k] = {n: 1e3 * v / steps for n, v in per.items()}
         for spy in spies:
             spy.wait(timeout=60)
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
-        steps = s1 - s0
         rtf = steps / self.rate / (w1 - w0)
         cpu = {k: 1e3 * (c1[k] - c0[k]) / steps for k in self.procs}
         return rtf, cpu
@@ -295,80 +321,20 @@ def floor_run(rate, seconds):
     return steps / rate / wall, cpu, 1e3 * wall / steps
 
 
-def latency_run(rate, seconds, answer):
-    """Return state-to-command latencies [s] at ``rate`` real time, from a recorded bag.
-
-    The simulator runs in real-time mode; ``answer`` is ``'echo'`` (command_echo: the raw
-    round trip of a bare rclpy node answering the same messages) or ``'controller'``; the
-    recorder records every topic in both. A latency is the reception time of the
-    ``effort_command`` that answers a ``joint_states`` message minus the reception time of that
-    message, both at the recorder (the middleware's ``received_timestamp``, the bag's log time:
-    taken by the DDS receive thread, so the recorder's own scheduling does not enter), over the
-    ``seconds`` after a warm-up of 2 s. No probe process: a third Python subscriber at 1 kHz
-    loaded the 2 cores enough to set the p99 itself.
-    """
-    from bench_param_changes import bag_receptions, window_latencies
-    next_domain()
-    procs = []
-    bag_dir = tempfile.mkdtemp(prefix='dob-loopcost-bag-')
-    bag = os.path.join(bag_dir, 'bag')
-    try:
-        rec = NodeProcess([installed_executable('dob_tools', 'recorder_node'), '--ros-args',
-                           '-p', f'output:={bag}'], 'loopcost-rt-recorder')
-        if answer == 'echo':
-            procs.append(NodeProcess([installed_executable('flexible_arm_sim', 'command_echo')],
-                                     'loopcost-rt-echo'))
-        else:
-            procs.append(NodeProcess([installed_executable('dob_controller', 'controller_node'),
-                                      '--ros-args', '--params-file', PARAMS,
-                                      '-p', f'rate_hz:={rate}'], 'loopcost-rt-controller'))
-        time.sleep(2.0)
-        procs.append(NodeProcess([installed_executable('flexible_arm_sim', 'sim_node'),
-                                  '--ros-args', '-p', 'timing_mode:=realtime',
-                                  '-p', f'rate_hz:={rate}'], 'loopcost-rt-sim'))
-        time.sleep(seconds + 4.0)                  # start-up, warm-up 2 s, window, margin
-        for proc in reversed(procs):
-            proc.close()
-        if rec.stop() != 0:
-            raise RuntimeError(f'recorder failed; log: {rec.log_path}')
-        states, cmds = bag_receptions(bag)
-        if len(cmds) < rate:
-            raise RuntimeError(f'real-time loop ({answer}) did not run; logs: ' +
-                               ', '.join(p.log_path for p in procs + [rec]))
-        t0 = min(states.values()) + 2.0
-        return window_latencies(states, cmds, t0, t0 + seconds)[0]
-    finally:
-        for proc in procs:
-            proc.close()
-        shutil.rmtree(bag_dir, ignore_errors=True)
-
-
-def latency_table(args):
-    """Run both real-time latency runs and print their table and the p99 ratio."""
-    from bench_param_changes import pct
-    raw = latency_run(args.rate, args.seconds, 'echo')
-    ctl = latency_run(args.rate, args.seconds, 'controller')
-    print()
-    print(f'state -> command latency at {args.rate:g} Hz real time, recorder running, from '
-          f'the reception times in the bag ({args.seconds:g} s each):')
-    print('| answered by | n | median | p99 | max |')
-    print('|---|---|---|---|---|')
-    for label, v in (('command_echo (raw round trip)', raw), ('controller', ctl)):
-        print(f'| {label} | {len(v)} | {1e3 * pct(v, 50):.3f} ms | {1e3 * pct(v, 99):.3f} ms'
-              f' | {1e3 * max(v):.3f} ms |')
-    print(f'controller p99 / raw p99: {pct(ctl, 99) / pct(raw, 99):.2f} (target <= 1.5)')
-
-
 def breakdown(path):
-    """Return {category: share of the CPU samples} of a py-spy collapsed-stack file."""
+    """Return ({category: share}, samples) of the main thread's samples in a py-spy raw file.
+
+    The other threads (the recorder's taker, writer and executor) are measured by their own
+    CPU time (:meth:`Run.measure`): py-spy counts a thread that waits in ``Event.wait`` as
+    busy.
+    """
     counts = collections.Counter()
     with open(path) as f:
         for line in f:
             stack, _, n = line.rstrip().rpartition(' ')
-            if not stack or not n.isdigit():
+            if not stack or not n.isdigit() or stack.startswith('Thread._bootstrap'):
                 continue
-            frames = stack.split(';')
-            for frame in reversed(frames):           # innermost first
+            for frame in reversed(stack.split(';')):           # innermost first
                 cat = next((name for name, pats in CATEGORIES
                             if any(p in frame for p in pats)), None)
                 if cat:
@@ -376,6 +342,37 @@ def breakdown(path):
             counts[cat or OTHER] += int(n)
     total = sum(counts.values()) or 1
     return {name: counts[name] / total for name, _ in CATEGORIES + ((OTHER, ()),)}, total
+
+
+def profile(rate, seconds, composed):
+    """Run the recorded configuration once more, sampled; print its threads and categories."""
+    prof_dir = tempfile.mkdtemp(prefix='dob-loopcost-prof-')
+    run = Run('profiled', rate, True, composed=composed)
+    try:
+        rtf, _ = run.measure(seconds, profile_dir=prof_dir)
+    finally:
+        run.close()
+    mode = 'composed (one process)' if composed else 'separate processes'
+    print()
+    print(f'where the cycle goes, recorded run, {mode}, RTF {rtf:.2f}x while sampled; load '
+          f'average {open("/proc/loadavg").read().split()[0]}')
+    print('| process: thread | CPU per cycle |')
+    print('|---|---|')
+    for proc, threads in run.threads.items():
+        for name, ms in sorted(threads.items(), key=lambda kv: -kv[1]):
+            print(f'| {proc}: {name} | {ms:.3f} ms |')
+    names = list(run.threads)
+    shares = {n: breakdown(os.path.join(prof_dir, n + '.txt')) for n in names}
+    print('| category (main thread) | ' + ' | '.join(names) + ' |')
+    print('|---|' + '---|' * len(names))
+    for cat in [c for c, _ in CATEGORIES] + [OTHER]:
+        cells = []
+        for n in names:
+            share, main_ms = shares[n][0][cat], run.threads[n].get('MainThread', 0.0)
+            cells.append(f'{share * main_ms:.3f} ms ({100 * share:.0f} %)')
+        print(f'| {cat} | ' + ' | '.join(cells) + ' |')
+    print('| samples | ' + ' | '.join(str(shares[n][1]) for n in names) + ' |')
+    shutil.rmtree(prof_dir, ignore_errors=True)
 
 
 def main():
@@ -386,24 +383,16 @@ def main():
     ap.add_argument('--no-profile', action='store_true', help='skip the py-spy breakdown')
     ap.add_argument('--no-pair', action='store_true',
                     help='skip the two recorded runs side by side (each mode)')
-    ap.add_argument('--no-latency', action='store_true',
-                    help='skip the real-time state-to-command latency runs')
-    ap.add_argument('--latency-only', action='store_true',
-                    help='only the real-time state-to-command latency runs')
     ap.add_argument('--pinger', action='store_true', help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.pinger:
         pinger(args.rate, args.seconds)
         return
-    if args.latency_only:
-        latency_table(args)
-        return
     print(f'loop cost benchmark: lockstep {args.rate:g} Hz, {args.seconds:g} s windows, '
           f'ROS_DOMAIN_ID from {domain_id()}, executor {os.environ.get("DOB_EXECUTOR", "events")}'
-          f', {os.cpu_count()} cores', flush=True)
-    rows = []
+          f', {os.cpu_count()} cores, load average '
+          + ' '.join(open('/proc/loadavg').read().split()[:3]), flush=True)
     rtf_f, cpu_f, rt_ms = floor_run(args.rate, args.seconds)
-    rows.append(('raw ping-pong (pinger + command_echo)', rtf_f, cpu_f))
     print(f'  floor: RTF {rtf_f:.2f}, round trip {rt_ms:.3f} ms', flush=True)
     results = {}
     for composed in (False, True):
@@ -416,8 +405,6 @@ def main():
             finally:
                 run.close()
             results[record, composed] = [(rtf, cpu)]
-            if not composed:
-                rows.append((label, rtf, cpu))
             print(f'  {mode}, {label}: RTF {rtf:.2f}, {sum(cpu.values()):.3f} ms CPU per '
                   'cycle', flush=True)
         if not args.no_pair:
@@ -427,23 +414,14 @@ def main():
                 f'{r:.2f}' for r, _ in results['pair', composed]), flush=True)
 
     print()
-    print('| run | real-time factor | CPU per cycle: sim | controller | recorder | total |')
-    print('|---|---|---|---|---|---|')
-    for label, rtf, cpu in rows:
-        if 'pinger' in cpu:
-            cells = (f'{cpu["pinger"]:.2f} ms (pinger)', f'{cpu["echo"]:.2f} ms (echo)', '-')
-        else:
-            cells = (f'{cpu["sim"]:.2f} ms', f'{cpu["controller"]:.2f} ms',
-                     f'{cpu["recorder"]:.2f} ms' if 'recorder' in cpu else '-')
-        print(f'| {label} | {rtf:.2f}x | ' + ' | '.join(cells) +
-              f' | {sum(cpu.values()):.2f} ms |')
-
-    print()
     print('separate processes vs one composed process (``compose``), the same nodes; CPU per '
-          'cycle: all processes of a run together')
+          'cycle: all processes of a run together (of each: ' + ', '.join(
+              f'{k} {v:.3f} ms' for k, v in results[True, False][0][1].items()) + ')')
     print('| configuration | separate: RTF | separate: CPU per cycle | composed: RTF | '
           'composed: CPU per cycle |')
     print('|---|---|---|---|---|')
+    print(f'| raw ping-pong floor (pinger + command_echo) | {rtf_f:.2f}x | '
+          f'{sum(cpu_f.values()):.3f} ms | - | - |')
     configs = [('sim + controller', False), ('sim + controller + recorder (all topics)', True)]
     if not args.no_pair:
         configs.append(('two recorded runs side by side (each)', 'pair'))
@@ -456,45 +434,16 @@ def main():
         print(f'| {label} | ' + ' | '.join(cells) + ' |')
 
     if not args.no_profile:
-        prof_dir = tempfile.mkdtemp(prefix='dob-loopcost-prof-')
-        run = Run('profiled', args.rate, True)
-        try:
-            rtf_p, cpu_p = run.measure(args.seconds, profile_dir=prof_dir)
-        finally:
-            run.close()
-        print()
-        print(f'where each process spends its cycle (py-spy CPU samples of a recorded run, '
-              f'RTF {rtf_p:.2f}x while sampled; ms per cycle and share of the process):')
-        names = [n for n in ('sim', 'controller', 'recorder') if n in cpu_p]
-        table = {}
-        for name in names:
-            path = os.path.join(prof_dir, name + '.txt')
-            if os.path.exists(path):
-                table[name] = breakdown(path)
-        print('| category | ' + ' | '.join(names) + ' |')
-        print('|---|' + '---|' * len(names))
-        for cat in [c for c, _ in CATEGORIES] + [OTHER]:
-            cells = []
-            for name in names:
-                if name not in table:
-                    cells.append('-')
-                    continue
-                share = table[name][0][cat]
-                cells.append(f'{share * cpu_p[name]:.3f} ms ({100 * share:.0f} %)')
-            print(f'| {cat} | ' + ' | '.join(cells) + ' |')
-        samples = [str(table[n][1]) if n in table else '-' for n in names]
-        print('| samples | ' + ' | '.join(samples) + ' |')
-        shutil.rmtree(prof_dir, ignore_errors=True)
-
-    if not args.no_latency:
-        latency_table(args)
+        for composed in (True, False):
+            profile(args.rate, args.seconds, composed)
 
     rtf_rec, cpu_rec = results[True, False][0]
     rtf_comp, cpu_comp = results[True, True][0]
     print()
     print(f'loop cost: total {sum(cpu_rec.values()):.2f} ms/cycle, RTF {rtf_rec:.2f} '
           f'(recorded), floor {rt_ms:.3f} ms/cycle (RTF {rtf_f:.2f}); composed recorded: '
-          f'{sum(cpu_comp.values()):.3f} ms/cycle, RTF {rtf_comp:.2f}')
+          f'{sum(cpu_comp.values()):.3f} ms/cycle, RTF {rtf_comp:.2f}; load average '
+          + ' '.join(open('/proc/loadavg').read().split()[:3]))
 
 
 if __name__ == '__main__':
