@@ -9,9 +9,8 @@ Three threads, so that taking messages from DDS never waits for Python callbacks
 the node's executor (discovery, status, progress, the subscriptions' DDS events: matched
 publishers, sample lost), and the *taker* and *writer* of :mod:`dob_tools.bag.recording`.
 
-The module imports only the standard library at import time and :func:`main` installs the
-SIGINT/SIGTERM handlers before rclpy is even imported, so a signal at any moment ends the
-recording cleanly (also a SIGINT that the shell started us with as ignored).
+Imports no rclpy at import time; :func:`main` installs the SIGINT/SIGTERM handlers first, so a
+signal at any moment ends the recording cleanly (also a SIGINT inherited as ignored).
 """
 
 import dataclasses
@@ -173,7 +172,6 @@ def _node_class():
                               clock=steady)
             self.create_timer(periods['progress_period'], self._on_progress_timer, clock=steady)
             self.create_timer(STATUS_PERIOD, self.publish_status, clock=steady)
-            self.create_timer(0.1, self._on_change_timer, clock=steady)
             self._rec.start()
             self.get_logger().info(f'recording to {self.output}'
                                    + (f' (topics {sorted(self._only)})' if self._only else ''))
@@ -181,8 +179,10 @@ def _node_class():
             self.publish_status()
 
         def between(self, executor):
-            """Run the event callbacks after a bounded spin; True: a write error, stop."""
+            """After a bounded spin: events, status on a change; True: a write error, stop."""
+            # the change check has no timer: each wake rebuilds the whole wait set in Python
             self.poll_events(executor)
+            self._on_change()
             return self.error is not None
 
         def finish(self):
@@ -317,7 +317,7 @@ def _node_class():
                     tuple((s.name, s.publisher_count(), s.lost)
                           for s in self._topics.values()))
 
-        def _on_change_timer(self):
+        def _on_change(self):
             if self._status_key() != self._last_status_key:
                 self.publish_status()
             for state in self._topics.values():

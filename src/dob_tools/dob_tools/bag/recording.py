@@ -24,7 +24,9 @@ from dob_tools.bag.writer import qos_dict
 
 __all__ = ['import_message', 'qos_as_dict', 'Recording', 'TopicState']
 
-TAKE_PERIOD = 0.002             # [s] the taker sleeps this long when every queue was empty
+# [s] the taker sleeps this long when every queue was empty (a pass over the topics costs
+# about as much as taking a few messages; the DDS histories hold seconds)
+TAKE_PERIOD = 0.005
 WRITE_BATCH = 1000              # messages the writer writes in one hold of the writer's lock
 
 
@@ -143,8 +145,8 @@ class Recording:
         """Take what every subscription holds (``limit`` per topic); return the count.
 
         Per message only a raw take and a few integer operations: the handle is held for the
-        whole batch, and the publisher count (sequence numbers of several publishers
-        interleave) is asked once per pass, until a second publisher was seen.
+        whole batch, and the publisher count is asked only at a gap in the sequence numbers
+        (those of several publishers interleave: then the topic is left to the DDS events).
         """
         total, queue = 0, self._queue
         for state in self._take_list:
@@ -152,9 +154,6 @@ class Recording:
             taken, room = 0, self._max_queue - len(queue)
             check, last = not state.multi, state.last_seq
             try:
-                if check and sub.get_publisher_count() > 1:
-                    state.multi = True
-                    check = False
                 with sub.handle:
                     take, msg_type = sub.handle.take_message, sub.msg_type
                     while taken < limit:
@@ -167,7 +166,10 @@ class Recording:
                         seq = info['publication_sequence_number']
                         if check:
                             if seq and last is not None and seq > last + 1:
-                                state.lost_sequence += seq - last - 1
+                                if sub.get_publisher_count() > 1:
+                                    state.multi, check = True, False
+                                else:
+                                    state.lost_sequence += seq - last - 1
                             last = seq or None  # a smaller one: a new publisher, no loss
                         if room <= 0:
                             state.lost_queue += 1

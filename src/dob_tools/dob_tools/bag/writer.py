@@ -89,8 +89,13 @@ def qos_dict(history='keep_last', depth=0, reliability='reliable', durability='v
     }
 
 
+# libyaml's emitter where PyYAML has it: the same text, 4-5x less CPU than the Python emitter
+# (metadata.yaml is rewritten on every flush, in the recorder's writer thread)
+_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
+
+
 def _dump(data):
-    return yaml.safe_dump(data, sort_keys=False, default_flow_style=False)
+    return yaml.dump(data, Dumper=_DUMPER, sort_keys=False, default_flow_style=False)
 
 
 class _Topic:
