@@ -97,7 +97,7 @@ def thread_names(pid):
     text = subprocess.run([SPY, 'dump', '--pid', str(pid)], capture_output=True,
                           text=True, timeout=60).stdout
     return {int(m.group(1)): m.group(2)
-            for m in re.finditer(r'^Thread (\d+) \(\w+\): "([^"]*)"', text, re.M)}
+            for m in re.finditer(r'^Thread (\d+) \([^)]*\): "([^"]*)"', text, re.M)}
 
 
 # ---- the floor: a minimal lockstep pinger ----------------------------------------------------
