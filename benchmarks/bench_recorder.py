@@ -157,14 +157,9 @@ def loop_run(duration, burners, out, env=None, compare=False, old=None):
 
 
 def _first_stamp(bag, topic):
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
-    with open(bag.files[0], 'rb') as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for _, _, _, msg in reader.iter_decoded_messages(topics=[topic]):
-            st = msg.header.stamp if hasattr(msg, 'header') else msg.clock
-            return st.sec + st.nanosec * 1e-9
-    return float('nan')
+    field = 'clock' if bag.topics[topic].type == 'rosgraph_msgs/msg/Clock' else 'header.stamp'
+    stamps = bag.columns(topic, [field])[field] if bag.topics[topic].count else []
+    return stamps[0] * 1e-9 if len(stamps) else float('nan')
 
 
 def ceiling_step(rate, seconds, out):

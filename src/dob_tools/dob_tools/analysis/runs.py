@@ -2,8 +2,9 @@
 """Analyse the recorded experiments of Yun & Su (2014), Sec. IV.C, Figs. 9-11, plus a swap.
 
 :func:`analyse` reads every sidecar of ``run_experiments`` (:mod:`.sidecars`) and its bag
-(:mod:`.bags`), applies to each run the metrics its own entry names (``metrics:``; never a
-figure-name rule, :mod:`.metrics`), keys the results by run name (the sidecar's file name, so
+(:func:`load_controller_state`, with :meth:`dob_tools.bag.reader.Bag.columns`), applies to
+each run the metrics its own entry names (``metrics:``; never a figure-name rule,
+:mod:`.metrics`), keys the results by run name (the sidecar's file name, so
 two runs never share a key), refuses metrics over a gap in the recorded controller state,
 pairs the binomial and optimal run of each ``compare`` group (:mod:`.compare`) and adds the
 independent linear predictions of each run from the arm and controller it used
@@ -14,15 +15,59 @@ import math
 import os
 
 from dob_controller import paper
+import numpy as np
 
-from dob_tools.analysis.bags import load_controller_state
 from dob_tools.analysis.compare import compare, PAPER, TOLERANCE
 from dob_tools.analysis.metrics import (sample_gaps, steady_state_amplitude,
                                         step_max_deviation, swap_analysis)
 from dob_tools.analysis.predictions import controller_settings, linear_bounds, run_prediction
 from dob_tools.analysis.sidecars import load_sidecars
 
-__all__ = ['analyse']
+__all__ = ['analyse', 'CONTROLLER_STATE_TOPIC', 'load_controller_state']
+
+CONTROLLER_STATE_TOPIC = '/dob_controller/controller_state'
+_FIELDS = {'error': 'error', 'reference': 'reference', 'position': 'position',
+           'd_hat': 'disturbance_estimate', 'tau': 'total_torque', 'pd_torque': 'pd_torque'}
+
+
+def load_controller_state(bag_dir, topic=CONTROLLER_STATE_TOPIC):
+    """Read the controller state of one bag into numpy arrays.
+
+    Parameters
+    ----------
+    bag_dir : str
+        Bag directory (or ``.mcap`` file).
+    topic : str, optional
+        Topic of ``dob_msgs/msg/ControllerState``.
+
+    Returns
+    -------
+    dict
+        ``t`` (n,) header stamps [s], sorted; ``joints`` names (from the first message);
+        ``error``, ``reference``, ``position``, ``d_hat``, ``tau``, ``pd_torque`` dicts of
+        joint name -> (n,) arrays ([rad], [N m]; NaN where a message lacks the joint);
+        ``active_profile`` (n,) list of str; ``dob_enabled`` (n,) bool array.
+
+    Raises
+    ------
+    dob_tools.bag.reader.BagError
+        Not a bag, a damaged bag, no message on ``topic`` (one line).
+    """
+    from dob_tools.bag.columns import by_name
+    from dob_tools.bag.reader import open_bag
+    cols = open_bag(bag_dir).columns(topic, [
+        'header.stamp.sec', 'header.stamp.nanosec', 'active_profile', 'dob_enabled',
+        'joints.name'] + [f'joints.{f}' for f in _FIELDS.values()])
+    stamps = cols['header.stamp.sec'] + 1e-9 * cols['header.stamp.nanosec']
+    order = np.argsort(stamps, kind='stable')
+    joints = [str(n) for n in cols['joints.name'][0] if n != '']
+    out = {'t': stamps[order], 'joints': joints,
+           'active_profile': [str(p) for p in cols['active_profile'][order]],
+           'dob_enabled': cols['dob_enabled'][order]}
+    for key, field in _FIELDS.items():
+        values = by_name(cols['joints.name'], cols[f'joints.{field}'], joints)[0][order]
+        out[key] = {n: values[:, i] for i, n in enumerate(joints)}
+    return out
 
 
 def _deployed(live):

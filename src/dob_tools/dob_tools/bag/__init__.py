@@ -6,7 +6,9 @@ serialized CDR bytes; :mod:`dob_tools.bag.play` and :func:`~dob_tools.bag.readin
 wait_recorder_ready` import rclpy only when called.
 
 - :mod:`~dob_tools.bag.writer` / :mod:`~dob_tools.bag.schema`: the bag format;
-- :mod:`~dob_tools.bag.reader`: open any rosbag2 bag (``mcap`` / ``rosbags`` libraries);
+- :mod:`~dob_tools.bag.reader`: open any rosbag2 bag (``mcap`` / ``rosbags`` libraries), and
+  ``open_bag(path).columns(topic, fields)``: a topic's fields as numpy columns
+  (:mod:`~dob_tools.bag.columns`);
 - :mod:`~dob_tools.bag.loss`: the recorder's loss report, stamp gaps, :func:`require_no_loss`;
 - :mod:`~dob_tools.bag.recover`: make a killed recording complete, never destroying data;
 - :mod:`~dob_tools.bag.readiness`: wait until a recorder matched every publisher;

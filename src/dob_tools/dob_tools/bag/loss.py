@@ -17,10 +17,13 @@ The recorder (:mod:`dob_tools.recorder_node`) writes into ``metadata.yaml`` ``cu
 :class:`BagLossError` (one line) when a topic it needs has lost messages, when the bag is not
 complete, or when nothing is known about loss (a bag from another recorder) unless allowed.
 :func:`stamp_gaps` is the independent check for periodic topics: gaps in ``header.stamp``
-(or ``Clock.clock``) against the expected period, decoded with ``mcap-ros2-support``.
+(or ``Clock.clock``) against the expected period, read with :meth:`Bag.columns
+<dob_tools.bag.reader.Bag.columns>`.
 """
 
 import json
+
+import numpy as np
 
 from dob_tools.bag.reader import open_bag
 
@@ -141,15 +144,6 @@ def require_no_loss(bag, topics=None, allow_unknown=False, allow_incomplete=Fals
     return report
 
 
-def _stamp_ns(msg):
-    stamp = getattr(getattr(msg, 'header', None), 'stamp', None)
-    if stamp is None:
-        stamp = getattr(msg, 'clock', None)        # rosgraph_msgs/Clock
-    if stamp is None:
-        raise BagLossError(f'message type {type(msg).__name__} has no header.stamp / clock')
-    return int(stamp.sec) * 10**9 + int(stamp.nanosec)
-
-
 def stamp_gaps(bag, topic, period_ns, tolerance=0.5):
     """Return the gaps in a periodic topic's stamps: ``[(stamp_before_ns, missing), ...]``.
 
@@ -169,25 +163,22 @@ def stamp_gaps(bag, topic, period_ns, tolerance=0.5):
     tolerance : float, optional
         Relative slack on the period (default 0.5).
 
-    """
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
+    Raises
+    ------
+    BagLossError
+        No such topic.
+    dob_tools.bag.reader.BagError
+        A type without ``header.stamp``, or a bag that cannot be read.
 
+    """
     bag = open_bag(bag) if not hasattr(bag, 'custom_data') else bag
     if topic not in bag.topics:
         raise BagLossError(f'{bag.path}: no topic {topic}')
-    if bag.storage != 'mcap':
-        raise BagLossError(f'{bag.path}: stamp_gaps reads MCAP storage only')
-    gaps, last = [], None
-    limit = (1.0 + tolerance) * period_ns
-    for path in bag.files:
-        with open(path, 'rb') as f:
-            reader = make_reader(f, decoder_factories=[DecoderFactory()])
-            for _, _, _, msg in reader.iter_decoded_messages(topics=[topic],
-                                                             log_time_order=True):
-                ns = _stamp_ns(msg)
-                if last is not None and ns - last > limit:
-                    gaps.append((last, int(round((ns - last) / period_ns)) - 1))
-                if last is None or ns > last:
-                    last = ns
-    return gaps
+    if not bag.topics[topic].count:
+        return []
+    field = 'clock' if bag.topics[topic].type == 'rosgraph_msgs/msg/Clock' else 'header.stamp'
+    ns = bag.columns(topic, [field])[field]
+    last = np.maximum.accumulate(ns)[:-1]          # the latest stamp before each message
+    step = ns[1:] - last
+    return [(int(last[k]), int(round(int(step[k]) / period_ns)) - 1)
+            for k in np.flatnonzero(step > (1.0 + tolerance) * period_ns)]

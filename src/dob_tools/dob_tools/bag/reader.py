@@ -2,9 +2,11 @@
 """Open a rosbag2 bag (MCAP or SQLite 3 storage) or a bare ``.mcap`` file, written by anyone.
 
 MCAP storage is read with the ``mcap`` library (summary, statistics, channels' QoS metadata,
-messages in log-time order); SQLite 3 storage with ``rosbags``. ``rosbags`` is not used for MCAP
-because it yields no message, silently, for a topic whose QoS in ``metadata.yaml`` differs from
-the channel's (a bag edited or written by another tool would look empty).
+messages in log-time order); SQLite 3 storage with ``rosbags``. ``rosbags`` is not used for
+MCAP because it yields no message, silently, for a topic whose QoS in ``metadata.yaml`` differs
+from the channel's (a bag edited or written by another tool would look empty).
+:meth:`Bag.columns` gives a topic's fields as numpy columns, decoded with ``rosbags``
+(:mod:`dob_tools.bag.columns`).
 
 Every problem with the input (missing path, not a bag, torn or corrupt file) is a
 :class:`BagError` whose text is one line naming the file and the reason.
@@ -13,29 +15,32 @@ Every problem with the input (missing path, not a bag, torn or corrupt file) is 
 import os
 
 from dob_common.files import check_regular, InputFileError, load_yaml, parse_yaml
+import numpy as np
+
+from dob_tools.bag.errors import BagError, MAX_MCAP_BYTES, MAX_METADATA_BYTES
+from dob_tools.bag.scan import scan_mcap
 
 __all__ = ['Bag', 'BagError', 'MAX_MCAP_BYTES', 'MAX_METADATA_BYTES', 'check_integrity',
            'file_damage', 'open_bag', 'TopicInfo']
 
-MAX_METADATA_BYTES = 4 * 1024 * 1024        # a bag's metadata.yaml
-MAX_MCAP_BYTES = 64 * 1024 ** 3             # one storage file of a bag
-
-
-class BagError(Exception):
-    """A bag that cannot be read: one line naming the file and the reason."""
-
 
 class TopicInfo:
-    """One topic of a bag: name, type, message count, offered QoS (list of v9 dicts)."""
+    """One topic of a bag: name, type, message count, offered QoS (list of v9 dicts).
 
-    __slots__ = ('name', 'type', 'count', 'qos', 'serialization_format')
+    ``definition`` is the type's schema as the bag holds it: ``(encoding, text)``, e.g.
+    ``('ros2msg', 'std_msgs/Header header ...')`` (``('', '')`` if it holds none).
+    """
 
-    def __init__(self, name, type_name, count, qos, serialization_format='cdr'):
+    __slots__ = ('name', 'type', 'count', 'qos', 'serialization_format', 'definition')
+
+    def __init__(self, name, type_name, count, qos, serialization_format='cdr',
+                 definition=('', '')):
         self.name = name
         self.type = type_name
         self.count = int(count)
         self.qos = list(qos or [])
         self.serialization_format = serialization_format
+        self.definition = definition
 
     def __repr__(self):
         """Return ``TopicInfo(name, type, count)``."""
@@ -167,6 +172,9 @@ class Bag:
             If a file turns out to be corrupt while reading.
 
         """
+        yield from self._messages(topics, log_time_order=True)
+
+    def _messages(self, topics, log_time_order):
         wanted = None if topics is None else set(topics)
         if self.storage == 'sqlite3':
             yield from self._sqlite_messages(wanted)
@@ -179,12 +187,66 @@ class Bag:
                     reader = make_reader(f, validate_crcs=True)
                     for _, channel, message in reader.iter_messages(
                             topics=None if wanted is None else sorted(wanted),
-                            log_time_order=True):
+                            log_time_order=log_time_order):
                         yield channel.topic, message.log_time, message.publish_time, \
                             message.data
             except (McapError, OSError, ValueError, EOFError) as err:
                 raise BagError(f'{path}: cannot read messages ({type(err).__name__}: '
                                f'{_first_line(err)})') from None
+
+    def columns(self, topic, fields):
+        """Return the fields of every message of ``topic``, one numpy array each (log-time order).
+
+        Decoded with ``rosbags`` and the bag's own schema (:mod:`dob_tools.bag.columns`).
+
+        Parameters
+        ----------
+        topic : str
+            A topic of the bag.
+        fields : iterable of str
+            Dotted field paths, e.g. ``['header.stamp', 'joints.name', 'joints.position']``
+            (ControllerState) or ``['header.stamp', 'name', 'position']`` (JointState).
+
+        Returns
+        -------
+        dict
+            ``field -> ndarray`` with one row per message: ``(n,)`` for a value, ``(n, k)``
+            through a sequence; a ``Time`` stamp as int64 ns, strings as ``str`` objects.
+
+        Raises
+        ------
+        BagError
+            No message on ``topic``, a field the type does not have, bytes that do not decode,
+            or a damaged bag (one line; messages are counted against the bag's statistics and
+            every chunk read is CRC-checked).
+
+        """
+        from dob_tools.bag.columns import decode_columns, FieldError, typestore
+        info = self.topics.get(topic)
+        try:
+            got = list(self._messages([topic], log_time_order=False)) if info else []
+            # log-time order (stable: file order among equal times), as messages() yields
+            order = np.argsort(np.fromiter((m[1] for m in got), dtype=np.uint64,
+                                           count=len(got)), kind='stable')
+            raws = [got[i][3] for i in order]
+            if not raws:
+                raise BagError(f'{self.path}: no message on {topic}')
+            if self.storage == 'mcap' and info.count and len(raws) != info.count:
+                raise BagError(f'{self.path}: {len(raws)} of the {info.count} messages on '
+                               f'{topic} read')
+            store = typestore(info.type, *info.definition)
+            return decode_columns(store, info.type, raws, fields)
+        except FieldError as err:
+            raise BagError(f'{self.path}: {topic} ({info.type}): {err}') from None
+        except (BagError, *_decode_errors()) as err:
+            damage = check_integrity(self)
+            if damage:
+                raise BagError(f'{self.path}: damaged bag: {damage} (dob_bag recover salvages '
+                               'it)') from None
+            if isinstance(err, BagError):
+                raise
+            raise BagError(f'{self.path}: cannot decode {topic} ({type(err).__name__}: '
+                           f'{_first_line(err)})') from None
 
     def _sqlite_messages(self, wanted):
         from rosbags.rosbag2 import Reader
@@ -192,6 +254,16 @@ class Bag:
             conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
             for conn, stamp, raw in reader.messages(connections=conns):
                 yield conn.topic, stamp, stamp, bytes(raw)
+
+
+def _decode_errors():
+    """Return what decoding messages raises on bytes that are not what they claim."""
+    import struct
+
+    from rosbags.serde import SerdeError
+    from rosbags.typesys import TypesysError
+    return (SerdeError, TypesysError, struct.error, EOFError, IndexError, KeyError,
+            UnicodeDecodeError, ValueError, AttributeError, TypeError)
 
 
 def _first_line(err):
@@ -229,7 +301,9 @@ def _read_mcap_summary(path):
                     topics[ch.topic] = TopicInfo(
                         ch.topic, schema.name if schema else '', counts.get(cid, 0),
                         _parse_qos(ch.metadata.get('offered_qos_profiles', '')),
-                        ch.message_encoding)
+                        ch.message_encoding,
+                        (schema.encoding, schema.data.decode('utf-8', 'replace')) if schema
+                        else ('', ''))
                 else:
                     info.count += counts.get(cid, 0)
             start = stats.message_start_time if stats and stats.message_count else 0
@@ -253,6 +327,15 @@ def _read_mcap_summary(path):
     except (McapError, OSError, ValueError, EOFError, KeyError) as err:
         raise BagError(f'{path}: corrupt MCAP file ({type(err).__name__}: '
                        f'{_first_line(err)})') from None
+
+
+def _only_mcap(path):
+    """Return ``[name]`` of the one ``.mcap`` file of a directory (BagError otherwise)."""
+    found = sorted(n for n in os.listdir(path) if n.endswith('.mcap'))
+    if len(found) != 1:
+        raise BagError(f'{path}: not a bag (no metadata.yaml file list and {len(found)} .mcap '
+                       'files)')
+    return found
 
 
 def open_bag(path):
@@ -285,15 +368,14 @@ def open_bag(path):
         return Bag(path, 'mcap', [os.path.abspath(path)], topics, start, end, custom, distro)
     info = _load_metadata(path)
     if info is None:
-        found = sorted(n for n in os.listdir(path) if n.endswith('.mcap'))
-        if len(found) != 1:
-            raise BagError(f'{path}: not a bag (no metadata.yaml and {len(found)} .mcap files)')
-        file_path = os.path.join(path, found[0])
+        file_path = os.path.join(path, _only_mcap(path)[0])
         _regular(file_path)
         topics, start, end, custom, distro = _read_mcap_summary(file_path)
         return Bag(path, 'mcap', [os.path.abspath(file_path)], topics, start, end, custom,
                    distro)
     storage = str(info.get('storage_identifier', ''))
+    if 'relative_file_paths' not in info and storage == 'mcap':
+        info = {**info, 'relative_file_paths': _only_mcap(path)}     # a minimal metadata.yaml
     files = _storage_files(path, info)
     custom = info.get('custom_data') or {}
     if not isinstance(custom, dict):
@@ -324,7 +406,9 @@ def open_bag(path):
                     topics[c.topic] = TopicInfo(
                         c.topic, c.msgtype, c.msgcount,
                         dump_qos_v9(list(c.ext.offered_qos_profiles)),
-                        c.ext.serialization_format)
+                        c.ext.serialization_format,
+                        ('ros2idl' if c.msgdef.format.name == 'IDL' else 'ros2msg',
+                         c.msgdef.data))
                 start, end = (reader.start_time, reader.end_time) if reader.message_count \
                     else (0, 0)
         except (ReaderError, OSError, ValueError) as err:
@@ -353,7 +437,6 @@ def file_damage(path):
         Not a regular file, too large, unreadable, not MCAP.
 
     """
-    from dob_tools.bag.scan import scan_mcap
     _regular(path)
     scan = scan_mcap(path)
     if scan.intact and scan.complete:

@@ -30,7 +30,7 @@ from mcap.records import (Attachment, AttachmentIndex, Channel, Chunk, ChunkInde
                           Schema, Statistics, SummaryOffset)
 from mcap.stream_reader import breakup_chunk
 
-from dob_tools.bag.reader import BagError
+from dob_tools.bag.errors import BagError
 
 __all__ = ['MAGIC', 'BadRegion', 'ScanResult', 'scan_mcap']
 

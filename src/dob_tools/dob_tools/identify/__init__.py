@@ -1,12 +1,12 @@
 """Data-driven DOB design: record -> identify -> design -> certify, no rclpy.
 
 Modules: :mod:`.plants` (plants of eq. (19) for the harness), :mod:`.harness` (the lockstep
-closed loop in Python), :mod:`.bags` and :mod:`.columns` (runs from MCAP bags, decoded as
-columns), :mod:`.frf` (closed-loop-safe FRF estimation), :mod:`.truth` (linearisation with
-the other joints' loops), :mod:`.fit` (nominal model, Delta, W_U, E, W_Q, spec),
-:mod:`.pipeline` (the chain, the data certificates), :mod:`.study` (what certifies, and why
-not), :mod:`.deploy` (the identified nominal model as a parameter file), :mod:`.report` (the
-report of ``scripts/run_data_driven_design.sh``).
+closed loop in Python), :mod:`.bags` (runs to and from bags, read with
+:meth:`dob_tools.bag.reader.Bag.columns`), :mod:`.frf` (closed-loop-safe FRF estimation),
+:mod:`.truth` (linearisation with the other joints' loops), :mod:`.fit` (nominal model,
+Delta, W_U, E, W_Q, spec), :mod:`.pipeline` (the chain, the data certificates), :mod:`.study`
+(what certifies, and why not), :mod:`.deploy` (the identified nominal model as a parameter
+file), :mod:`.report` (the report of ``scripts/run_data_driven_design.sh``).
 
 One BLAS thread: the fits solve many small problems (SVDs of ~1000 x 20 Jacobians), for
 which OpenBLAS's threads only contend - on the shared 2-core machine an SVD took 23 ms with

@@ -71,7 +71,7 @@ def test_identify_joints_writes_a_spec_the_designer_loads(bag_setup):
 
 
 @pytest.mark.parametrize('args, needle', [
-    (lambda d, b, p: [str(d / 'nope'), '--controller-params', p], 'no .mcap file'),
+    (lambda d, b, p: [str(d / 'nope'), '--controller-params', p], 'no such file'),
     (lambda d, b, p: [b, '--controller-params', str(d / 'missing.yaml')], 'missing.yaml'),
     (lambda d, b, p: [b, '--controller-params', p, '--period', 'nan'], '--period'),
     (lambda d, b, p: [b, '--controller-params', p, '--period', '12.5665'], 'whole number'),
@@ -88,61 +88,6 @@ def test_bad_input_one_line(bag_setup, args, needle):
     assert proc.returncode == 1 and len(lines) == 1 and 'Traceback' not in proc.stderr, \
         proc.stderr
     assert needle in lines[0]
-
-
-def test_columns_decode_as_the_per_message_decoder(bag_setup):
-    """The columnar decoder gives bit-identical series to rosbags' message-by-message one."""
-    from dob_tools.identify import bags as B
-    _, _, bag, _ = bag_setup
-    store, msgtype, raws = B._raw_messages(bag, B.CONTROLLER_STATE_TOPIC)
-    fast = B._rows_as_columns(bag, '', store, msgtype, raws)
-    slow = B._rows_one_by_one(bag, '', store, msgtype, raws)
-    assert fast[0] == slow[0]
-    np.testing.assert_array_equal(fast[1], slow[1])
-    np.testing.assert_array_equal(fast[2], slow[2])
-
-
-def test_columns_irregular_layouts():
-    """Strings after the wanted fields may vary; a varying joint list is refused (fallback)."""
-    from dob_msgs.msg import ControllerState, JointControlState
-    from rclpy.serialization import serialize_message
-    from rosbags.typesys import get_typestore, Stores
-
-    from dob_tools.identify.bags import _types_of
-    from dob_tools.identify.columns import decode_columns, Irregular
-    import dob_msgs
-    share = os.path.join(os.path.dirname(dob_msgs.__file__), '..', '..', '..', '..', 'share',
-                         'dob_msgs', 'msg')
-    text = open(os.path.join(share, 'ControllerState.msg')).read() + '\n' + '=' * 80 + \
-        '\nMSG: dob_msgs/JointControlState\n' + \
-        open(os.path.join(share, 'JointControlState.msg')).read()
-    store = get_typestore(Stores.ROS2_JAZZY)
-    store.register(_types_of(text, 'dob_msgs/msg/ControllerState'))
-
-    def raw(k, names, refusal):
-        m = ControllerState()
-        m.header.stamp.sec = k
-        m.active_profile = 'binomial' if k % 2 else 'optimal'      # varies before the joints
-        m.joints = [JointControlState(name=n, position=0.5 * k + i, excitation=-1.0 * k)
-                    for i, n in enumerate(names)]
-        m.last_refusal = refusal
-        m.staged_filters = ['x'] * k
-        return serialize_message(m)
-
-    raws = [raw(k, ['a', 'b'], 'r' * k) for k in range(5)]
-    cols = decode_columns(raws, store, 'dob_msgs/msg/ControllerState',
-                          ['header.stamp.sec', 'joints', 'joints.1.name', 'joints.1.position',
-                           'joints.0.excitation'])
-    assert cols['joints'] == 2 and cols['joints.1.name'] == 'b'
-    np.testing.assert_array_equal(cols['header.stamp.sec'], np.arange(5))
-    np.testing.assert_array_equal(cols['joints.1.position'], 0.5 * np.arange(5) + 1)
-    np.testing.assert_array_equal(cols['joints.0.excitation'], -1.0 * np.arange(5))
-    with pytest.raises(Irregular):
-        decode_columns(raws + [raw(9, ['a'], '')], store, 'dob_msgs/msg/ControllerState',
-                       ['joints', 'joints.0.position'])
-    with pytest.raises(Irregular):
-        decode_columns(raws + [raw(9, ['a', 'c'], '')], store, 'dob_msgs/msg/ControllerState',
-                       ['joints', 'joints.1.name'])
 
 
 def test_study_record_and_report(bag_setup):
