@@ -158,6 +158,26 @@ def _ready(args):
     return 0
 
 
+def _recover(args):
+    from dob_tools.bag.recover import recover_bag
+    status = 0
+    for bag in args.bags:
+        try:
+            result = recover_bag(bag, keep_original=args.keep_original)
+        except BagError as err:
+            print(f'error: {err}', file=sys.stderr, flush=True)
+            status = 1
+            continue
+        if result.out_dir:
+            print(f'error: {bag}: {result.describe()}', file=sys.stderr, flush=True)
+            status = 1
+            continue
+        print(f'{bag}: {result.describe()}', *(f'  {t}: {n}' for t, n in
+                                               sorted(result.counts.items())), sep='\n',
+              flush=True)
+    return status
+
+
 def main(argv=None):
     """Run ``dob_bag``; return the exit status."""
     parser = _Parser(prog='dob_bag', description=__doc__.splitlines()[0])
@@ -194,9 +214,7 @@ def main(argv=None):
             return _play(args)
         if args.command == 'ready':
             return _ready(args)
-        from dob_tools.bag.recover import main as recover_main
-        argv_rec = list(args.bags) + (['--keep-original'] if args.keep_original else [])
-        return recover_main(argv_rec)
+        return _recover(args)
     except BrokenPipeError:
         return 1
 

@@ -16,7 +16,6 @@ Unlike the rest of :mod:`dob_tools.bag` this module needs rclpy; it imports it o
 
 import importlib
 import signal
-import sys
 import time
 
 from dob_tools.bag.reader import BagError, open_bag
@@ -197,8 +196,3 @@ def play(path, topics=None, rate=1.0, clock_hz=None, delay=0.0, wait_for_subscri
     finally:
         rclpy.try_shutdown()
     return sent
-
-
-if __name__ == '__main__':
-    from dob_tools.bag.cli import main
-    sys.exit(main(['play'] + sys.argv[1:]))

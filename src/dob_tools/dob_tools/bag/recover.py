@@ -22,13 +22,12 @@ twice is harmless.
 Hand-written on purpose: neither ``mcap``, ``mcap-ros2-support`` nor ``rosbags`` recovers a
 torn or damaged file; the record parsing itself is ``mcap``'s.
 
-Usage: ``dob_bag recover <bag_dir>`` (or ``python -m dob_tools.bag.recover <bag_dir>``).
+Usage: ``dob_bag recover <bag_dir>`` (:mod:`dob_tools.bag.cli`).
 """
 
 import hashlib
 import os
 import shutil
-import sys
 import time
 
 from dob_common.files import check_regular, InputFileError, load_yaml, parse_yaml
@@ -382,33 +381,3 @@ def _fsync_dir(path):
         pass
     finally:
         os.close(fd)
-
-
-def main(argv=None):
-    """Recover the bags given on the command line; 0 if every one is complete now."""
-    from dob_tools.bag.cli import _Parser
-    parser = _Parser(prog='dob_bag recover', description=__doc__.splitlines()[0])
-    parser.add_argument('bags', nargs='+', help='bag directories (or their .mcap files)')
-    parser.add_argument('--keep-original', action='store_true',
-                        help='keep the cut-off file as <bag>_0.mcap.orig (hard link)')
-    args = parser.parse_args(argv)
-    status = 0
-    for bag in args.bags:
-        try:
-            result = recover_bag(bag, keep_original=args.keep_original)
-        except BagError as err:
-            print(f'error: {err}', file=sys.stderr, flush=True)
-            status = 1
-            continue
-        if result.out_dir:
-            print(f'error: {bag}: {result.describe()}', file=sys.stderr, flush=True)
-            status = 1
-            continue
-        print(f'{bag}: {result.describe()}', *(f'  {t}: {n}' for t, n in
-                                               sorted(result.counts.items())), sep='\n',
-              flush=True)
-    return status
-
-
-if __name__ == '__main__':
-    sys.exit(main())
