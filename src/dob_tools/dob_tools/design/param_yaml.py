@@ -1,52 +1,23 @@
 # dob_tools/design/param_yaml.py - write the controller's --params-file YAML
-"""Writer of the ``dob_controller`` parameter file (``--params-file`` layout, float literals).
+"""Writer of the ``dob_controller`` parameter file (``--params-file`` layout, ``yaml.safe_dump``).
 
 The parameter names and their types come from the controller's table
 (:data:`dob_controller.params.SCHEMA`): every name written is a row of it, expanded over the
-joints and profiles, and each value is written as its row's type says (doubles always with a
-decimal point). A row renamed in the table fails here instead of writing a dead key.
+joints and profiles, and each value is converted to its row's type (doubles are Python floats,
+which ``yaml.safe_dump`` writes with a decimal point). A row renamed in the table fails here
+instead of writing a dead key.
 """
 
-import re
+import math
 
 from dob_controller import params as table
+import yaml
 
-__all__ = ['format_float', 'params_yaml', 'write_params_yaml']
+__all__ = ['params_yaml', 'write_params_yaml']
 
 #: Designer joint fields -> controller table rows (checked against the table when written).
 _JOINT_ROWS = (('kp', '{joint}.kp'), ('kd', '{joint}.kd'), ('J_n', '{joint}.nominal_inertia'),
                ('B_n', '{joint}.nominal_damping'))
-_PLAIN = re.compile(r'^[A-Za-z_][A-Za-z0-9_]*$')
-_YAML_WORDS = {'y', 'n', 'yes', 'no', 'on', 'off', 'true', 'false', 'null'}
-
-
-def format_float(x):
-    """Return ``x`` as a YAML float literal that always reads back as a float.
-
-    Examples
-    --------
-    >>> format_float(1200), format_float(1e-05)
-    ('1200.0', '1.0e-05')
-    """
-    text = repr(float(x))
-    if text in ('inf', '-inf', 'nan'):
-        raise ValueError(f'non-finite parameter value {x!r}')
-    if 'e' in text:
-        mant, exp = text.split('e')
-        if '.' not in mant:
-            mant += '.0'
-        if exp[0] not in '+-':
-            exp = '+' + exp
-        return f'{mant}e{exp}'
-    return text if '.' in text else text + '.0'
-
-
-def _flist(values):
-    return '[' + ', '.join(format_float(v) for v in values) + ']'
-
-
-def _quote(text):
-    return "'" + str(text).replace("'", "''") + "'"
 
 
 #: Node key of the designer's file: ``/**`` (any node name), like the shipped
@@ -97,40 +68,37 @@ def params_yaml(joints, profiles, active='optimal', node=DEFAULT_NODE):
         items += [(f"{j['name']}.q_num", filt['num']), (f"{j['name']}.q_den", filt['den'])]
     items.append(('active_profile', active))
     specs = {s.name: s for s in table.expand_schema(names, list(profiles))}
-    out = [f'{node}:', '  ros__parameters:']
-    prev = []
+    params = {}
     for name, value in items:
         if name not in specs:
             raise ValueError(f'{name} is not a parameter of dob_controller (params.SCHEMA)')
-        parts = name.split('.')
-        same = 0
-        while same < min(len(prev), len(parts)) - 1 and prev[same] == parts[same]:
-            same += 1
-        out += ['  ' * (depth + 2) + parts[depth] + ':' for depth in range(same, len(parts) - 1)]
-        out.append('  ' * (len(parts) + 1) + f'{parts[-1]}: {_value(specs[name], value)}')
-        prev = parts
-    return '\n'.join(out) + '\n'
+        *path, leaf = name.split('.')
+        node_dict = params
+        for part in path:
+            node_dict = node_dict.setdefault(part, {})
+        node_dict[leaf] = _value(specs[name], value)
+    return yaml.safe_dump({node: {'ros__parameters': params}}, sort_keys=False,
+                          default_flow_style=None, width=100)
 
 
 def _value(spec, value):
-    """Return ``value`` as YAML text of its row's type."""
+    """Return ``value`` as its row's type says (a double always a float: ``1200.0``)."""
     if spec.type == table.DOUBLE:
-        return format_float(value)
+        return _float(spec, value)
     if spec.type == table.DOUBLE_ARRAY:
-        return _flist(value)
+        return [_float(spec, v) for v in value]
     if spec.type == table.STRING_ARRAY:
-        return '[' + ', '.join(_string(v) for v in value) + ']'
+        return [str(v) for v in value]
     if spec.type == table.STRING:
-        return _string(value)
+        return str(value)
     raise ValueError(f'{spec.name}: the designer writes no {spec.type} values')
 
 
-def _string(text):
-    """Return a name as is when YAML reads it back as that string, else quoted."""
-    text = str(text)
-    if _PLAIN.match(text) and text.lower() not in _YAML_WORDS:
-        return text
-    return _quote(text)
+def _float(spec, value):
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f'{spec.name}: non-finite parameter value {value!r}')
+    return value
 
 
 def write_params_yaml(path, joints, profiles, active='optimal', node=DEFAULT_NODE):
