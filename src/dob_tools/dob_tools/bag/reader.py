@@ -18,7 +18,7 @@ from dob_common.files import check_regular, InputFileError, load_yaml, parse_yam
 import numpy as np
 
 from dob_tools.bag.errors import BagError, MAX_MCAP_BYTES, MAX_METADATA_BYTES
-from dob_tools.bag.scan import scan_mcap
+from dob_tools.bag.scan import check_integrity, file_damage
 
 __all__ = ['Bag', 'BagError', 'MAX_MCAP_BYTES', 'MAX_METADATA_BYTES', 'check_integrity',
            'file_damage', 'open_bag', 'TopicInfo']
@@ -415,30 +415,3 @@ def open_bag(path):
             raise BagError(f'{path}: cannot read sqlite3 bag ({_first_line(err)})') from None
         return Bag(path, 'sqlite3', files, topics, start, end, custom, distro, info)
     raise BagError(f'{path}: unsupported storage {storage!r} (mcap and sqlite3 are)')
-
-
-def check_integrity(bag):
-    """Return what the MCAP files of an open bag hold that cannot be read (``''`` if none).
-
-    Every record is read and every chunk's CRC checked (:func:`file_damage`); SQLite 3 storage
-    is not checked (``''``).
-    """
-    if bag.storage != 'mcap':
-        return ''
-    return '; '.join(filter(None, (file_damage(path) for path in bag.files)))
-
-
-def file_damage(path):
-    """Return what one MCAP file holds that cannot be read (``''`` if nothing).
-
-    Raises
-    ------
-    BagError
-        Not a regular file, too large, unreadable, not MCAP.
-
-    """
-    _regular(path)
-    scan = scan_mcap(path)
-    if scan.intact and scan.complete:
-        return ''
-    return f'{path}: {scan.problems() or "no footer (writer killed?)"}'

@@ -23,6 +23,7 @@ from io import BytesIO
 import mmap
 import os
 
+from dob_common.files import check_regular, InputFileError
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import (Attachment, AttachmentIndex, Channel, Chunk, ChunkIndex, DataEnd,
@@ -30,9 +31,9 @@ from mcap.records import (Attachment, AttachmentIndex, Channel, Chunk, ChunkInde
                           Schema, Statistics, SummaryOffset)
 from mcap.stream_reader import breakup_chunk
 
-from dob_tools.bag.errors import BagError
+from dob_tools.bag.errors import BagError, MAX_MCAP_BYTES
 
-__all__ = ['MAGIC', 'BadRegion', 'ScanResult', 'scan_mcap']
+__all__ = ['MAGIC', 'BadRegion', 'ScanResult', 'check_integrity', 'file_damage', 'scan_mcap']
 
 MAGIC = b'\x89MCAP0\r\n'
 _CLASSES = {Opcode.ATTACHMENT: Attachment, Opcode.ATTACHMENT_INDEX: AttachmentIndex,
@@ -254,3 +255,33 @@ def _take(rec, result, on_message):
         result.statistics = rec
     elif isinstance(rec, DataEnd):
         result.data_end = True
+
+
+def check_integrity(bag):
+    """Return what the MCAP files of an open bag hold that cannot be read (``''`` if none).
+
+    Every record is read and every chunk's CRC checked (:func:`file_damage`); SQLite 3 storage
+    is not checked (``''``).
+    """
+    if bag.storage != 'mcap':
+        return ''
+    return '; '.join(filter(None, (file_damage(path) for path in bag.files)))
+
+
+def file_damage(path):
+    """Return what one MCAP file holds that cannot be read (``''`` if nothing).
+
+    Raises
+    ------
+    BagError
+        Not a regular file, too large, unreadable, not MCAP.
+
+    """
+    try:
+        check_regular(path, MAX_MCAP_BYTES)
+    except InputFileError as err:
+        raise BagError(str(err)) from None
+    scan = scan_mcap(path)
+    if scan.intact and scan.complete:
+        return ''
+    return f'{path}: {scan.problems() or "no footer (writer killed?)"}'
