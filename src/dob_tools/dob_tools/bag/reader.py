@@ -2,10 +2,11 @@
 """Open a rosbag2 bag (MCAP or SQLite 3 storage) or a bare ``.mcap`` file, written by anyone.
 
 MCAP storage is read with the ``mcap`` library (summary, statistics, channels' QoS metadata,
-messages in log-time order); SQLite 3 storage with ``rosbags``. ``rosbags`` is not used for
-MCAP because it yields no message, silently, for a topic whose QoS in ``metadata.yaml`` differs
-from the channel's (a bag edited or written by another tool would look empty).
-:meth:`Bag.columns` gives a topic's fields as numpy columns, decoded with ``rosbags``
+messages in log-time order); SQLite 3 storage with ``rosbags``. ``rosbags``' bag-directory
+reader is not used for MCAP because it yields no message, silently, for a topic whose QoS in
+``metadata.yaml`` differs from the channel's (a bag edited or written by another tool would look
+empty). :meth:`Bag.columns` gives a topic's fields as numpy columns: each storage file read by
+``rosbags`` on its own (nothing matched against ``metadata.yaml``) and decoded with ``rosbags``
 (:mod:`dob_tools.bag.columns`).
 
 Every problem with the input (missing path, not a bag, torn or corrupt file) is a
@@ -15,7 +16,6 @@ Every problem with the input (missing path, not a bag, torn or corrupt file) is 
 import os
 
 from dob_common.files import check_regular, InputFileError, load_yaml, parse_yaml
-import numpy as np
 
 from dob_tools.bag.errors import BagError, MAX_MCAP_BYTES, MAX_METADATA_BYTES
 from dob_tools.bag.scan import check_integrity, file_damage
@@ -172,9 +172,6 @@ class Bag:
             If a file turns out to be corrupt while reading.
 
         """
-        yield from self._messages(topics, log_time_order=True)
-
-    def _messages(self, topics, log_time_order):
         wanted = None if topics is None else set(topics)
         if self.storage == 'sqlite3':
             yield from self._sqlite_messages(wanted)
@@ -187,7 +184,7 @@ class Bag:
                     reader = make_reader(f, validate_crcs=True)
                     for _, channel, message in reader.iter_messages(
                             topics=None if wanted is None else sorted(wanted),
-                            log_time_order=log_time_order):
+                            log_time_order=True):
                         yield channel.topic, message.log_time, message.publish_time, \
                             message.data
             except (McapError, OSError, ValueError, EOFError) as err:
@@ -224,11 +221,7 @@ class Bag:
         from dob_tools.bag.columns import decode_columns, FieldError, typestore
         info = self.topics.get(topic)
         try:
-            got = list(self._messages([topic], log_time_order=False)) if info else []
-            # log-time order (stable: file order among equal times), as messages() yields
-            order = np.argsort(np.fromiter((m[1] for m in got), dtype=np.uint64,
-                                           count=len(got)), kind='stable')
-            raws = [got[i][3] for i in order]
+            raws = self._raw(topic) if info else []
             if not raws:
                 raise BagError(f'{self.path}: no message on {topic}')
             if self.storage == 'mcap' and info.count and len(raws) != info.count:
@@ -247,6 +240,25 @@ class Bag:
                 raise
             raise BagError(f'{self.path}: cannot decode {topic} ({type(err).__name__}: '
                            f'{_first_line(err)})') from None
+
+    def _raw(self, topic):
+        """Return the serialised messages of ``topic`` in log-time order, read with rosbags.
+
+        rosbags' reader of one storage file checks every chunk's CRC and reads one topic about
+        twice as fast as ``mcap``'s; a file is opened by itself, so the channels' QoS is not
+        matched against ``metadata.yaml`` (see the module's note).
+        """
+        from rosbags.rosbag2 import Reader, ReaderError
+        raws = []
+        for source in self.files if self.storage == 'mcap' else [self.path]:
+            try:
+                with Reader(source) as reader:
+                    conns = [c for c in reader.connections if c.topic == topic]
+                    raws += [bytes(raw) for _, _, raw in reader.messages(connections=conns)]
+            except (ReaderError, OSError, ValueError, EOFError) as err:
+                raise BagError(f'{source}: cannot read messages ({type(err).__name__}: '
+                               f'{_first_line(err)})') from None
+        return raws
 
     def _sqlite_messages(self, wanted):
         from rosbags.rosbag2 import Reader
