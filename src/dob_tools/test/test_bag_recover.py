@@ -239,8 +239,7 @@ def test_info_reads_bags_written_by_another_tool(tmp_path, storage):
     with pytest.raises(BagLossError, match='no loss report'):
         require_no_loss(bag)
     require_no_loss(bag, allow_unknown=True)
-    if storage == StoragePlugin.MCAP:
-        assert stamp_gaps(bag, '/js', PERIOD) == [(T0 + 9 * PERIOD, 1)]
+    assert stamp_gaps(bag, '/js', PERIOD) == [(T0 + 9 * PERIOD, 1)]      # either storage
 
 
 def test_loss_report_and_require_no_loss(tmp_path):
