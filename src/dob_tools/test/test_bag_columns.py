@@ -18,11 +18,12 @@ TOPIC = '/dob_controller/controller_state'
 TYPE = 'dob_msgs/msg/ControllerState'
 T0 = 1_700_000_000_000_000_000
 FIELDS = ['header.stamp', 'header.stamp.nanosec', 'active_profile', 'dob_enabled',
-          'joints.name', 'joints.position', 'joints.motor_position', 'states_refused']
+          'joints.name', 'joints.position', 'joints.motor_position', 'states_refused',
+          'staged_filters']
 
 
 def _state(k):
-    """Message k: the profile swaps at 40, a joint joins at 70, a refusal text from 90."""
+    """Return message k: profile swap at 40, a staged filter from 50, wrist from 70, refusal 90."""
     from dob_msgs.msg import ControllerState, JointControlState
     from rclpy.serialization import serialize_message
     msg = ControllerState()
@@ -38,6 +39,7 @@ def _state(k):
                   for i, n in enumerate(names)]
     msg.states_refused = 3 * k
     msg.last_refusal = 'stale stamp' * (k // 90)
+    msg.staged_filters = ['elbow'] * (k // 50)
     return serialize_message(msg)
 
 
@@ -63,6 +65,7 @@ def test_columns_hold_what_was_published(bag):
     assert cols['joints.name'].shape == (100, 3)
     assert list(cols['joints.name'][0]) == ['shoulder', 'elbow', '']       # padded
     assert list(cols['joints.name'][99]) == ['shoulder', 'elbow', 'wrist']
+    assert cols['staged_filters'].tolist() == [['']] * 50 + [['elbow']] * 50     # [] padded
     pos = cols['joints.position']
     np.testing.assert_array_equal(pos[:, 0], 0.25 * k)
     np.testing.assert_array_equal(pos[:, 1], 0.25 * k + 1)
@@ -76,8 +79,8 @@ def test_layouts_give_what_rosbags_gives_one_by_one(bag, monkeypatch):
     layout = C._layout
     monkeypatch.setattr(C, '_layout', lambda *a: located.append(layout(*a)) or located[-1])
     fast = open_bag(bag).columns(TOPIC, FIELDS)
-    # one layout per profile, joint list and refusal text; each located by rosbags
-    assert len(located) == 4 and all(got is not None for got in located)
+    # one layout per profile, staged list, joint list and refusal text; each located by rosbags
+    assert len(located) == 5 and all(got is not None for got in located)
     monkeypatch.setattr(C, 'MAX_LAYOUTS', 0)
     slow = open_bag(bag).columns(TOPIC, FIELDS)
     for f in FIELDS:

@@ -217,15 +217,17 @@ def _pad(parts, field):
     shapes = {p.shape[1:] for p in parts}
     if len(shapes) == 1:
         return np.concatenate(parts)
-    if any(len(s) != 1 for s in shapes):
-        raise FieldError(f'{field}: nested sequences whose lengths differ between messages')
-    width = max(s[0] for s in shapes)
-    fill = '' if parts[0].dtype == object else np.nan
-    if fill is np.nan and not all(p.dtype.kind == 'f' for p in parts):
-        raise FieldError(f'{field}: a sequence of integers whose length differs between '
-                         'messages')
-    return np.concatenate([np.pad(p, ((0, 0), (0, width - p.shape[1])), constant_values=fill)
-                           for p in parts])
+    kinds = {p.dtype.kind for p in parts if p.size}
+    if any(len(s) != 1 for s in shapes) or not (kinds <= {'f'} or kinds == {'O'}):
+        raise FieldError(f'{field}: its length differs between messages, and only floats '
+                         '(with NaN) and strings (with "") can be padded')
+    out = np.full((sum(len(p) for p in parts), max(s[0] for s in shapes)),
+                  '' if kinds == {'O'} else np.nan, dtype=object if kinds == {'O'} else float)
+    row = 0
+    for p in parts:
+        out[row:row + len(p), :p.shape[1]] = p
+        row += len(p)
+    return out
 
 
 def decode_columns(store, msgtype, raws, fields):
