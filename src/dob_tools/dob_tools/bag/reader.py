@@ -2,9 +2,12 @@
 """Open a rosbag2 bag (MCAP or SQLite 3 storage) or a bare ``.mcap`` file, written by anyone.
 
 MCAP storage is read with the ``mcap`` library (summary, statistics, channels' QoS metadata,
-messages in log-time order); SQLite 3 storage with ``rosbags``. ``rosbags`` is not used for MCAP
-because it yields no message, silently, for a topic whose QoS in ``metadata.yaml`` differs from
-the channel's (a bag edited or written by another tool would look empty).
+messages in log-time order); SQLite 3 storage with ``rosbags``. ``rosbags``' bag-directory
+reader is not used for MCAP because it yields no message, silently, for a topic whose QoS in
+``metadata.yaml`` differs from the channel's (a bag edited or written by another tool would look
+empty). :meth:`Bag.columns` gives a topic's fields as numpy columns: each storage file read by
+``rosbags`` on its own (nothing matched against ``metadata.yaml``) and decoded with ``rosbags``
+(:mod:`dob_tools.bag.columns`).
 
 Every problem with the input (missing path, not a bag, torn or corrupt file) is a
 :class:`BagError` whose text is one line naming the file and the reason.
@@ -14,28 +17,30 @@ import os
 
 from dob_common.files import check_regular, InputFileError, load_yaml, parse_yaml
 
+from dob_tools.bag.errors import BagError, MAX_MCAP_BYTES, MAX_METADATA_BYTES
+from dob_tools.bag.scan import check_integrity, file_damage
+
 __all__ = ['Bag', 'BagError', 'MAX_MCAP_BYTES', 'MAX_METADATA_BYTES', 'check_integrity',
            'file_damage', 'open_bag', 'TopicInfo']
 
-MAX_METADATA_BYTES = 4 * 1024 * 1024        # a bag's metadata.yaml
-MAX_MCAP_BYTES = 64 * 1024 ** 3             # one storage file of a bag
-
-
-class BagError(Exception):
-    """A bag that cannot be read: one line naming the file and the reason."""
-
 
 class TopicInfo:
-    """One topic of a bag: name, type, message count, offered QoS (list of v9 dicts)."""
+    """One topic of a bag: name, type, message count, offered QoS (list of v9 dicts).
 
-    __slots__ = ('name', 'type', 'count', 'qos', 'serialization_format')
+    ``definition`` is the type's schema as the bag holds it: ``(encoding, text)``, e.g.
+    ``('ros2msg', 'std_msgs/Header header ...')`` (``('', '')`` if it holds none).
+    """
 
-    def __init__(self, name, type_name, count, qos, serialization_format='cdr'):
+    __slots__ = ('name', 'type', 'count', 'qos', 'serialization_format', 'definition')
+
+    def __init__(self, name, type_name, count, qos, serialization_format='cdr',
+                 definition=('', '')):
         self.name = name
         self.type = type_name
         self.count = int(count)
         self.qos = list(qos or [])
         self.serialization_format = serialization_format
+        self.definition = definition
 
     def __repr__(self):
         """Return ``TopicInfo(name, type, count)``."""
@@ -186,12 +191,91 @@ class Bag:
                 raise BagError(f'{path}: cannot read messages ({type(err).__name__}: '
                                f'{_first_line(err)})') from None
 
+    def columns(self, topic, fields):
+        """Return the fields of every message of ``topic``, one numpy array each (log-time order).
+
+        Decoded with ``rosbags`` and the bag's own schema (:mod:`dob_tools.bag.columns`).
+
+        Parameters
+        ----------
+        topic : str
+            A topic of the bag.
+        fields : iterable of str
+            Dotted field paths, e.g. ``['header.stamp', 'joints.name', 'joints.position']``
+            (ControllerState) or ``['header.stamp', 'name', 'position']`` (JointState).
+
+        Returns
+        -------
+        dict
+            ``field -> ndarray`` with one row per message: ``(n,)`` for a value, ``(n, k)``
+            through a sequence; a ``Time`` stamp as int64 ns, strings as ``str`` objects.
+
+        Raises
+        ------
+        BagError
+            No message on ``topic``, a field the type does not have, bytes that do not decode,
+            or a damaged bag (one line; messages are counted against the bag's statistics and
+            every chunk read is CRC-checked).
+
+        """
+        from dob_tools.bag.columns import decode_columns, FieldError, typestore
+        info = self.topics.get(topic)
+        try:
+            raws = self._raw(topic) if info else []
+            if not raws:
+                raise BagError(f'{self.path}: no message on {topic}')
+            if self.storage == 'mcap' and info.count and len(raws) != info.count:
+                raise BagError(f'{self.path}: {len(raws)} of the {info.count} messages on '
+                               f'{topic} read')
+            store = typestore(info.type, *info.definition)
+            return decode_columns(store, info.type, raws, fields)
+        except FieldError as err:
+            raise BagError(f'{self.path}: {topic} ({info.type}): {err}') from None
+        except (BagError, *_decode_errors()) as err:
+            damage = check_integrity(self)
+            if damage:
+                raise BagError(f'{self.path}: damaged bag: {damage} (dob_bag recover salvages '
+                               'it)') from None
+            if isinstance(err, BagError):
+                raise
+            raise BagError(f'{self.path}: cannot decode {topic} ({type(err).__name__}: '
+                           f'{_first_line(err)})') from None
+
+    def _raw(self, topic):
+        """Return the serialised messages of ``topic`` in log-time order, read with rosbags.
+
+        rosbags' reader of one storage file checks every chunk's CRC and reads one topic about
+        twice as fast as ``mcap``'s; a file is opened by itself, so the channels' QoS is not
+        matched against ``metadata.yaml`` (see the module's note).
+        """
+        from rosbags.rosbag2 import Reader, ReaderError
+        raws = []
+        for source in self.files if self.storage == 'mcap' else [self.path]:
+            try:
+                with Reader(source) as reader:
+                    conns = [c for c in reader.connections if c.topic == topic]
+                    raws += [bytes(raw) for _, _, raw in reader.messages(connections=conns)]
+            except (ReaderError, OSError, ValueError, EOFError) as err:
+                raise BagError(f'{source}: cannot read messages ({type(err).__name__}: '
+                               f'{_first_line(err)})') from None
+        return raws
+
     def _sqlite_messages(self, wanted):
         from rosbags.rosbag2 import Reader
         with Reader(self.path) as reader:
             conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
             for conn, stamp, raw in reader.messages(connections=conns):
                 yield conn.topic, stamp, stamp, bytes(raw)
+
+
+def _decode_errors():
+    """Return what decoding messages raises on bytes that are not what they claim."""
+    import struct
+
+    from rosbags.serde import SerdeError
+    from rosbags.typesys import TypesysError
+    return (SerdeError, TypesysError, struct.error, EOFError, IndexError, KeyError,
+            UnicodeDecodeError, ValueError, AttributeError, TypeError)
 
 
 def _first_line(err):
@@ -229,7 +313,9 @@ def _read_mcap_summary(path):
                     topics[ch.topic] = TopicInfo(
                         ch.topic, schema.name if schema else '', counts.get(cid, 0),
                         _parse_qos(ch.metadata.get('offered_qos_profiles', '')),
-                        ch.message_encoding)
+                        ch.message_encoding,
+                        (schema.encoding, schema.data.decode('utf-8', 'replace')) if schema
+                        else ('', ''))
                 else:
                     info.count += counts.get(cid, 0)
             start = stats.message_start_time if stats and stats.message_count else 0
@@ -253,6 +339,15 @@ def _read_mcap_summary(path):
     except (McapError, OSError, ValueError, EOFError, KeyError) as err:
         raise BagError(f'{path}: corrupt MCAP file ({type(err).__name__}: '
                        f'{_first_line(err)})') from None
+
+
+def _only_mcap(path):
+    """Return ``[name]`` of the one ``.mcap`` file of a directory (BagError otherwise)."""
+    found = sorted(n for n in os.listdir(path) if n.endswith('.mcap'))
+    if len(found) != 1:
+        raise BagError(f'{path}: not a bag (no metadata.yaml file list and {len(found)} .mcap '
+                       'files)')
+    return found
 
 
 def open_bag(path):
@@ -285,15 +380,14 @@ def open_bag(path):
         return Bag(path, 'mcap', [os.path.abspath(path)], topics, start, end, custom, distro)
     info = _load_metadata(path)
     if info is None:
-        found = sorted(n for n in os.listdir(path) if n.endswith('.mcap'))
-        if len(found) != 1:
-            raise BagError(f'{path}: not a bag (no metadata.yaml and {len(found)} .mcap files)')
-        file_path = os.path.join(path, found[0])
+        file_path = os.path.join(path, _only_mcap(path)[0])
         _regular(file_path)
         topics, start, end, custom, distro = _read_mcap_summary(file_path)
         return Bag(path, 'mcap', [os.path.abspath(file_path)], topics, start, end, custom,
                    distro)
     storage = str(info.get('storage_identifier', ''))
+    if 'relative_file_paths' not in info and storage == 'mcap':
+        info = {**info, 'relative_file_paths': _only_mcap(path)}     # a minimal metadata.yaml
     files = _storage_files(path, info)
     custom = info.get('custom_data') or {}
     if not isinstance(custom, dict):
@@ -324,38 +418,12 @@ def open_bag(path):
                     topics[c.topic] = TopicInfo(
                         c.topic, c.msgtype, c.msgcount,
                         dump_qos_v9(list(c.ext.offered_qos_profiles)),
-                        c.ext.serialization_format)
+                        c.ext.serialization_format,
+                        ('ros2idl' if c.msgdef.format.name == 'IDL' else 'ros2msg',
+                         c.msgdef.data))
                 start, end = (reader.start_time, reader.end_time) if reader.message_count \
                     else (0, 0)
         except (ReaderError, OSError, ValueError) as err:
             raise BagError(f'{path}: cannot read sqlite3 bag ({_first_line(err)})') from None
         return Bag(path, 'sqlite3', files, topics, start, end, custom, distro, info)
     raise BagError(f'{path}: unsupported storage {storage!r} (mcap and sqlite3 are)')
-
-
-def check_integrity(bag):
-    """Return what the MCAP files of an open bag hold that cannot be read (``''`` if none).
-
-    Every record is read and every chunk's CRC checked (:func:`file_damage`); SQLite 3 storage
-    is not checked (``''``).
-    """
-    if bag.storage != 'mcap':
-        return ''
-    return '; '.join(filter(None, (file_damage(path) for path in bag.files)))
-
-
-def file_damage(path):
-    """Return what one MCAP file holds that cannot be read (``''`` if nothing).
-
-    Raises
-    ------
-    BagError
-        Not a regular file, too large, unreadable, not MCAP.
-
-    """
-    from dob_tools.bag.scan import scan_mcap
-    _regular(path)
-    scan = scan_mcap(path)
-    if scan.intact and scan.complete:
-        return ''
-    return f'{path}: {scan.problems() or "no footer (writer killed?)"}'
