@@ -27,7 +27,7 @@ LOOP = ('/joint_states', '/motor_states', '/clock', '/effort_command',
 
 
 def _run(args, base, timeout=600):
-    cmd = [sys.executable, '-m', 'dob_tools.experiments.runner'] + [str(a) for a in args] + [
+    cmd = [sys.executable, '-m', 'dob_tools.experiments.cli'] + [str(a) for a in args] + [
         '--domain-base', str(base), '--attempts', '5']
     return subprocess.run(cmd, env=ros_env(), capture_output=True, text=True, timeout=timeout)
 
@@ -140,7 +140,7 @@ def test_the_nodes_of_a_run_end_when_the_runner_is_killed(tmp_path, composition,
                         '  paper: package://dob_controller/config/paper_dob.yaml\n'
                         'runs:\n  - {name: long, profile: binomial, duration: 3600.0, '
                         'rate_hz: 500.0, controller_params: [paper]}\n')
-    cmd = [sys.executable, '-m', 'dob_tools.experiments.runner', long_run, '--out',
+    cmd = [sys.executable, '-m', 'dob_tools.experiments.cli', long_run, '--out',
            tmp_path / 'out', '--composition', composition, '--domain-base', str(domain_id())]
     runner = subprocess.Popen([str(c) for c in cmd], env=ros_env(), stdout=subprocess.DEVNULL,
                               stderr=subprocess.DEVNULL, start_new_session=True)

@@ -33,7 +33,7 @@ setup(
         'console_scripts': [
             'design_qfilter = dob_tools.design.cli:main',
             'analyse_experiments = dob_tools.analysis_cli:main',
-            'run_experiments = dob_tools.experiments.runner:main',
+            'run_experiments = dob_tools.experiments.cli:main',
             'dob_bag = dob_tools.bag.cli:main',
             'identify_joints = dob_tools.identify.cli:main',
             'certify = dob_tools.certify.cli:main',

@@ -25,17 +25,27 @@ passes the same to :func:`run_node` as ``done``, ``executor``/``period``, ``betw
 - ``finish() -> int``: destroys the node and returns its exit status (default: status 0).
 """
 
+import argparse
 import importlib
 import os
 import re
 import signal
 import sys
 
-__all__ = ['Interrupted', 'check_params_files', 'install_signal_handlers', 'make_executor',
+__all__ = ['ArgumentParser', 'Interrupted', 'check_params_files', 'install_signal_handlers',
+           'make_executor',
            'refuse', 'run_entry', 'run_node', 'run_tool', 'stop_requested']
 
 #: ``wake``: callables run at every signal while spinning (they end a spin that never idles)
 _STATE = {'installed': False, 'spinning': False, 'stop': [], 'wake': []}
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse of every command-line tool: a usage error is one line and status 2."""
+
+    def error(self, message):
+        """Print ``prog: error: message (see prog --help)`` and exit with status 2."""
+        self.exit(2, f'{self.prog}: error: {message} (see {self.prog} --help)\n')
 
 
 class Interrupted(BaseException):

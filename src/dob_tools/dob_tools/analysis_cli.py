@@ -12,22 +12,16 @@ and names it); 2 on bad input (no such directory, no experiment,
 a malformed sidecar: one line naming the file and the key).
 """
 
-import argparse
 import glob
 import os
 import sys
+
+from dob_common.spinning import ArgumentParser
 
 from dob_tools.analysis import analyse, AnalysisError, format_table, write_report
 from dob_tools.analysis.certificates import read_certificate
 
 __all__ = ['main']
-
-
-class _Parser(argparse.ArgumentParser):
-    """Argument errors as one line and status 2 (no usage block)."""
-
-    def error(self, message):
-        self.exit(2, f'{self.prog}: error: {message} (see --help)\n')
 
 
 def main(argv=None):
@@ -44,8 +38,8 @@ def main(argv=None):
         0 on success, 1 if a run has an error or a comparison group was refused, 2 on bad
         input.
     """
-    parser = _Parser(prog='analyse_experiments',
-                     description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog='analyse_experiments',
+                            description=__doc__.splitlines()[0])
     parser.add_argument('bags_dir', help='directory of the sidecars <name>.json and bags <name>/')
     parser.add_argument('--out', default=None,
                         help='report directory (default: <bags_dir>/report)')

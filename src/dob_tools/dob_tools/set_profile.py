@@ -32,7 +32,7 @@ import math
 import sys
 import time
 
-from dob_common.spinning import run_tool
+from dob_common.spinning import ArgumentParser, run_tool
 
 from dob_tools.param_file import ParamFileError, read_parameters
 
@@ -106,14 +106,6 @@ def _python(value):
     return parameter_value_to_python(value)
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line error (no usage block)."""
-
-    def error(self, message):
-        """Print ``prog: error: message`` and exit with status 2."""
-        self.exit(2, f'{self.prog}: error: {message} (see --help)\n')
-
-
 def _positive(text):
     value = float(text)
     if not (math.isfinite(value) and value > 0.0):
@@ -134,7 +126,7 @@ def main(argv=None):
 
 
 def _main(argv):
-    parser = _Parser(prog='set_profile', description=__doc__.split('\n')[0])
+    parser = ArgumentParser(prog='set_profile', description=__doc__.split('\n')[0])
     parser.add_argument('--node', default='/dob_controller', help='controller node name')
     group = parser.add_mutually_exclusive_group(required=True)
     group.add_argument('--profile', help='profile to activate (e.g. binomial, optimal)')

@@ -20,7 +20,7 @@ pytestmark = pytest.mark.ros    # starts processes (CLIs, fresh interpreters)
 HERE = os.path.dirname(os.path.abspath(__file__))
 SPEC = os.path.join(HERE, '..', 'config', 'design', 'paper_design.yaml')
 DESIGN = 'dob_tools.design.cli'
-RUNNER = 'dob_tools.experiments.runner'
+RUNNER = 'dob_tools.experiments.cli'
 
 
 def _laughs(depth=9, key='lol'):

@@ -16,21 +16,15 @@ Bad input (missing bag, not a bag, corrupt file, bad arguments) ends with one li
 file and the reason and a non-zero status (1 for a bad bag, 2 for bad arguments).
 """
 
-import argparse
 import sys
 import time
+
+from dob_common.spinning import ArgumentParser
 
 from dob_tools.bag.loss import BagLossError, read_loss
 from dob_tools.bag.reader import BagError, check_integrity, open_bag
 
 __all__ = ['info_text', 'main']
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse, but a usage error is one line and status 2."""
-
-    def error(self, message):
-        self.exit(2, f'{self.prog}: error: {message} (see {self.prog} --help)\n')
 
 
 def _size(n):
@@ -180,9 +174,9 @@ def _recover(args):
 
 def main(argv=None):
     """Run ``dob_bag``; return the exit status."""
-    parser = _Parser(prog='dob_bag', description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog='dob_bag', description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest='command', metavar='{info,play,recover,ready}',
-                                parser_class=_Parser)
+                                parser_class=ArgumentParser)
     p_info = sub.add_parser('info', help='topics, types, counts, duration, loss report')
     p_info.add_argument('bags', nargs='+', help='bag directories or .mcap files')
     p_play = sub.add_parser('play', help='republish a bag')

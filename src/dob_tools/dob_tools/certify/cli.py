@@ -8,11 +8,12 @@ Exit status: 0 every condition passes, 1 a condition fails (the last line names 
 2 bad input (one line, nothing written).
 """
 
-import argparse
 import json
 import math
 import os
 import sys
+
+from dob_common.spinning import ArgumentParser
 
 from dob_tools.certify.inputs import (CertifyInputError, default_workspace_path, load_candidate,
                                       load_workspace)
@@ -24,16 +25,8 @@ __all__ = ['main', 'format_table', 'json_record']
 PROG = 'certify'
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse that reports a usage error as one line (status 2)."""
-
-    def error(self, message):
-        print(f'{PROG}: error: {message} (see {PROG} --help)', file=sys.stderr)
-        sys.exit(2)
-
-
 def _parser():
-    p = _Parser(prog=PROG, description=(
+    p = ArgumentParser(prog=PROG, description=(
         'Certify a PD + DOB candidate (a dob_controller parameter file) for the whole arm: '
         'closed-loop unstable poles and the multiloop input disk margin (Seiler, Packard & '
         'Gahinet 2020) at every condition of a workspace, on eq. (19) linearised with '

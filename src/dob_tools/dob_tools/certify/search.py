@@ -39,6 +39,7 @@ import json
 import sys
 
 from dob_common.paper import binomial_cutoff, binomial_filter
+from dob_common.spinning import ArgumentParser
 import numpy as np
 
 from dob_tools.certify.inputs import (CertifyInputError, default_workspace_path, load_candidate,
@@ -229,7 +230,7 @@ def write_candidate(path, row, description):
 
 def main(argv=None):
     """Entry point: search, print the table, write the chosen candidate; return the status."""
-    p = argparse.ArgumentParser(prog='certify_search', description=__doc__.splitlines()[0])
+    p = ArgumentParser(prog='certify_search', description=__doc__.splitlines()[0])
     p.add_argument('params', nargs='+', help='controller parameter file(s) with a binomial '
                    'profile (several: layered as --params-file, later files win)')
     p.add_argument('--profile', default='binomial', help='start profile (default binomial)')

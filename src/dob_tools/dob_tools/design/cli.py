@@ -1,7 +1,6 @@
 # dob_tools/design/cli.py - `design_qfilter`: offline Q-filter designer command line
 """Command line of the Q-filter designer (Yun & Su 2014, Secs. III-IV): spec -> params YAML."""
 
-import argparse
 import json
 import os
 import re
@@ -10,6 +9,7 @@ import warnings
 
 from dob_common.files import write_atomic
 from dob_common.qfilter import filter_structure, validate_qfilter
+from dob_common.spinning import ArgumentParser
 import numpy as np
 from scipy.signal import BadCoefficients
 
@@ -151,7 +151,7 @@ def run(spec_path, out_dir, strict=False, plots=True, quiet=False, trust_weights
 
 def main(argv=None):
     """Entry point of ``design_qfilter``; returns the exit status (2: refused, 1: bad spec)."""
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog='design_qfilter',
         description='Design and certify DOB Q-filters (Yun & Su, IEEE TCST 2014).')
     parser.add_argument('spec', help='design spec YAML (see dob_tools/design/spec.py)')

@@ -11,9 +11,10 @@ supremum of (15); ``binomial_spec``: ``wc = a_2/3``); this module deploys them a
 Usage: ``python -m dob_tools.experiments.deploy RECORD OUT [--profile NAME=FILTER ...]``
 """
 
-import argparse
 import json
 import sys
+
+from dob_common.spinning import ArgumentParser
 
 from dob_tools.design.param_yaml import write_params_yaml
 
@@ -76,8 +77,8 @@ def deploy(record_path, out_path, profiles=None, active='optimal'):
 
 def main(argv=None):
     """Command line; returns the exit status (1 with one line on bad input)."""
-    parser = argparse.ArgumentParser(prog='dob_tools.experiments.deploy',
-                                     description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog='dob_tools.experiments.deploy',
+                            description=__doc__.splitlines()[0])
     parser.add_argument('record', help='design_record.json of design_qfilter')
     parser.add_argument('out', help='parameter YAML to write')
     parser.add_argument('--profile', action='append', default=[], metavar='NAME=FILTER',

@@ -9,12 +9,12 @@ certificate of the filters the designer writes (or of the paper's, when it refus
 wall times. Writes the spec to ``DIR/identified_design.yaml``.
 """
 
-import argparse
 import os
 import sys
 import time
 
 from dob_common import paper
+from dob_common.spinning import ArgumentParser
 from flexible_arm_sim.params import load_arm_params
 import numpy as np
 import yaml
@@ -53,7 +53,7 @@ def conditions(quick=False):
 
 def main(argv=None):
     """Entry point; returns the exit status."""
-    ap = argparse.ArgumentParser(prog='python -m dob_tools.identify.accuracy')
+    ap = ArgumentParser(prog='python -m dob_tools.identify.accuracy')
     ap.add_argument('--quick', action='store_true', help='4 conditions instead of 9')
     ap.add_argument('--out', default='identify_out', help='output folder')
     args = ap.parse_args(argv)

@@ -10,13 +10,13 @@ of one payload and posture form a condition, whatever the order of the arguments
 joint and the time.
 """
 
-import argparse
 import json
 import os
 import sys
 import time
 
 from dob_common.files import write_atomic
+from dob_common.spinning import ArgumentParser
 import numpy as np
 import yaml
 
@@ -176,9 +176,9 @@ def run(bags, out_dir, wu_order=4, wu_margin=0.1, structure=(3, 1, 2), quiet=Fal
 
 def main(argv=None):
     """Entry point of ``identify_joints``; returns the exit status (1: bad input)."""
-    ap = argparse.ArgumentParser(prog='identify_joints',
-                                 description='Identify flexible joints from excitation bags and '
-                                             'write a Q-filter design spec.')
+    ap = ArgumentParser(prog='identify_joints',
+                        description='Identify flexible joints from excitation bags and '
+                        'write a Q-filter design spec.')
     ap.add_argument('bags', nargs='+', help='bag directories of run_experiments, one excited '
                                             'joint each (the sidecar BAG.json beside each)')
     ap.add_argument('--out', default='identified', help='output folder')

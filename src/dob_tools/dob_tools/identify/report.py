@@ -18,13 +18,13 @@ the designer's ``design_record.json`` of the data-driven spec when there is one,
   :func:`.study.deployed_certificate`) and the Fig. 10/11 metrics beside the paper's filters.
 """
 
-import argparse
 import json
 import os
 import sys
 
 from dob_common import paper
 from dob_common.plant.joint import flexible_joint_tf, loop_tf
+from dob_common.spinning import ArgumentParser
 import numpy as np
 
 from dob_tools.design._lti import freqresp
@@ -377,7 +377,7 @@ def write_report(identified, out, design_dir=None, analysis=None, scaled_design_
 
 def main(argv=None):
     """Entry point; returns the exit status (1: missing or malformed input)."""
-    ap = argparse.ArgumentParser(prog='python -m dob_tools.identify.report')
+    ap = ArgumentParser(prog='python -m dob_tools.identify.report')
     ap.add_argument('--identified', required=True, help='output folder of identify_joints')
     ap.add_argument('--design', default=None, help='design_qfilter output of the spec')
     ap.add_argument('--scaled-design', default=None,
