@@ -78,7 +78,7 @@ def test_a_refused_swap_fails_the_run_with_the_controllers_reason(tmp_path):
     assert car['processes']['set_profile']['exit'] == 1
     assert 'refused_swap failed' in res.stderr and 'Traceback' not in res.stderr
     # the analysis reports the failed run and exits non-zero, it does not hide it
-    res = subprocess.run([sys.executable, '-m', 'dob_tools.analysis_cli', str(tmp_path)],
+    res = subprocess.run([sys.executable, '-m', 'dob_tools.analysis.cli', str(tmp_path)],
                          capture_output=True, text=True, timeout=120)
     assert res.returncode == 1 and 'refused_swap: run failed' in res.stderr
 

@@ -32,7 +32,7 @@ setup(
     entry_points={
         'console_scripts': [
             'design_qfilter = dob_tools.design.cli:main',
-            'analyse_experiments = dob_tools.analysis_cli:main',
+            'analyse_experiments = dob_tools.analysis.cli:main',
             'run_experiments = dob_tools.experiments.cli:main',
             'dob_bag = dob_tools.bag.cli:main',
             'identify_joints = dob_tools.identify.cli:main',

@@ -10,7 +10,7 @@ import pytest
 from dob_tools.analysis import (analyse, linear_step_bound, load_controller_state,
                                 steady_state_amplitude, step_max_deviation, swap_analysis,
                                 write_report)
-from dob_tools.analysis_cli import main
+from dob_tools.analysis.cli import main
 
 MSG_DIR = os.path.join(os.path.dirname(__file__), '..', '..', 'dob_msgs', 'msg')
 TOPIC = '/dob_controller/controller_state'

@@ -11,7 +11,7 @@ import math
 import os
 
 from dob_tools.analysis.certificates import certificates_markdown, read_certificate
-from dob_tools.analysis_cli import main as analyse_main
+from dob_tools.analysis.cli import main as analyse_main
 from dob_tools.certify.cli import main as certify_main
 
 HERE = os.path.dirname(os.path.abspath(__file__))

@@ -15,7 +15,7 @@ pytestmark = pytest.mark.ros    # starts processes (CLIs, fresh interpreters)
 
 BAG_CLI = 'dob_tools.bag.cli'
 IDENT_CLI = 'dob_tools.identify.cli'
-ANALYSIS_CLI = 'dob_tools.analysis_cli'
+ANALYSIS_CLI = 'dob_tools.analysis.cli'
 
 
 def _chunk_messages(mcap_path, k):

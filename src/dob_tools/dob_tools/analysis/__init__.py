@@ -13,7 +13,7 @@ One module per job:
 - :mod:`.figures` - the PNG plots; :mod:`.report` - ``report.md`` and ``results.json``.
 
 The paper's numbers come from :mod:`dob_common.paper`. The console script is
-``analyse_experiments`` (:mod:`dob_tools.analysis_cli`).
+``analyse_experiments`` (:mod:`dob_tools.analysis.cli`).
 """
 
 from dob_tools.analysis.compare import PAPER, TOLERANCE

@@ -1,4 +1,4 @@
-# dob_tools/analysis_cli.py - console script `analyse_experiments` (ROS-free).
+# dob_tools/analysis/cli.py - console script `analyse_experiments` (ROS-free).
 """Analyse recorded DOB experiments and write the paper comparison report.
 
 Usage: ``analyse_experiments <bags_dir> [--out REPORT_DIR] [--certificate CERT.json ...]``
