@@ -18,8 +18,8 @@ from test_analysis import RATE, sines, W10, write_bag
 import yaml
 
 from dob_tools.analysis import analyse, controller_settings, run_prediction
-from dob_tools.analysis.compare import compare
 from dob_tools.analysis.cli import main
+from dob_tools.analysis.compare import compare
 from dob_tools.loop_analysis import disturbance_response, PAPER_JOINTS
 
 ARM = os.path.join(os.path.dirname(__file__), '..', '..', 'flexible_arm_sim', 'config',
