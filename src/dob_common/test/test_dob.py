@@ -5,7 +5,8 @@ import pytest
 import scipy.linalg
 
 from dob_common import paper
-from dob_common.dob import ControlLaw, DobBank, pd_torque
+from dob_common.control_law import ControlLaw, pd_torque
+from dob_common.dob import DobBank
 from dob_common.qfilter import discretise, QFilter
 from dob_common.signals.reference import JointReference, Reference
 

@@ -9,7 +9,8 @@ import sys
 import time
 
 from dob_common import paper
-from dob_common.dob import ControlLaw, DobBank
+from dob_common.control_law import ControlLaw
+from dob_common.dob import DobBank
 from dob_common.qfilter import QFilter
 from dob_common.signals.reference import Reference
 import numpy as np

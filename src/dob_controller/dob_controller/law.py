@@ -2,7 +2,8 @@
 
 # law.py - ControlLaw builders from the controller's parameters (no rclpy).
 
-from dob_common.dob import ControlLaw, DobBank
+from dob_common.control_law import ControlLaw
+from dob_common.dob import DobBank
 from dob_common.qfilter import QFilter
 from dob_common.signals.excitation import excitation_from_params
 from dob_common.signals.reference import JointReference, Reference

@@ -17,8 +17,9 @@ import pytest
 pytestmark = pytest.mark.ros    # starts processes (CLIs, fresh interpreters)
 
 PKG = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-REALTIME = ['dob_common.dob', 'dob_common.qfilter', 'dob_controller.params',
-            'dob_common.signals.reference', 'dob_common.signals.excitation']
+REALTIME = ['dob_common.dob', 'dob_common.control_law', 'dob_common.qfilter',
+            'dob_controller.params', 'dob_common.signals.reference',
+            'dob_common.signals.excitation']
 OFFLINE = ('control', 'scipy', 'matplotlib', 'rclpy')
 
 

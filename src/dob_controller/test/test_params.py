@@ -4,7 +4,7 @@ import os
 import subprocess
 import sys
 
-from dob_common.dob import ControlLaw
+from dob_common.control_law import ControlLaw
 import numpy as np
 import pytest
 import yaml

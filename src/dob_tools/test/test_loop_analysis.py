@@ -2,7 +2,8 @@
 
 import control
 from dob_common import paper
-from dob_common.dob import ControlLaw, DobBank
+from dob_common.control_law import ControlLaw
+from dob_common.dob import DobBank
 from dob_common.plant.joint import flexible_joint_tf
 from dob_common.signals.reference import Reference
 import numpy as np

@@ -5,7 +5,7 @@ Yun & Su 2014, eq. (19) linearised about the gravity equilibrium at a posture an
 (gravity stiffness and the coupling between the joints included: the full Jacobian of
 :func:`dob_common.plant.model.dynamics`), zero-order-hold discretised at the control period
 (the simulator holds the torque over a period), and around it the controller as
-:class:`dob_common.dob.ControlLaw` runs it at tick ``k`` (reference zero):
+:class:`dob_common.control_law.ControlLaw` runs it at tick ``k`` (reference zero):
 
 .. math:: \tau_k = -K_p q^m_k - K_d v^m_k + \hat d_k, \quad
           \hat d_k = C_o x_{o,k} + D_o [\omega^m_k;\ \tau_{k-1}], \quad

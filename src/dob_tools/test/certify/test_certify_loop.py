@@ -3,7 +3,7 @@
 Independent of :mod:`dob_tools.certify.loop`: the plant is the simulator's own one-period
 step (:class:`dob_tools.identify.plants.ArmPlant`, RK4 on eq. (19)), the controller the
 deployed :class:`dob_common.dob.DobBank` and the PD law of
-:class:`dob_common.dob.ControlLaw` (P on the link angle, D and the observer on the motor
+:class:`dob_common.control_law.ControlLaw` (P on the link angle, D and the observer on the motor
 velocity, the observer fed the previous torque), the measurements one tick late; the one-tick
 map of the whole loop is differentiated by central differences and its eigenvalues counted.
 """
