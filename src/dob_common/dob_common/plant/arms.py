@@ -16,7 +16,7 @@ shaft by a motor (the flexible-joint model (19)):
   ``C(q, qd)``, the gravity vector ``G(q)`` (with its Jacobian and potential). From these it
   gives the accelerations and the state derivative for any joint count.
 - :class:`TwoLinkArm` is the paper's arm with the closed-form constants of App. A (typo fixes
-  in :mod:`dob_common.plant.model`); it also supplies the fused scalar RK4 step that is the
+  in :mod:`dob_common.paper`); it also supplies the fused scalar RK4 step that is the
   simulator's fast path (:meth:`ArmModel.rk4_kernel`).
 - :class:`SerialArm` is the same physics written for ``n >= 1`` links from the kinematics of
   the chain (App. A generalised); with two links it reproduces :class:`TwoLinkArm`.
@@ -336,7 +336,7 @@ class TwoLinkArm(ArmModel):
 class SerialArm(ArmModel):
     r"""Planar serial chain of ``n >= 1`` elastic-joint links in a vertical plane, eq. (19).
 
-    The assumptions of App. A (module Notes of :mod:`dob_common.plant.model`), written for any
+    The assumptions of App. A (typo fixes: :mod:`dob_common.paper`), written for any
     ``n``: link ``i`` has its centre of mass at ``l_Ci`` on its axis; the rotor of motor
     ``i + 1`` (mass ``m_m(i+1)``, unreflected body inertia ``I_m(i+1)``) is carried by link
     ``i`` at its tip; motor 1 sits on the base; the payload is a point mass at the tip of the
