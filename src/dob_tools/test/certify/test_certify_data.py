@@ -17,7 +17,6 @@ from dob_common import paper
 from dob_common.dob import DobBank
 import numpy as np
 import pytest
-import yaml
 
 from dob_tools.certify.cli import main
 from dob_tools.certify.data_form import certify_data
@@ -195,9 +194,12 @@ def test_reads_what_identify_joints_writes(tmp_path, capsys):
 
 
 def _identified_loops():
-    """Return ``(name, payload, posture, excited joint index)`` of every identification run."""
-    with open(EXPERIMENTS, encoding='utf-8') as fh:
-        runs = yaml.safe_load(fh)['runs']
+    """Return ``(name, payload, posture, excited joint index)`` of the identification runs on
+    the lines of ``LINES`` (the 18 ``id_c*`` runs; the file's sweeps expanded)."""
+    from dob_tools.experiments.schema import load_experiment_file
+    runs = [r for r in load_experiment_file(EXPERIMENTS)['runs']
+            if r['name'].startswith('id_c')]
+    assert len(runs) == 18
     out = []
     for r in runs:
         joint = next(iter(r['excitation'])).split('.')[0]
