@@ -194,8 +194,10 @@ def test_reads_what_identify_joints_writes(tmp_path, capsys):
 
 
 def _identified_loops():
-    """Return ``(name, payload, posture, excited joint index)`` of the identification runs on
-    the lines of ``LINES`` (the 18 ``id_c*`` runs; the file's sweeps expanded)."""
+    """Return ``(name, payload, posture, excited joint index)`` of the 18 ``id_c*`` runs.
+
+    These are the identification runs on the lines of ``LINES``, the file's sweeps expanded.
+    """
     from dob_tools.experiments.schema import load_experiment_file
     runs = [r for r in load_experiment_file(EXPERIMENTS)['runs']
             if r['name'].startswith('id_c')]
