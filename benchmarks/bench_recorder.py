@@ -15,8 +15,8 @@
    numbers in the bag and the recorder's report) while the publishers reached that rate.
 
 Options: ``--compare-transports`` adds a second recorder on Fast DDS UDPv4 only, and
-``--old-recorder FILE`` runs another recorder_node.py (e.g. an older one:
-``git show 8b36a52:src/dob_tools/dob_tools/recorder_node.py > old.py``) on the same loop run.
+``--old-recorder FILE`` runs another recorder module (e.g. an older one, saved from git with
+``git show REV:PATH > old.py``) on the same loop run.
 Printed last: ``throughput ceiling: N msg/s ...``. Run with the workspace sourced
 (``. scripts/env.sh``): ``python benchmarks/bench_recorder.py [--duration 60]``. Every process
 runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and its own ROS_DOMAIN_ID.

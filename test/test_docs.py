@@ -20,7 +20,7 @@ pytestmark = pytest.mark.ros      # starts processes (git, bash, python)
 
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PACKAGES = ('dob_controller', 'dob_tools', 'flexible_arm_sim')
+PACKAGES = ('dob_common', 'dob_controller', 'dob_tools', 'flexible_arm_sim')
 
 
 def _tracked(*patterns):

@@ -57,7 +57,7 @@ def bag_summary(bag_dir):
     try:
         bag = open_bag(bag_dir)
         out = {}
-        for t in bag.topics:
+        for t in bag.topics.values():
             out[t.name] = {'type': t.type, 'count': t.count, 'first_stamp': None}
             field = _stamp_field(t)
             if t.count and field:
