@@ -398,9 +398,11 @@ def test_commander_killed_makes_the_simulator_safe_within_its_command_timeout(pr
     assert probe.spin_until(lambda: ns(probe.joint[-1]) > 300_000_000, 60.0), echo.log()
     echo.stop(sig=9)
     probe.fresh_status(lambda s: s.command_timeout_active, timeout=60.0)
-    probe.spin_for(0.5)
-    seq = sorted({ns(m): tuple(m.effort) for m in probe.motor}.items())
     zero = (0.0, 0.0)
+    # a generous deadline for a zero-effort state to reach the probe (a loaded machine)
+    assert probe.spin_until(lambda: probe.motor and tuple(probe.motor[-1].effort) == zero,
+                            60.0), sim.log()
+    seq = sorted({ns(m): tuple(m.effort) for m in probe.motor}.items())
     z = next(i for i in range(len(seq)) if seq[i][1] == zero and
              all(e == zero for _, e in seq[i:]))
     r = z - 1
