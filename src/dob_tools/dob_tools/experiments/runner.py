@@ -72,7 +72,7 @@ def _stamp_field(topic):
     """Return the stamp field of a recorded type (``header.stamp``, a Clock's ``clock``)."""
     if topic.type == 'rosgraph_msgs/msg/Clock':
         return 'clock'
-    if re.search(r'^(std_msgs/)?Header header\b', topic.definition or '', re.M):
+    if re.search(r'^(std_msgs/)?Header header\b', (topic.definition or ('', ''))[1], re.M):
         return 'header.stamp'
     return None
 
