@@ -8,7 +8,9 @@
 # dob_tools.certify.search: cutoff x factor, J_n x scale, from the designed binomial profile,
 # else from the paper's with the identified nominal model) -> deploy only the
 # certified profile(s) -> Figs. 10/11 with them beside the paper's filters
-# (config/experiments/data_driven.yaml) -> report (Markdown + PNG).
+# (config/experiments/data_driven.yaml) and the slow mode at 20 kg, q2 = 0: each certified
+# profile beside the paper's optimal pair, 120 s after a kick, lockstep
+# (config/experiments/slow_mode.yaml) -> report (Markdown + PNG).
 #
 # Usage: scripts/run_data_driven_design.sh [OUT_DIR]          (default results_data_driven/)
 # Environment: QUICK=1 (2 conditions - 0 kg q2 = pi and 20 kg q2 = pi/2 - instead of 9, and the
@@ -48,6 +50,7 @@ share=$(dob_share dob_tools)
 ctrl_share=$(dob_share dob_controller)
 id_file="$share/config/experiments/identification.yaml"
 runs_file="$share/config/experiments/data_driven.yaml"
+slow_file="$share/config/experiments/slow_mode.yaml"
 params="$ctrl_share/config/paper_dob.yaml"
 id_bags="$out/identification_bags"; identified="$out/identified"; design="$out/design"
 fig_bags="$out/bags"; report="$out/report"; nominal="$out/nominal_model"
@@ -161,15 +164,20 @@ for side in "${sides[@]}"; do
     done
   done
 done
+# the slow mode at 20 kg, q2 = 0: the paper's optimal pair (it grows there) beside each
+# certified profile
+only+=(--only slow_mode_paper_optimal)
+for g in "${dd_profiles[@]}"; do only+=(--only "slow_mode_data_$g"); done
 if [ -n "$deployed" ]; then
   echo "   $deployed/dob_params.yaml, certified profiles: ${dd_profiles[*]}"
 else
   echo "   no certified data-driven filter: only the paper's filters run (no 'data' runs)"
 fi
 
-echo "== 6/7 Figs. 10/11: $runs_file"
+echo "== 6/7 Figs. 10/11 and the slow mode: $runs_file, $slow_file"
 runs_ok=1
-"$here/ros_run.sh" dob_tools run_experiments "$runs_file" "${only[@]}" --out "$fig_bags" --overwrite \
+"$here/ros_run.sh" dob_tools run_experiments "$runs_file" "$slow_file" "${only[@]}" \
+  --out "$fig_bags" --overwrite \
   --set "dd_dir=${deployed:-$design}" "${opts[@]}" || runs_ok=0
 analysis_ok=1
 "$here/ros_run.sh" dob_tools analyse_experiments "$fig_bags" --out "$report/analysis" \
@@ -182,10 +190,10 @@ python -m dob_tools.identify.report "${rep[@]}" > "$out/report.log" 2>&1 \
   || fail "the report failed (see $out/report.log):" "$out/report.log"
 echo "report:   $report/data_driven_report.md (figures beside it; runs and the model certificates"
 echo "          of the deployed profiles: $report/analysis/report.md; certify output: $certs)"
-echo "bags:     $id_bags (identification), $fig_bags (Figs. 10/11)"
+echo "bags:     $id_bags (identification), $fig_bags (Figs. 10/11, slow mode)"
 echo "done in $(( $(date +%s) - t_start )) s"
 if [ "$runs_ok" = 0 ] || [ "$analysis_ok" = 0 ]; then
-  echo "error: $([ "$runs_ok" = 0 ] && echo 'a Fig. 10/11 run failed' || echo 'the analysis refused a run (see '"$out"'/analysis.log)')" >&2
+  echo "error: $([ "$runs_ok" = 0 ] && echo 'a Fig. 10/11 or slow-mode run failed' || echo 'the analysis refused a run (see '"$out"'/analysis.log)')" >&2
   exit 1
 fi
 if [ -z "$deployed" ]; then

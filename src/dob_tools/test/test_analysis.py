@@ -11,6 +11,7 @@ from dob_tools.analysis import (analyse, linear_step_bound, load_controller_stat
                                 steady_state_amplitude, step_max_deviation, swap_analysis,
                                 write_report)
 from dob_tools.analysis.cli import main
+from dob_tools.analysis.metrics import envelope_growth
 
 MSG_DIR = os.path.join(os.path.dirname(__file__), '..', '..', 'dob_msgs', 'msg')
 TOPIC = '/dob_controller/controller_state'
@@ -330,6 +331,58 @@ def test_results_keyed_by_run_name_two_runs_one_label(tmp_path):
     got = {n: res['experiments'][n]['joints']['shoulder']['amplitude'] for n in 'ab'}
     assert got['a'] == pytest.approx(0.01, rel=1e-3)
     assert got['b'] == pytest.approx(0.02, rel=1e-3)
+
+
+def ringing(sigma, t, t0=1.2, amp=0.01, w=2 * math.pi * 0.68, offset=0.003):
+    """Return a 0.68 Hz sinusoid whose amplitude is ``amp exp(sigma (t - t0))`` after ``t0``."""
+    x = np.clip(t - t0, 0.0, None)
+    return offset + amp * np.exp(sigma * x) * np.sin(w * x)
+
+
+@pytest.mark.parametrize('sigma', [1 / 50, -1 / 50, -0.3])
+def test_envelope_growth_of_a_sinusoid_with_known_rate(sigma):
+    """Rate, early and late envelopes of amp e^(sigma t) sin(w t), against the closed form."""
+    t = np.arange(0.0, 121.2, 1e-3)
+    m = envelope_growth(t, ringing(sigma, t), 1.2, window=20.0, segment=2.0)
+    assert m['rate'] == pytest.approx(sigma, rel=0.03)
+    assert m['time_constant'] == pytest.approx(1 / abs(sigma), rel=0.03)
+    assert m['grows'] is (sigma > 0)
+    # the envelope of a window is amp e^(sigma t) at its largest point, within one period
+    # (1 / 0.68 s) of the window's end (growing) or start (decaying)
+    period = 1 / 0.68
+    early = 0.01 * math.exp(sigma * (20.0 if sigma > 0 else 0.0))
+    late = 0.01 * math.exp(sigma * (120.0 if sigma > 0 else 100.0))
+    tol = math.exp(abs(sigma) * period) - 1 + 0.01
+    assert m['early'] == pytest.approx(early, rel=tol)
+    assert m['late'] == pytest.approx(late, rel=tol)
+    assert m['ratio'] == pytest.approx(late / early, rel=2 * tol)
+    if sigma == -0.3:          # decays into the numerical floor: those segments are left out
+        assert m['segments'] < 60
+    with pytest.raises(ValueError, match='shorter than two windows'):
+        envelope_growth(t, ringing(sigma, t), 90.0)
+
+
+def test_growth_metric_from_bags_report_and_figure(tmp_path):
+    """Two runs with the growth metric: their rows in report.md and growth.png side by side."""
+    out = str(tmp_path / 'bags')
+    os.makedirs(out)
+    n = int(60 * RATE)
+    t = np.arange(n) / RATE
+    entry = {'figure': 'slow_mode', 'duration': 60.0,
+             'metrics': [{'type': 'growth', 't_start': 1.2, 'window': 10.0, 'segment': 2.0}]}
+    for name, sigma in (('up', 1 / 50), ('down', -1 / 10)):
+        write_bag(out, name, n, [ringing(sigma, t), ringing(2 * sigma, t)], entry)
+    res = analyse(out)
+    for name, sigma in (('up', 1 / 50), ('down', -1 / 10)):
+        exp = res['experiments'][name]
+        assert 'error' not in exp
+        for j, s in zip(JOINTS, (sigma, 2 * sigma)):
+            assert exp['metrics']['growth'][j]['rate'] == pytest.approx(s, rel=0.05)
+    paths = write_report(res, str(tmp_path / 'rep'))
+    assert str(tmp_path / 'rep' / 'growth.png') in paths
+    md = open(tmp_path / 'rep' / 'report.md').read()
+    assert '## Slow mode: growth or decay after the kick' in md
+    assert md.count('| grows |') == 2 and md.count('| decays |') == 2   # both joints each
 
 
 def test_metric_comes_from_the_entry_not_the_figure(tmp_path):

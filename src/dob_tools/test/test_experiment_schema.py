@@ -59,6 +59,11 @@ def test_paper_file_validates_with_its_runs(tmp_path):
     ({'metrics': [{'type': 'amplitude'}]}, 'runs[0] (r).metrics[0].frequency'),
     ({'metrics': [{'type': 'max_deviation'}]}, 'runs[0] (r).metrics[0].t_step'),
     ({'metrics': [{'type': 'swap', 'frequency': 1.0}]}, 'runs[0] (r).metrics[0]'),
+    ({'metrics': [{'type': 'growth'}]}, 'runs[0] (r).metrics[0].t_start'),
+    ({'metrics': [{'type': 'growth', 't_start': 1.0, 'segment': 0.0}]},
+     'runs[0] (r).metrics[0].segment'),
+    ({'duration': 30.0, 'metrics': [{'type': 'growth', 't_start': 1.0}]},
+     'runs[0] (r).metrics[0]'),            # two windows of 20 s do not fit after t_start
     ({'simulator': {'rate_hz': 10.0}}, 'runs[0] (r).simulator.rate_hz'),
     ({'controller': {'active_profile': 'x'}}, 'runs[0] (r).controller.active_profile'),
     ({'excitation': {'joint1.excitation.amplitude': [1.0, 'a']}},

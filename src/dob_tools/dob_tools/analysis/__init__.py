@@ -5,7 +5,8 @@ One module per job:
 
 - :mod:`.sidecars` - load and check the JSON sidecars of ``run_experiments``, and what the
   run's simulator was started with;
-- :mod:`.metrics` - steady-state amplitude, step deviation, swap jumps, sample gaps;
+- :mod:`.metrics` - steady-state amplitude, step deviation, swap jumps, envelope growth,
+  sample gaps;
 - :mod:`.predictions` - linear predictions from the arm and controller each run used;
 - :mod:`.compare` - pair binomial / optimal runs and compare them with the paper;
 - :mod:`.runs` - :func:`analyse`: all of the above over an output directory, and

@@ -1,12 +1,12 @@
 # dob_tools/analysis/figures.py - the PNG figures of the report (matplotlib, Agg).
-"""Error plots per figure label and the swap plot, in the paper's line styles.
+"""Error plots per figure label, the swap plot and the slow-mode plot, in the paper's styles.
 
 Binomial runs are dotted and optimal runs solid, as in Figs. 9-11 of Yun & Su (2014).
 matplotlib is imported inside the functions (Agg backend), so the rest of the analysis does
 not need it.
 """
 
-__all__ = ['SIDES', 'plot_grid', 'plot_swap']
+__all__ = ['SIDES', 'plot_grid', 'plot_growth', 'plot_swap']
 
 #: Disturbance sides, in column order.
 SIDES = ('link', 'motor')
@@ -90,3 +90,32 @@ def plot_swap(results, exp, path):
             ax.grid(True)
             ax.legend(fontsize='small')
     return _finish(plt, fig, axes, f'Profile swap ({exp["name"]})', path)
+
+
+def plot_growth(results, exps, path):
+    """Error traces of the growth runs side by side: columns = runs, rows = joints.
+
+    One y scale per joint row, so a growing and a decaying run read against each other; the
+    first and last windows of the envelope (metric ``growth``) are shaded.
+    """
+    plt = _pyplot()
+    series = results['_series']
+    joints = results['joints']
+    fig, axes = plt.subplots(len(joints), len(exps), squeeze=False, sharex=True, sharey='row',
+                             figsize=(5.5 * len(exps), 3.0 * len(joints)))
+    for c, exp in enumerate(exps):
+        data = series[exp['name']]
+        for r, name in enumerate(joints):
+            ax = axes[r][c]
+            m = exp['metrics'].get('growth', {}).get(name)
+            if name in data['error']:
+                ax.plot(data['t'], data['error'][name], lw=0.8)
+            if m:
+                ax.axvspan(m['t_start'], m['t_start'] + m['window'], color='grey', alpha=0.15)
+                ax.axvspan(m['t_end'] - m['window'], m['t_end'], color='grey', alpha=0.15)
+                verdict = 'grows' if m['grows'] else 'decays'
+                ax.set_title(f'{exp["name"]}, {name}: {verdict}, rate {m["rate"]:+.3g} 1/s, '
+                             f'late/early {m["ratio"]:.3g}', fontsize='small')
+            ax.set_ylabel('error [rad]')
+            ax.grid(True)
+    return _finish(plt, fig, axes, 'Slow mode: link-angle error after the kick', path)

@@ -2,7 +2,8 @@
 """Metrics of the recorded error (Yun & Su 2014, Figs. 9-11) and of a profile swap.
 
 :func:`steady_state_amplitude` (Figs. 9, 10), :func:`step_max_deviation` (Fig. 11),
-:func:`swap_analysis` (the bumpless swap) and :func:`sample_gaps` (missing samples, which
+:func:`swap_analysis` (the bumpless swap), :func:`envelope_growth` (a slow mode that grows or
+decays after a kick) and :func:`sample_gaps` (missing samples, which
 refuse the metrics of a run).
 """
 
@@ -10,7 +11,8 @@ import math
 
 import numpy as np
 
-__all__ = ['steady_state_amplitude', 'step_max_deviation', 'swap_analysis', 'sample_gaps']
+__all__ = ['envelope_growth', 'steady_state_amplitude', 'step_max_deviation', 'swap_analysis',
+           'sample_gaps']
 
 
 def steady_state_amplitude(t, e, period, n_periods=1):
@@ -147,6 +149,71 @@ def swap_analysis(t, e, tau, d_hat, swap_at, period, profiles=None, window=1.0):
     except ValueError:
         out['amplitude_after'] = 0.5 * float(np.ptp(e[i:]))
     return out
+
+
+def envelope_growth(t, e, t_start, window=20.0, segment=2.0, floor=1e-6):
+    """Envelope of the error after ``t_start``: first vs last window, and its fitted growth rate.
+
+    The envelope of a stretch of the record is its half peak-to-peak (so a constant offset does
+    not count). ``early`` is the envelope of ``[t_start, t_start + window]``, ``late`` that of
+    the last ``window`` of the record. The record from ``t_start`` is cut into consecutive
+    segments of ``segment`` seconds (longer than the period of the mode); the growth rate is
+    the least-squares slope of the log of their envelopes against their mid times, over the
+    segments whose envelope is at least ``floor`` times the largest (a decay into the
+    numerical floor would otherwise flatten the fit).
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Sample times [s], increasing.
+    e : array_like, shape (n,)
+        Error [rad].
+    t_start : float
+        Start of the envelope [s] (the end of the kick).
+    window : float > 0, optional
+        Length of the first and last window [s].
+    segment : float > 0, optional
+        Length of the segments of the fit [s].
+    floor : float, optional
+        Relative envelope below which a segment is left out of the fit.
+
+    Returns
+    -------
+    dict
+        ``early``, ``late`` [rad]; ``ratio`` = late / early; ``rate`` [1/s] (> 0: grows);
+        ``time_constant`` = 1 / |rate| [s]; ``segments`` fitted; ``grows`` (``ratio > 1``);
+        ``t_start``, ``t_end``, ``window`` [s].
+
+    Raises
+    ------
+    ValueError
+        If the record after ``t_start`` is shorter than two windows.
+    """
+    t = np.asarray(t, dtype=float)
+    e = np.asarray(e, dtype=float)
+    keep = (t >= t_start) & np.isfinite(e)
+    t, e = t[keep], e[keep]
+    if t.size < 2 or t[-1] - t[0] < 2 * window * (1.0 - 1e-9):
+        raise ValueError(f'record after t_start = {t_start:g} s is shorter than two windows of '
+                         f'{window:g} s')
+
+    def env(mask):
+        return 0.5 * float(np.ptp(e[mask])) if np.count_nonzero(mask) > 1 else math.nan
+
+    early = env(t <= t[0] + window)
+    late = env(t >= t[-1] - window)
+    k = np.floor((t - t[0]) / segment).astype(int)
+    n = int((t[-1] - t[0]) // segment)               # full segments only
+    mids = t[0] + segment * (np.arange(n) + 0.5)
+    envs = np.array([env(k == i) for i in range(n)])
+    ok = np.isfinite(envs) & (envs > 0)
+    ok &= envs >= floor * (envs[ok].max() if ok.any() else 0.0)
+    rate = (float(np.polyfit(mids[ok], np.log(envs[ok]), 1)[0]) if np.count_nonzero(ok) > 1
+            else math.nan)
+    return {'early': early, 'late': late, 'ratio': late / early if early > 0 else math.inf,
+            'rate': rate, 'time_constant': 1.0 / abs(rate) if rate else math.inf,
+            'segments': int(np.count_nonzero(ok)), 'grows': bool(late > early),
+            't_start': float(t[0]), 't_end': float(t[-1]), 'window': float(window)}
 
 
 def sample_gaps(t, rate_hz):

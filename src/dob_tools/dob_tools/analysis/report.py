@@ -12,7 +12,7 @@ import numpy as np
 
 from dob_tools.analysis.certificates import certificates_markdown
 from dob_tools.analysis.compare import PAPER, PROFILES
-from dob_tools.analysis.figures import plot_grid, plot_swap
+from dob_tools.analysis.figures import plot_grid, plot_growth, plot_swap
 
 __all__ = ['format_table', 'write_report']
 
@@ -140,6 +140,22 @@ def _report_md(results, figures):
                     f'| {m["d_hat_jump"]:.4g} | {m["d_hat_typical"]:.3g} / '
                     f'{m["d_hat_typical_max"]:.3g} | {_fmt(m["amplitude_before"])} '
                     f'| {_fmt(m["amplitude_after"])} |')
+    growth = [e for e in exps.values() if 'growth' in e.get('metrics', {})]
+    if growth:
+        lines += ['', '## Slow mode: growth or decay after the kick', '',
+                  'Envelope = half peak-to-peak of the link-angle error; early: the first '
+                  'window after t_start, late: the last window of the run; rate: least-squares '
+                  'slope of the log envelope of consecutive segments against time (> 0 grows).',
+                  '', '| name | profile | joint | early [rad] | late [rad] | late / early '
+                  '| rate [1/s] | time constant [s] | segments | verdict |',
+                  '|---|---|---|---|---|---|---|---|---|---|']
+        for e in growth:
+            for n, m in e['metrics']['growth'].items():
+                lines.append(
+                    f'| {e["name"]} | {e["profile"]} | {n} | {_fmt(m["early"])} '
+                    f'| {_fmt(m["late"])} | {_fmt(m["ratio"], ".3g")} | {_fmt(m["rate"], "+.3g")} '
+                    f'| {_fmt(m["time_constant"], ".3g")} | {m["segments"]} '
+                    f'| {"grows" if m["grows"] else "decays"} |')
     lines += ['', '## Linear-model bound (1 N m step)', '',
               'e(s) = -P_n (1 - Q) / (1 + P_n C) * 1/s with P_n = 1/(J_n s^2 + B_n s), '
               'C = Kp + Kd s, Q from eqs. (25)/(26) (optimal) and 1 - s^3/(s + wc)^3 '
@@ -218,7 +234,8 @@ def write_report(results, out_dir):
     -------
     list of str
         Paths written: report.md, results.json, then ``<figure>_errors.png`` per figure label
-        (``runs_errors.png`` for runs without one) and ``<run>_swap.png`` per swap run.
+        (``runs_errors.png`` for runs without one), ``<run>_swap.png`` per swap run and
+        ``growth.png`` (the runs with a growth metric side by side).
     """
     os.makedirs(out_dir, exist_ok=True)
     series = results.get('_series', {})
@@ -235,6 +252,10 @@ def write_report(results, out_dir):
         if e['name'] in series and 'error' not in e and 'swap' in e.get('metrics', {}):
             figures.append(plot_swap(results, e, os.path.join(out_dir,
                                                               f'{e["name"]}_swap.png')))
+    growth = [e for e in results['experiments'].values()
+              if e['name'] in series and 'error' not in e and 'growth' in e.get('metrics', {})]
+    if growth:
+        figures.append(plot_growth(results, growth, os.path.join(out_dir, 'growth.png')))
     from dob_common.files import write_atomic
     md = os.path.join(out_dir, 'report.md')
     write_atomic(md, _report_md(results, figures))

@@ -18,7 +18,7 @@ from dob_common import paper
 import numpy as np
 
 from dob_tools.analysis.compare import compare, PAPER, TOLERANCE
-from dob_tools.analysis.metrics import (sample_gaps, steady_state_amplitude,
+from dob_tools.analysis.metrics import (envelope_growth, sample_gaps, steady_state_amplitude,
                                         step_max_deviation, swap_analysis)
 from dob_tools.analysis.predictions import controller_settings, linear_bounds, run_prediction
 from dob_tools.analysis.sidecars import load_sidecars
@@ -96,6 +96,10 @@ def _metric(m, data, run):
                                    2 * math.pi / float(m['frequency']),
                                    profiles=data['active_profile'],
                                    window=float(m.get('window', 1.0)))
+        elif m['type'] == 'growth':
+            out[n] = envelope_growth(data['t'], data['error'][n], float(m['t_start']),
+                                     float(m.get('window', 20.0)),
+                                     float(m.get('segment', 2.0)))
     return out
 
 

@@ -26,7 +26,7 @@ class AnalysisError(ValueError):
 SIDECAR_FORMAT = 'dob_experiment_sidecar/1'
 MAX_SIDECAR_BYTES = 64 * 1024 * 1024     # one sidecar <name>.json
 _METRIC_FIELDS = {'amplitude': ('frequency', 'periods'), 'max_deviation': ('t_step',),
-                  'swap': ('frequency', 'window')}
+                  'swap': ('frequency', 'window'), 'growth': ('t_start', 'window', 'segment')}
 
 
 def _check_sidecar(path, car):
@@ -52,12 +52,12 @@ def _check_sidecar(path, car):
             bad(f'run.metrics[{i}].type', f'must be one of {", ".join(_METRIC_FIELDS)}, got '
                                           f'{kind!r}')
         for key in _METRIC_FIELDS[kind]:
-            v = m.get(key, {'periods': 1, 'window': 1.0}.get(key))
+            v = m.get(key, {'periods': 1, 'window': 1.0, 'segment': 2.0}.get(key))
             if key == 'periods':
                 if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                     bad(f'run.metrics[{i}].periods', f'must be an integer >= 1, got {v!r}')
             elif isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
-                    or v < 0 or (key != 't_step' and v == 0):
+                    or v < 0 or (key not in ('t_step', 't_start') and v == 0):
                 bad(f'run.metrics[{i}].{key}', f'must be a finite number > 0, got {v!r}')
         if kind == 'swap' and not isinstance(run.get('swap'), dict):
             bad('run.swap', 'a swap metric needs the swap of the run')

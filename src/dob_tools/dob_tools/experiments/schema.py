@@ -44,7 +44,9 @@ amplitude, frequency, t0, phase}]}``; ``joint`` is a name of the arm, ``'*'`` or
 for identification: passed unchanged as ``--ros-args -p name:=value``), ``controller`` and
 ``simulator`` (further parameter overrides of the two nodes; keys the run sets itself are
 refused with the run key to use instead), ``metrics`` (list: ``{type: amplitude, frequency,
-periods}``, ``{type: max_deviation, t_step}``, ``{type: swap, frequency, window}``) and
+periods}``, ``{type: max_deviation, t_step}``, ``{type: swap, frequency, window}``,
+``{type: growth, t_start, window, segment}``: the error envelope's growth after ``t_start``,
+:func:`dob_tools.analysis.metrics.envelope_growth`) and
 ``compare`` (``{group, filter}``: runs of one group with ``filter`` binomial and optimal form the
 binomial/optimal ratio rows of the report).
 
@@ -68,7 +70,7 @@ __all__ = ['ExperimentFileError', 'FORMAT', 'METRIC_TYPES', 'load_experiment_fil
            'load_experiment_files', 'resolve_path', 'validate_document']
 
 FORMAT = 'dob_experiments/1'
-METRIC_TYPES = ('amplitude', 'max_deviation', 'swap')
+METRIC_TYPES = ('amplitude', 'max_deviation', 'swap', 'growth')
 TERM_TYPES = ('step', 'sinusoid')
 SIDES = ('link', 'motor')
 TIMINGS = ('lockstep', 'realtime')
@@ -184,7 +186,10 @@ METRIC_RULES = {
                   'periods': integer(1, 1)},
     'max_deviation': {'type': string(), 't_step': number(lo=0.0)},
     'swap': {'type': string(), 'frequency': number(0.0, True, required='required [rad/s]'),
-             'window': number(0.0, True, default=1.0)}}
+             'window': number(0.0, True, default=1.0)},
+    'growth': {'type': string(), 't_start': number(lo=0.0, required='required [s]'),
+               'window': number(0.0, True, default=20.0),
+               'segment': number(0.0, True, default=2.0)}}
 SWAP_RULES = {'at': number(lo=0.0, required='required [s]'),
               'to': string(pattern=_PARAM, required=True)}
 COMPARE_RULES = {'group': string(pattern=_NAME, required=True),
@@ -248,6 +253,11 @@ def _metrics(chk, where, value, run):
             m = dict(m, t_step=min(steps) if steps else None)
         if kind == 'swap' and run['swap'] is None:
             chk.bad(w, 'a swap metric needs the run key swap')
+        if kind == 'growth' and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                    for v in (m.get('t_start'), m.get('window', 20.0),
+                                              run['duration'])) \
+                and m['t_start'] + 2 * m.get('window', 20.0) > run['duration']:
+            chk.bad(w, f'needs t_start + 2 window <= duration ({run["duration"]:g} s)')
         out.append(chk.fields(w, m, METRIC_RULES[kind]))
     return out
 

@@ -15,7 +15,9 @@ the designer's ``design_record.json`` of the data-driven spec when there is one,
 - ``filters.png``: ``|Q|`` and ``|1 - Q|`` of the data-driven and the paper's filters;
 - the tables: the fits, the W_U over-bound, the data bound of (11), the designer's verdict, the
   data certificates (the paper's loop, :func:`.pipeline.certify_on_data`; the deployed loop,
-  :func:`.study.deployed_certificate`) and the Fig. 10/11 metrics beside the paper's filters.
+  :func:`.study.deployed_certificate`), the Fig. 10/11 metrics beside the paper's filters and
+  the slow-mode runs (metric ``growth``: the deployed filter beside the paper's optimal pair at
+  20 kg, q2 = 0, with the analysis' ``growth.png``).
 """
 
 import json
@@ -229,7 +231,7 @@ def _fig_table(res, nominal_only):
             + ('identified nominal, paper filter' if nominal_only else 'data-driven')
             + ' [rad] | ratio data/paper |', '|---|---|---|---|---|---|---|---|']
     for name, e in sorted(exps.items()):
-        if '_paper_' not in name:
+        if '_paper_' not in name or e.get('metric') not in ('amplitude', 'max_deviation'):
             continue
         twin = exps.get(name.replace('_paper_', '_data_'))
         for joint, m in sorted((e.get('joints') or {}).items()):
@@ -243,6 +245,35 @@ def _fig_table(res, nominal_only):
             rows.append(f"| {e.get('figure')} | {e.get('side')} | {e.get('filter')} | {joint} "
                         f'| {key} | {v:.4g} | ' + tail)
     return rows
+
+
+def _growth_section(res, analysis_dir, out):
+    """Return the rows of the slow-mode runs (metric ``growth``): envelopes, rates, figure."""
+    runs = [e for _, e in sorted(res.get('experiments', {}).items())
+            if 'growth' in (e.get('metrics') or {}) or e.get('metric') == 'growth']
+    if not runs:
+        return []
+    L = ["## The slow mode at 20 kg, q2 = 0: the deployed filter beside the paper's optimal "
+         'pair', '', 'A short kick, then the posture held for the rest of the run; envelope = '
+         'half peak-to-peak of the link-angle error over the first and the last window, rate = '
+         'the fitted slope of its log (> 0 grows).', '',
+         '| run | profile | joint | early [rad] | late [rad] | late / early | rate [1/s] '
+         '| verdict |', '|---|---|---|---|---|---|---|---|']
+    for e in runs:
+        if 'error' in e:
+            L.append(f"| {e['name']} | {e.get('profile')} | - | error: {e['error']} "
+                     '| | | | |')
+            continue
+        for joint, m in sorted(e['metrics']['growth'].items()):
+            rate = m.get('rate')
+            L.append(f"| {e['name']} | {e.get('profile')} | {joint} | {m['early']:.4g} "
+                     f"| {m['late']:.4g} | {m['ratio']:.3g} | "
+                     + ('-' if rate is None else f'{rate:+.3g}')
+                     + f" | {'grows' if m['grows'] else 'decays'} |")
+    png = os.path.join(analysis_dir, 'growth.png')
+    if os.path.isfile(png):
+        L += ['', f'![growth]({os.path.relpath(png, out)})']
+    return L + ['']
 
 
 def write_report(identified, out, design_dir=None, analysis=None, scaled_design_dir=None,
@@ -369,6 +400,7 @@ def write_report(identified, out, design_dir=None, analysis=None, scaled_design_
               '(Fig. 10), largest deviation after the step (Fig. 11), from '
               f'`{analysis}`; the disturbance responses are the figures of the analysis '
               'report beside it (report.md).', '']
+        L += _growth_section(res, os.path.dirname(os.path.abspath(analysis)), out)
     path = os.path.join(out, 'data_driven_report.md')
     with open(path, 'w', encoding='utf-8') as fh:
         fh.write('\n'.join(L) + '\n')

@@ -125,6 +125,34 @@ def test_script_parses_and_names_existing_runs():
     assert {f'id_c{c}_{j}' for c in range(9) for j in ('joint1', 'joint2')} <= ident
     assert {f'{f}_{s}_{src}_{q}' for f in ('fig10', 'fig11') for s in ('motor', 'link')
             for src in ('paper', 'data') for q in ('binomial', 'optimal')} == figs
+    slow = {r['name'] for r in load_experiment_file(
+        os.path.join(CONFIG, 'slow_mode.yaml'), {'dd_dir': 'x'})['runs']}
+    assert slow == {'slow_mode_paper_optimal', 'slow_mode_data_binomial',
+                    'slow_mode_data_optimal'}
+    assert '--only slow_mode_paper_optimal' in text and '"slow_mode_data_$g"' in text
+    assert '"$runs_file" "$slow_file"' in text
+
+
+def test_slow_mode_runs_are_the_same_experiment_but_the_filter():
+    """20 kg, q1 = q2 = 0 held, one kick, >= 120 s lockstep; the growth metric after the kick."""
+    runs = {r['name']: r for r in load_experiment_file(
+        os.path.join(CONFIG, 'slow_mode.yaml'), {'dd_dir': '/nonexistent'})['runs']}
+    paper = runs['slow_mode_paper_optimal']
+    assert paper['profile'] == 'optimal' and len(paper['controller_params']) == 1
+    assert paper['controller_params'][0].endswith('dob_controller/config/paper_dob.yaml')
+    for name, r in runs.items():
+        assert r['duration'] >= 120.0 and r['timing'] == 'lockstep'
+        assert r['simulator']['payload'] == 20.0
+        assert r['simulator']['initial_positions'] == [0.0, 0.0]
+        assert r['reference'] == {'*': {'type': 'hold', 'offset': 0.0}}
+        assert r['disturbance'] == paper['disturbance']
+        kick = r['disturbance']['terms']                     # a pulse: +A at t0, -A later
+        assert sum(t['amplitude'] for t in kick) == 0.0 and kick[0]['t0'] < kick[1]['t0']
+        (metric,) = r['metrics']
+        assert metric['type'] == 'growth' and metric['t_start'] == kick[1]['t0']
+        if name != 'slow_mode_paper_optimal':
+            assert r['controller_params'][-1] == '/nonexistent/dob_params.yaml'
+            assert name == f'slow_mode_data_{r["profile"]}'
 
 
 def test_nominal_deployment(tmp_path):
