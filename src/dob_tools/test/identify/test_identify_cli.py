@@ -176,11 +176,14 @@ def test_report_shows_the_slow_mode_runs_beside_the_figure_runs(tmp_path):
     d = {'early': 0.002, 'late': 1e-7, 'ratio': 5e-5, 'rate': -0.5, 'grows': False}
     res = {'experiments': {
         'fig10_motor_paper_optimal': {'figure': 'fig10', 'side': 'motor', 'filter': 'optimal',
-                                      'metric': 'amplitude', 'joints': {'j1': {'amplitude': 1e-3}}},
+                                      'metric': 'amplitude',
+                                      'joints': {'j1': {'amplitude': 1e-3}}},
         'slow_mode_paper_optimal': {'name': 'slow_mode_paper_optimal', 'profile': 'optimal',
-                                    'metric': 'growth', 'metrics': {'growth': {'j1': g, 'j2': g}}},
+                                    'metric': 'growth',
+                                    'metrics': {'growth': {'j1': g, 'j2': g}}},
         'slow_mode_data_binomial': {'name': 'slow_mode_data_binomial', 'profile': 'binomial',
-                                    'metric': 'growth', 'metrics': {'growth': {'j1': d, 'j2': d}}}}}
+                                    'metric': 'growth',
+                                    'metrics': {'growth': {'j1': d, 'j2': d}}}}}
     fig = _fig_table(res, None)
     assert len(fig) == 3 and 'fig10' in fig[2]
     (tmp_path / 'growth.png').write_bytes(b'png')
