@@ -253,12 +253,11 @@ def _metrics(chk, where, value, run):
             m = dict(m, t_step=min(steps) if steps else None)
         if kind == 'swap' and run['swap'] is None:
             chk.bad(w, 'a swap metric needs the run key swap')
-        if kind == 'growth' and all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                                    for v in (m.get('t_start'), m.get('window', 20.0),
-                                              run['duration'])) \
-                and m['t_start'] + 2 * m.get('window', 20.0) > run['duration']:
-            chk.bad(w, f'needs t_start + 2 window <= duration ({run["duration"]:g} s)')
         out.append(chk.fields(w, m, METRIC_RULES[kind]))
+        g = out[-1]
+        if kind == 'growth' and None not in (g['t_start'], run['duration']) \
+                and g['t_start'] + 2 * g['window'] > run['duration']:
+            chk.bad(w, f'needs t_start + 2 window <= duration ({run["duration"]:g} s)')
     return out
 
 
