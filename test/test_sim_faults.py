@@ -243,8 +243,6 @@ def _bad_commands(k):
         ('three joints', named(NAMES + ['joint3'], [1.0, 2.0, 3.0]), 'rejected_size'),
         ('unknown name', named(['joint1', 'elbow'], [1.0, 2.0]), 'rejected_names'),
         ('duplicate name', named(['joint1', 'joint1'], [1.0, 2.0]), 'rejected_names'),
-        ('stamp one period in the future', named(NAMES, HOLD, k + 1_000_000), 'rejected_stamp'),
-        ('stamp 1e6 s in the future', named(NAMES, HOLD, k + 10**15), 'rejected_stamp'),
         ('stamp of an earlier state', named(NAMES, HOLD, k - 2_000_000), 'rejected_stamp'),
         ('unstamped (0) command', named(NAMES, HOLD, 0), 'rejected_stamp'),
         ('array of wrong length', array([1.0, 2.0, 3.0]), 'rejected_size'),
@@ -273,14 +271,56 @@ def test_bad_commands_are_refused_counted_and_never_reach_the_plant(probe):
         assert sim.alive(), sim.log()
     status = probe.fresh_status()
     assert status.commands_rejected >= len(cases) and status.steps == k // 1_000_000
-    # a burst of far-future stamps does not latch: the right answer still advances
+    # a burst of off-grid earlier stamps does not latch: the right answer still advances
     for i in range(20):
-        probe.command(NAMES, HOLD, k + 10**15 + i)
+        probe.command(NAMES, HOLD, k - 1 - i)
     after = _advance(probe, 2)
     assert ns(after) == k + 2_000_000
     log = sim.log()
     assert log.count('command refused') < len(cases) + 20     # throttled, not one per message
     assert sim.stop() == 0
+
+
+ROGUE = [HOLD[0] + 600.0, HOLD[1] - 200.0]     # what a rogue commander asks for [N m]
+NEVER_PUBLISHED = [('one period ahead', 1_000_000), ('1 ns ahead', 1),
+                   ('between two states', 1_500_000), ('1e6 s ahead', 10**15)]
+
+
+def test_an_answer_to_a_state_never_published_costs_one_cycle_and_never_reaches_the_plant(
+        probe):
+    # lockstep_timeout 60 s: a stall would outlast every deadline below; time is read from the
+    # state stamps, one period = 1 ms of simulated time
+    sim = _lockstep(probe)
+    rogue = probe.node.create_publisher(JointState, 'effort_command', QOS)   # a second peer
+    assert probe.spin_until(lambda: rogue.get_subscription_count() > 0, 20.0)
+
+    def send(stamp, efforts=ROGUE):
+        msg = JointState(name=list(NAMES), effort=list(efforts))
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp), 10**9)
+        rogue.publish(msg)
+    for label, offset in NEVER_PUBLISHED:
+        k = ns(_advance(probe, 1))                   # answered with HOLD: the held command
+        before = probe.fresh_status()
+        send(k + offset)
+        assert probe.spin_until(lambda: ns(probe.joint[-1]) > k, 30.0), (label, sim.log())
+        after = probe.fresh_status(lambda s, b=before: s.rejected_stamp > b.rejected_stamp)
+        assert ns(probe.joint[-1]) == k + 1_000_000, label         # one cycle, no more
+        assert after.steps == (k + 1_000_000) // 1_000_000, label
+        assert after.rejected_stamp == before.rejected_stamp + 1, label
+        assert after.commands_accepted == before.commands_accepted, label
+        assert after.lockstep_timeouts == 0 and 'future' in after.last_rejection, label
+        applied = [list(m.effort) for m in probe.motor if ns(m) == k + 1_000_000]
+        assert applied == [HOLD], (label, applied)                  # the held command
+    # a burst costs one cycle in all (one per accepted command), and the loop goes on
+    k = ns(_advance(probe, 1))
+    before = probe.fresh_status()
+    for i in range(20):
+        send(k + 1_000_000 + i)
+    after = probe.fresh_status(lambda s: s.rejected_stamp == before.rejected_stamp + 20)
+    assert after.steps == k // 1_000_000 + 1 and after.lockstep_timeouts == 0
+    assert ns(_advance(probe, 3)) == k + 4_000_000
+    assert all(list(m.effort) != ROGUE for m in probe.motor)        # never reached the plant
+    assert sim.alive() and sim.stop() == 0
 
 
 def test_a_late_answer_is_refused_and_never_applied_later(probe):
@@ -446,7 +486,8 @@ def test_non_finite_step_keeps_the_last_good_state_goes_safe_and_recovers(probe)
 
 def test_suite_counts():
     """The closing-note figures: inputs tried, refused (all), crashes (none)."""
-    topics = len(_bad_commands(0)) + 1 + 1 + 4 + len(DISTURBANCE_CASES) + 1
+    topics = len(_bad_commands(0)) + 1 + len(NEVER_PUBLISHED) + 1 + 1 + 4 + \
+        len(DISTURBANCE_CASES) + 1
     runtime = len(RUNTIME_CASES) + 1
     tried = len(STARTUP_CASES) + runtime + topics
     print(f'\nsimulator bad inputs: {tried} tried (start-up {len(STARTUP_CASES)}, runtime '

@@ -25,7 +25,8 @@ requests, the README table).
 
 Timing modes (``timing_mode``): ``realtime`` steps on a wall timer at ``rate_hz``; ``lockstep``
 advances one period only when the command answering the last published state arrived (or after
-``lockstep_timeout`` wall seconds, counted in ``~/status``), so results do not depend on load.
+``lockstep_timeout`` wall seconds, counted in ``~/status``, or at once with the held command when
+a command stamped for a state never published is refused), so results do not depend on load.
 Every message is stamped with the simulated time ``k / rate_hz``. The stamp rule, the ranges
 and the safe state are in the package README.
 """
@@ -54,18 +55,11 @@ from flexible_arm_sim.sensing import SensorModel
 
 __all__ = ['SimNode', 'main']
 
-# commands are queued for 1000 messages: with a history of 10 a burst of other messages on the
-# topic (a flood of invalid commands, benchmarks/bench_flood.py) pushed the valid answer out of
-# the queue before it was taken, and lockstep waited lockstep_timeout for it; stale ones are
-# refused by their stamp, so a backlog never applies an old command
+# 1000 commands queued: a flood of invalid ones (benchmarks/bench_flood.py) must not push the
+# valid answer out (stale ones are refused by their stamp); 1000 states kept for lagging readers
 _CMD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-# states are kept for 1000 periods for readers that lag (a recorder or a probe on a loaded
-# machine): with a history of 10 a reader 10 ms behind lost samples of a fast lockstep run
 _PUB_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 _LOG_PERIOD = 1.0            # [s] wall: at most one warning of each kind per period
-
-
-_plain = common.plain
 
 
 def _stamp(ns):
@@ -142,6 +136,7 @@ class SimNode(Node):
         self.extra = np.zeros(n)             # disturbance_torque topic
         self.last_command_step = None        # step index at which the last command arrived
         self.last_stamp_ns = None            # stamp of the last accepted named command
+        self.skip_armed = False              # lockstep: a future stamp may end the wait
         self.counters = dict.fromkeys(
             ('accepted', 'rejected', 'duplicate', 'dist_accepted', 'dist_rejected',
              'lockstep_timeouts', 'bad_steps') + REJECT_KINDS, 0)
@@ -167,7 +162,7 @@ class SimNode(Node):
         self.msg_clock = Clock()
         self._measure()
         self.status_wall = (time.monotonic(), 0)
-        self.create_timer(0.1, self.on_status_timer)
+        self.create_timer(0.1, self.publish_status)     # about 10 Hz
         self.last_publish_wall = time.monotonic()
         if self.mode == 'realtime':
             self.create_timer(self.dt, self.on_step_timer)
@@ -200,7 +195,7 @@ class SimNode(Node):
         """Validate a runtime request merged onto the current values (no side effects)."""
         merged = dict(self.values)
         for prm in params:
-            merged[prm.name] = _plain(prm.value)
+            merged[prm.name] = common.plain(prm.value)
         reasons = P.validate_node_params(merged, len(self.joint_names))
         if reasons:
             return SetParametersResult(successful=False, reason='; '.join(reasons))
@@ -209,7 +204,7 @@ class SimNode(Node):
     def on_parameters_set(self, params):
         """Apply accepted changes (payload, command_timeout)."""
         for prm in params:
-            value = _plain(prm.value)
+            value = common.plain(prm.value)
             self.values[prm.name] = value
             if prm.name == 'payload':
                 self.arm = with_payload(self.arm, self.base_payload if value == -1.0 else value)
@@ -232,6 +227,7 @@ class SimNode(Node):
             return
         self.tau = torques
         self.counters['accepted'] += 1
+        self.skip_armed = True
         self.last_command_step = self.k
         if self.safe:
             self.safe = False
@@ -256,6 +252,11 @@ class SimNode(Node):
                           int(self.command_timeout * 1e9))
         if why:
             self._reject('stamp', why)
+            if lockstep and stamp > self.k * self.period_ns and self.skip_armed:
+                # an answer to a state never published (its commander took a rogue peer's):
+                # one period with the held command now, once per accepted command
+                self.skip_armed = False
+                self.advance()
             return
         self.last_stamp_ns = stamp
         self._accept(torques, lockstep)
@@ -429,10 +430,6 @@ class SimNode(Node):
         msg.last_rejection = self.last_rejection
         msg.fault = self.fault
         self.pub_status.publish(msg)
-
-    def on_status_timer(self):
-        """Publish ~/status at about 10 Hz."""
-        self.publish_status()
 
 
 def main(args=None):
