@@ -5,6 +5,7 @@
 # same installed executable install/<package>/lib/<package>/<executable> with the same arguments.
 # The process is exec'd, so its PID is this script's PID and SIGINT/SIGTERM reach the node
 # directly (`ros2 run` does not forward signals: stop it through its process group).
+# Under ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST it binds loopback only (dob_loopback_profile).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 # shellcheck source=lib/ros_env.sh
@@ -14,6 +15,7 @@ if [ $# -lt 2 ]; then
   exit 2
 fi
 dob_activate
+dob_loopback_profile          # a LOCALHOST asked for binds loopback only
 pkg=$1; exe=$2; shift 2
 if [ "${DOB_NO_ROS2_CLI:-0}" != "1" ] && command -v ros2 >/dev/null 2>&1; then
   exec ros2 run "$pkg" "$exe" "$@"

@@ -13,7 +13,7 @@ from ros_harness import (closed_after, domain_id, next_domain, NodeProcess,  # n
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_LOCALHOST_ONLY', None)
 os.environ['ROS_DOMAIN_ID'] = str(domain_id())
-os.environ.update(ros_env())        # the same for rclpy in here (DOB_DDS_LOOPBACK opt-in)
+os.environ.update(ros_env())        # LOCALHOST bound to loopback, also for rclpy in here
 
 
 @pytest.hookimpl(hookwrapper=True)

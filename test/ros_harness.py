@@ -1,7 +1,7 @@
 """Process-level test harness: isolated ROS domains, nodes as real processes, clean stops.
 
-Every ROS process started here runs with LOCALHOST discovery (bound to loopback with
-``DOB_DDS_LOOPBACK=1``: :func:`dob_common.dds.loopback_env`) and the
+Every ROS process started here runs with LOCALHOST discovery bound to loopback
+(:func:`dob_common.dds.loopback_env`) and the
 ``ROS_DOMAIN_ID`` of the test run (chosen once per pytest process, see :func:`domain_id`), is
 started in its own process group, and is stopped by its PID with SIGINT (then SIGTERM, then
 SIGKILL). Its stdout/stderr go to a log file that is printed when the test fails.
@@ -86,9 +86,10 @@ def next_domain():
 def ros_env(extra=None):
     """Return an environment for a child ROS process: LOCALHOST discovery, our domain id.
 
-    With ``DOB_DDS_LOOPBACK=1``, LOCALHOST goes through the workspace's Fast DDS profile
-    (:func:`dob_common.dds.loopback_env`), so every socket the process binds is on 127.0.0.1;
-    an ``extra`` that sets ``ROS_AUTOMATIC_DISCOVERY_RANGE`` to another range is left as given.
+    LOCALHOST goes through the workspace's Fast DDS profile (:func:`dob_common.dds.
+    loopback_env`; not with ``DOB_DDS_LOOPBACK=0``), so every socket the process binds is on
+    127.0.0.1; an ``extra`` that sets ``ROS_AUTOMATIC_DISCOVERY_RANGE`` to another range is left
+    as given.
     """
     from dob_common.dds import loopback_env
     env = dict(os.environ)

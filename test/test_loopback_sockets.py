@@ -1,13 +1,15 @@
-"""``DOB_DDS_LOOPBACK=1`` binds loopback only: the sockets of nodes under the shipped profile.
+"""LOCALHOST binds loopback only: the sockets of nodes under the shipped Fast DDS profile.
 
 The simulator and the controller start as the test harness starts every node
-(:func:`ros_harness.ros_env`), with the opt-in ``DOB_DDS_LOOPBACK=1`` (LOCALHOST through
-``dob_common/fastdds_loopback.xml``, :func:`dob_common.dds.loopback_env`); once the
-controller's state has crossed DDS into this process (plain LOCALHOST: the two kinds meet),
-every UDP socket those processes hold is read from ``/proc/<pid>/fd`` and ``/proc/net/udp{,6}``
-(and checked against ``ss -uapn`` where ``ss`` is installed): each must be bound to 127.0.0.1.
-A control run of a plain rclpy node under rmw's own LOCALHOST shows that the check sees
-non-loopback sockets where they exist (rmw_fastrtps binds 0.0.0.0 and every interface).
+(:func:`ros_harness.ros_env`: LOCALHOST through ``dob_common/fastdds_loopback.xml``,
+:func:`dob_common.dds.loopback_env`), and so does this process's rclpy (``conftest.py``); once
+the controller's state has crossed DDS into this process, every UDP socket those processes hold
+is read from ``/proc/<pid>/fd`` and ``/proc/net/udp{,6}`` (and checked against ``ss -uapn`` where
+``ss`` is installed): each must be bound to 127.0.0.1. A control: a participant under rmw's own
+LOCALHOST (``DOB_DDS_LOOPBACK=0``) and one under the profile hear each other (a user's plain
+LOCALHOST tools still see the workspace's nodes), and the check sees the plain one's sockets
+outside loopback where the host has another interface (rmw_fastrtps binds 0.0.0.0 and every
+interface).
 """
 
 import ipaddress
@@ -15,7 +17,6 @@ import os
 import shutil
 import socket
 import subprocess
-import sys
 
 import pytest
 import rclpy
@@ -27,6 +28,7 @@ from ros_harness import installed_executable, NodeProcess, wait_for, WORKSPACE
 pytestmark = pytest.mark.ros
 
 PAPER_PARAMS = os.path.join(WORKSPACE, 'src', 'dob_controller', 'config', 'paper_dob.yaml')
+PEER = os.path.join(os.path.dirname(__file__), 'helpers', 'discovery_peer.py')
 
 
 def _udp_table():
@@ -78,8 +80,7 @@ def _has_other_interface():
     return any(name != 'lo' for _, name in socket.if_nameindex())
 
 
-def test_nodes_with_the_loopback_profile_bind_loopback_only(rclpy_context, monkeypatch):
-    monkeypatch.setenv('DOB_DDS_LOOPBACK', '1')        # read by ros_harness.ros_env
+def test_nodes_under_localhost_bind_loopback_only(rclpy_context):
     sim = NodeProcess([installed_executable('flexible_arm_sim', 'sim_node'), '--ros-args',
                        '-p', 'timing_mode:=lockstep', '-p', 'lockstep_timeout:=10.0'],
                       name='sim')
@@ -98,13 +99,13 @@ def test_nodes_with_the_loopback_profile_bind_loopback_only(rclpy_context, monke
         executor.spin_once(timeout_sec=0.05)
         return len(states) >= 5
     assert wait_for(spin, 120.0, period=0.0), (sim.log()[-2000:], ctl.log()[-2000:])
-    pids = {'sim': sim.pid, 'controller': ctl.pid}
+    pids = {'sim': sim.pid, 'controller': ctl.pid, 'this test': os.getpid()}
     for name, pid in pids.items():
         sockets = udp_sockets(pid)
         assert sockets, f'{name}: no UDP socket at all (is it a DDS participant?)'
         outside = [s for s in sockets if not _loopback(s[0])]
         assert not outside, f'{name} binds outside loopback: {outside} (all: {sockets})'
-        if shutil.which('ss'):
+        if shutil.which('ss') and name != 'this test':
             listed = _ss_sockets(pid)
             assert listed and all(a.startswith(('127.', '[::1]')) for a in listed), listed
     executor.shutdown()
@@ -112,23 +113,22 @@ def test_nodes_with_the_loopback_profile_bind_loopback_only(rclpy_context, monke
     assert ctl.stop() == 0 and sim.stop() == 0
 
 
-def test_the_check_sees_sockets_outside_loopback_without_the_profile():
-    """Control: rmw's own LOCALHOST (no profile) binds 0.0.0.0 / the interface addresses."""
-    if not _has_other_interface():
-        pytest.skip('this host has no interface but loopback')
-    env = {k: v for k, v in os.environ.items()
-           if k not in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE',
-                        'DOB_DDS_LOOPBACK')}
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    code = ('import rclpy, sys; rclpy.init(); n = rclpy.create_node("plain_localhost"); '
-            'print("up", flush=True); sys.stdin.readline()')
-    proc = subprocess.Popen([sys.executable, '-c', code], env=env, stdin=subprocess.PIPE,
-                            stdout=subprocess.PIPE, text=True)
-    try:
-        assert proc.stdout.readline().strip() == 'up'
-        assert wait_for(lambda: udp_sockets(proc.pid), 30.0)
-        sockets = udp_sockets(proc.pid)
-        assert [s for s in sockets if not _loopback(s[0])], sockets
-    finally:
-        proc.stdin.close()
-        assert proc.wait(30) == 0
+def _heard(proc):
+    return next((line for line in proc.log().splitlines() if line.startswith('heard ')), None)
+
+
+def test_plain_localhost_meets_the_profile_and_the_check_sees_its_other_sockets():
+    """Control: rmw's own LOCALHOST (no profile) meets the profile's participants, and it binds
+    0.0.0.0 / the interface addresses where the host has another interface."""
+    peers = {'profiled': NodeProcess.python(PEER, ['profiled', '2', '60'], 'profiled'),
+             'plain': NodeProcess.python(PEER, ['plain', '2', '60'], 'plain',
+                                         env={'DOB_DDS_LOOPBACK': '0'})}
+    assert wait_for(lambda: all(_heard(p) for p in peers.values()), 120.0, period=0.2), \
+        {n: p.log()[-300:] for n, p in peers.items()}
+    for name, other in (('profiled', 'plain'), ('plain', 'profiled')):
+        assert _heard(peers[name]).startswith(f"heard 1 of 1: ['{other}']"), _heard(peers[name])
+    profiled, plain = (udp_sockets(peers[n].pid) for n in ('profiled', 'plain'))
+    assert profiled and all(_loopback(s[0]) for s in profiled), profiled
+    if _has_other_interface():
+        assert [s for s in plain if not _loopback(s[0])], plain
+    assert all(p.stop() == 0 for p in peers.values())

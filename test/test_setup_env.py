@@ -112,16 +112,16 @@ def test_env_sh_keeps_the_users_domain_and_discovery_range():
 
 
 def test_isolation_is_explicit_for_tests():
-    """dob_ros_isolation (run_tests.sh): LOCALHOST and a given domain kept; the loopback opt-in.
+    """dob_ros_isolation (run_tests.sh): LOCALHOST bound to loopback, a given domain kept.
 
-    With ``DOB_DDS_LOOPBACK=1`` and Fast DDS, LOCALHOST becomes the shipped loopback profile
-    under the range SYSTEM_DEFAULT (the same environment as dob_common.dds.loopback_env);
-    another RMW keeps plain LOCALHOST.
+    With Fast DDS, LOCALHOST becomes the shipped loopback profile under the range SYSTEM_DEFAULT
+    (the same environment as dob_common.dds.loopback_env); ``DOB_DDS_LOOPBACK=0`` and another
+    RMW keep plain LOCALHOST.
     """
     from dob_common.dds import loopback_env
     env = {k: v for k, v in os.environ.items()
            if k not in ('ROS_DISTRO', 'RMW_IMPLEMENTATION', 'FASTRTPS_DEFAULT_PROFILES_FILE',
-                        'DOB_DDS_LOOPBACK')}
+                        'FASTDDS_DEFAULT_PROFILES_FILE', 'DOB_DDS_LOOPBACK')}
     env.update({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET', 'ROS_DOMAIN_ID': '7'})
     script = (f'. {LIB}; dob_ros_isolation; echo "$ROS_DOMAIN_ID '
               '$ROS_AUTOMATIC_DISCOVERY_RANGE ${FASTRTPS_DEFAULT_PROFILES_FILE-unset}"')
@@ -130,13 +130,12 @@ def test_isolation_is_explicit_for_tests():
         res = subprocess.run(['bash', '-c', script], env=dict(env, **extra),
                              capture_output=True, text=True, timeout=30)
         return res.stdout.split()
-    assert isolated() == ['7', 'LOCALHOST', 'unset']
     shipped = os.path.join(WORKSPACE, 'src', 'dob_common', 'dob_common', 'fastdds_loopback.xml')
-    domain, rng, profile = isolated(DOB_DDS_LOOPBACK='1')
+    domain, rng, profile = isolated()
     assert (domain, rng) == ('7', 'SYSTEM_DEFAULT') and os.path.samefile(profile, shipped)
-    want = loopback_env({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'DOB_DDS_LOOPBACK': '1'})
+    want = loopback_env({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
     assert want['ROS_AUTOMATIC_DISCOVERY_RANGE'] == rng
     with open(want['FASTRTPS_DEFAULT_PROFILES_FILE'], 'rb') as a, open(shipped, 'rb') as b:
         assert a.read() == b.read()           # the installed copy (or the source) of the file
-    assert isolated(DOB_DDS_LOOPBACK='1', RMW_IMPLEMENTATION='rmw_cyclonedds_cpp') == \
-        ['7', 'LOCALHOST', 'unset']
+    assert isolated(DOB_DDS_LOOPBACK='0') == ['7', 'LOCALHOST', 'unset']
+    assert isolated(RMW_IMPLEMENTATION='rmw_cyclonedds_cpp') == ['7', 'LOCALHOST', 'unset']

@@ -6,11 +6,12 @@
 #   dob_activate       put the chosen ROS, the project venv and the built workspace on the
 #                      environment of the calling shell (after scripts/setup_env.sh has run)
 #   dob_share PKG      print the installed share directory of package PKG (after dob_activate)
-#   dob_ros_isolation  LOCALHOST discovery (bound to loopback with DOB_DDS_LOOPBACK=1:
-#                      dob_loopback_profile) and a ROS_DOMAIN_ID of this process unless one is
+#   dob_ros_isolation  LOCALHOST discovery bound to loopback (dob_loopback_profile) and a
+#                      ROS_DOMAIN_ID of this process unless one is
 #                      set: for tests and benchmarks only (run_tests.sh); the experiment runner
 #                      sets its own per run. dob_activate leaves both variables as they are, so
 #                      a user's shells share ROS's defaults (domain 0, SUBNET) or what they chose.
+#   dob_loopback_profile  a LOCALHOST of this process bound to loopback (ros_run.sh, isolation)
 #
 # Inputs (environment): ROS_DISTRO (a sourced ROS), DOB_ROS_SETUP (default
 # /opt/ros/jazzy/setup.bash), DOB_VENV (default <workspace>/.venv), DOB_FORCE_WHEELS=1 (ignore
@@ -52,11 +53,11 @@ dob_ros_isolation() {
 }
 
 dob_loopback_profile() {
-  # DOB_DDS_LOOPBACK=1: LOCALHOST bound to 127.0.0.1 only: with Fast DDS, the workspace's profile
+  # LOCALHOST bound to 127.0.0.1 only: with Fast DDS, the workspace's profile
   # (src/dob_common/dob_common/fastdds_loopback.xml) and the range SYSTEM_DEFAULT, because under
   # LOCALHOST rmw_fastrtps adds a UDP transport that binds 0.0.0.0 and every interface address
-  # (same logic as dob_common.dds.loopback_env). Other RMWs: left as they are.
-  [ "${DOB_DDS_LOOPBACK:-0}" = "1" ] || return 0
+  # (same logic as dob_common.dds.loopback_env). Other RMWs, DOB_DDS_LOOPBACK=0: left as they are.
+  if [ "${DOB_DDS_LOOPBACK:-1}" = "0" ]; then return 0; fi
   [ "${ROS_AUTOMATIC_DISCOVERY_RANGE:-}" = "LOCALHOST" ] || return 0
   case "${RMW_IMPLEMENTATION:-}" in
     ""|rmw_fastrtps_cpp|rmw_fastrtps_dynamic_cpp) ;;

@@ -8,8 +8,8 @@ Usage::
                     [--domain-base ID] [--list] [--overwrite]
 
 Every run is executed by a worker process of its own, in a ROS domain of its own
-(``--domain-base`` + index), with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (bound to loopback
-with ``DOB_DDS_LOOPBACK=1``: :func:`dob_common.dds.loopback_env`); ``--jobs N``
+(``--domain-base`` + index), with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` bound to loopback
+(:func:`dob_common.dds.loopback_env`); ``--jobs N``
 runs N of them side by side (default: the number of cores). A worker starts the recorder, the
 controller and the simulator: composed (default for lockstep runs) in one process and one
 executor (``ros2 run dob_tools compose``), separate (default for real-time runs) each as a
@@ -51,7 +51,7 @@ import sys
 import threading
 import time
 
-from dob_common.dds import loopback_env
+from dob_common.dds import discovery_range, loopback_env
 from dob_common.files import check_regular, InputFileError, MAX_YAML_BYTES, write_atomic
 
 from dob_tools.experiments.plan import (controller_args, controller_joints, PlanError,
@@ -450,7 +450,7 @@ def _attempt(node, run, out_dir, domain):
     car = {'format': SIDECAR_FORMAT, 'name': name, 'figure': run['figure'],
            'profile': run['profile'], 'side': run['side'], 'run': run,
            'source': run.get('source'), 'domain': domain,
-           'discovery_range': os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE'),
+           'discovery_range': discovery_range(os.environ),
            'controller_params': run['controller_params'], 'bag': bag, 'status': 'failed',
            'reason': None, 'processes': {}, 'live_parameters': {}, 'swap_result': None,
            'topics': {}, 'start_order': None, 'composition': composition(run)}
