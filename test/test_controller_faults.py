@@ -9,6 +9,7 @@ each test with ``-s``).
 
 import math
 import os
+import random
 import re
 import signal
 import subprocess
@@ -495,25 +496,46 @@ def test_a_rogue_peer_can_neither_reset_nor_stall_the_loop(rig):
     assert r.ctl.stop() == 0
 
 
-@pytest.mark.parametrize('package, executable', [('dob_controller', 'controller_node'),
-                                                 ('flexible_arm_sim', 'sim_node')])
-def test_a_params_file_that_is_no_regular_file_is_refused_at_once(tmp_path, package,
-                                                                  executable):
-    """A FIFO (rcl would block on it for good) or a directory: one line, status 2."""
-    fifo = tmp_path / 'params.fifo'
-    os.mkfifo(fifo)
-    for path, words in ((fifo, 'a FIFO'), (tmp_path, 'a directory')):
-        TALLY['tried'] += 1
-        proc = NodeProcess([installed_executable(package, executable), '--ros-args',
-                            '--params-file', str(path)], name=executable)
-        try:
-            proc.proc.wait(60.0)
-        except subprocess.TimeoutExpired:
-            pytest.fail(f'{executable} blocked on {path}: ' + proc.log())
-        log = proc.log()
-        assert proc.proc.returncode == 2 and words in log and str(path) in log, log
-        assert 'Traceback' not in log and len(log.strip().splitlines()) == 1, log
-        TALLY['refused'] += 1
+NODE_FILES = [('dob_controller', 'controller_node', '--params-file'),
+              ('flexible_arm_sim', 'sim_node', '--params-file'),
+              ('flexible_arm_sim', 'command_echo', '--params-file'),
+              ('flexible_arm_sim', 'sim_node', 'arm_config')]
+NODE_FILE_KINDS = {'fifo': 'a FIFO', 'directory': 'a directory', 'random bytes': 'not a text file',
+                   'empty': 'expected a mapping', 'missing': 'no such file'}
+
+
+@pytest.mark.parametrize('kind', list(NODE_FILE_KINDS))
+@pytest.mark.parametrize('package, executable, argument', NODE_FILES,
+                         ids=[f'{e} {a}' for _, e, a in NODE_FILES])
+def test_a_node_file_that_cannot_be_read_is_refused_at_once(tmp_path, package, executable,
+                                                            argument, kind):
+    """A FIFO (rcl would block on it for good), a directory, random bytes, an empty file (rcl
+    would start without a word) or a missing file: one line naming it, status 2, no node."""
+    path = tmp_path / 'file.yaml'
+    if kind == 'fifo':
+        os.mkfifo(path)
+    elif kind == 'directory':
+        path.mkdir()
+    elif kind == 'random bytes':
+        path.write_bytes(random.Random(23).randbytes(4096))
+    elif kind == 'empty':
+        path.write_bytes(b'')
+    words = NODE_FILE_KINDS[kind]
+    if argument == 'arm_config' and kind == 'empty':
+        words = 'top level must be a mapping'
+    args = ['--params-file', str(path)] if argument == '--params-file' else \
+        ['-p', f'arm_config:={path}']
+    TALLY['tried'] += 1
+    proc = NodeProcess([installed_executable(package, executable), '--ros-args'] + args,
+                       name=executable)
+    try:
+        proc.proc.wait(60.0)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f'{executable} blocked on {path}: ' + proc.log())
+    log = proc.log()
+    assert proc.proc.returncode == 2 and words in log and str(path) in log, log
+    assert 'Traceback' not in log and len(log.strip().splitlines()) == 1, log
+    TALLY['refused'] += 1
 
 
 def test_zz_tally():

@@ -8,6 +8,8 @@
 - :func:`load_yaml` does that, then composes the YAML and counts its nodes *as the aliases
   expand* (an alias counts its whole target again) before constructing anything, so an alias
   chain ("billion laughs") or a recursive alias is refused in milliseconds;
+- :func:`check_output_dir` refuses, before any work, an output folder that cannot be made or
+  written (a regular file on its path, a read-only file system), creating nothing;
 - :func:`write_atomic` writes a temporary file in the same directory, fsyncs it and renames it
   over the target, so a full or read-only disk leaves the old file or none, never a truncated
   one.
@@ -21,8 +23,8 @@ import os
 import stat
 import tempfile
 
-__all__ = ['InputFileError', 'MAX_YAML_BYTES', 'MAX_YAML_NODES', 'check_regular',
-           'load_yaml', 'parse_yaml', 'read_regular', 'write_atomic']
+__all__ = ['InputFileError', 'MAX_YAML_BYTES', 'MAX_YAML_NODES', 'check_output_dir',
+           'check_regular', 'load_yaml', 'parse_yaml', 'read_regular', 'write_atomic']
 
 MAX_YAML_BYTES = 4 * 1024 * 1024    # a spec, experiment, parameter or metadata file
 MAX_YAML_NODES = 200_000            # YAML nodes after alias expansion
@@ -189,6 +191,25 @@ def parse_yaml(text, where, max_nodes=MAX_YAML_NODES, loader=None):
         raise InputFileError(f'{where}: YAML nested too deeply; refused') from None
     finally:
         inst.dispose()
+
+
+def check_output_dir(path):
+    """Refuse an output folder ``path`` that could not be created or written; create nothing.
+
+    Raises
+    ------
+    InputFileError
+        A part of the path is not a directory, or the nearest existing folder is not writable
+        (a read-only file system, no permission).
+
+    """
+    here = os.path.abspath(path)
+    while not os.path.lexists(here):
+        here = os.path.dirname(here)
+    if not os.path.isdir(here):
+        raise InputFileError(f'{path}: cannot write: {here} is not a directory')
+    if not os.access(here, os.W_OK | os.X_OK):
+        raise InputFileError(f'{path}: cannot write: {here} is not writable')
 
 
 def write_atomic(path, data, mode=0o644):

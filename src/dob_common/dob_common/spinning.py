@@ -146,17 +146,23 @@ def refuse(err, status=2, what=None):
 def check_params_files(args):
     """Refuse (one line, status 2) a ``--params-file`` that is no readable regular YAML file.
 
-    rcl opens the file itself and would block for good on a FIFO, or read a device; checked
-    here before ``rclpy.init`` (size: :data:`dob_common.files.MAX_YAML_BYTES`).
+    rcl opens the file itself and would block for good on a FIFO, or read a device, and its
+    parse errors take several lines; an empty file would start the node without a word.
+    Checked here before ``rclpy.init`` with :func:`dob_common.files.load_yaml` (its size and
+    alias-expansion bounds); the document must be a non-empty mapping (``<node>: ...``).
     """
-    from dob_common.files import check_regular, InputFileError, MAX_YAML_BYTES
+    from dob_common.files import InputFileError, load_yaml
     args = list(sys.argv if args is None else args)
     for flag, path in zip(args, args[1:]):
         if flag == '--params-file':
             try:
-                check_regular(path, MAX_YAML_BYTES)
+                doc = load_yaml(path)
             except InputFileError as err:
                 refuse(f'--params-file {err}')
+            if not isinstance(doc, dict) or not doc:
+                refuse(f'--params-file {path}: not a ROS parameter file (expected a mapping '
+                       '<node>: ros__parameters: ..., got '
+                       f'{"nothing" if doc is None else type(doc).__name__})')
 
 
 def run_node(make_node, args=None, done=None, *, executor=None, period=0.25, between=None,

@@ -1,4 +1,4 @@
-"""Hostile files and arguments of design_qfilter, run_experiments and the parameter files.
+"""Hostile files and arguments of every dob_tools CLI, run_experiments and the parameter files.
 
 Each case checks the exit status, that the refusal is one line naming the file or key, and
 that nothing was written or changed (read back). The bounds are the documented ones (design
@@ -9,6 +9,7 @@ starts any process.
 import errno
 import json
 import os
+import random
 
 from dob_common import files
 from hostile import assert_refused, run_cli, tree_digest
@@ -183,3 +184,132 @@ def test_write_atomic_on_a_full_disk_leaves_the_old_file_and_no_temporary(tmp_pa
         files.write_atomic(str(target), '{"new": true}')
     assert err.value.errno == errno.ENOSPC
     assert target.read_text() == '{"old": true}' and os.listdir(tmp_path) == [target.name]
+
+
+# ---- every file argument of every CLI: a FIFO, a directory, random bytes, an empty file,
+# ---- a missing file; then every output argument that cannot be written -------------------
+
+ANALYSIS, BAG, IDENTIFY = 'dob_tools.analysis_cli', 'dob_tools.bag.cli', 'dob_tools.identify.cli'
+REPORT, DEPLOY = 'dob_tools.identify.report', 'dob_tools.identify.deploy'
+SET_PROFILE, CERTIFY = 'dob_tools.set_profile', 'dob_tools.certify.cli'
+PAPER_PARAMS = os.path.join(HERE, '..', '..', 'dob_controller', 'config', 'paper_dob.yaml')
+KINDS = ('fifo', 'directory', 'random bytes', 'empty', 'missing')
+NEEDLES = {'fifo': 'a FIFO', 'directory': 'a directory', 'missing': 'no such file'}
+NO_TEXT = 'not a text file'
+_Q = ['--quiet', '--no-plots']
+
+# name: (module, status, file name, argv(path, out, tmp_path), needles other than NEEDLES)
+ARGUMENTS = {
+    'design_qfilter SPEC': (DESIGN, 1, 'spec.yaml', lambda p, o, t: [p, '--out-dir', o] + _Q,
+                            {'random bytes': NO_TEXT, 'empty': 'expected a mapping'}),
+    'design_qfilter --certify WORKSPACE': (
+        DESIGN, 1, 'ws.yaml', lambda p, o, t: [SPEC, '--certify', p, '--out-dir', o] + _Q,
+        {'random bytes': NO_TEXT, 'empty': 'not a workspace'}),
+    'design_qfilter --arm ARM': (
+        DESIGN, 1, 'arm.yaml',
+        lambda p, o, t: [SPEC, '--certify', '--arm', p, '--out-dir', o] + _Q,
+        {'random bytes': NO_TEXT, 'empty': 'top level must be a mapping'}),
+    'analyse_experiments BAGS_DIR': (
+        ANALYSIS, 2, 'bags', lambda p, o, t: [p, '--out', o],
+        {'fifo': 'not a directory', 'directory': 'no experiment',
+         'random bytes': 'not a directory', 'empty': 'not a directory',
+         'missing': 'no such directory'}),
+    'analyse_experiments --certificate': (
+        ANALYSIS, 2, 'cert.json', lambda p, o, t: [t, '--certificate', p, '--out', o],
+        {'random bytes': NO_TEXT, 'empty': 'not JSON'}),
+    'run_experiments FILE': (RUNNER, 2, 'exp.yaml', lambda p, o, t: [p, '--out', o],
+                             {'random bytes': NO_TEXT, 'empty': 'top level must be a mapping'}),
+    'dob_bag info BAG': (BAG, 1, 'b_0.mcap', lambda p, o, t: ['info', p],
+                         {'directory': 'not a bag', 'random bytes': 'not an MCAP file',
+                          'empty': 'not an MCAP file'}),
+    'dob_bag recover BAG': (BAG, 1, 'b_0.mcap', lambda p, o, t: ['recover', p],
+                            {'directory': 'expected one .mcap file',
+                             'random bytes': 'not an MCAP file', 'empty': 'not an MCAP file'}),
+    'identify_joints --controller-params': (
+        IDENTIFY, 1, 'p.yaml', lambda p, o, t: [t, '--controller-params', p, '--out', o],
+        {'random bytes': NO_TEXT, 'empty': 'not a ROS parameter file'}),
+    'set_profile --params-file': (
+        SET_PROFILE, 2, 'p.yaml', lambda p, o, t: ['--params-file', p, '--timeout', '3'],
+        {'random bytes': NO_TEXT, 'empty': 'not a ROS parameter file'}),
+    'identify report identification.json': (
+        REPORT, 1, 'identification.json', lambda p, o, t: ['--identified', p.parent, '--out', o],
+        {'random bytes': NO_TEXT, 'empty': 'not JSON'}),
+    'identify report frfs.npz': (
+        REPORT, 1, 'frfs.npz', lambda p, o, t: ['--identified', p.parent, '--out', o],
+        {'random bytes': 'not an npz archive', 'empty': 'not an npz archive'}),
+    'identify deploy SPEC': (DEPLOY, 1, 'spec.yaml', lambda p, o, t: [p, o],
+                             {'random bytes': NO_TEXT, 'empty': 'no joints in the spec'}),
+    'certify PARAMS': (CERTIFY, 2, 'p.yaml', lambda p, o, t: [p, '--model', '--json', o],
+                       {'random bytes': NO_TEXT, 'empty': 'not a ROS parameter file'}),
+    'certify --arm ARM': (
+        CERTIFY, 2, 'arm.yaml', lambda p, o, t: [PAPER_PARAMS, '--model', '--arm', p, '--json', o],
+        {'random bytes': NO_TEXT, 'empty': 'top level must be a mapping'}),
+}
+
+
+def _hostile(folder, name, kind):
+    """Make ``folder/name`` a FIFO, a directory, random bytes, an empty file, or nothing."""
+    folder.mkdir(exist_ok=True)
+    path = folder / name
+    if name == 'frfs.npz':            # beside a well-formed record: the archive is read next
+        (folder / 'identification.json').write_text('{"joints": [], "fits": []}')
+    if kind == 'fifo':
+        os.mkfifo(path)
+    elif kind == 'directory':
+        path.mkdir()
+    elif kind == 'random bytes':
+        path.write_bytes(random.Random(23).randbytes(4096))
+    elif kind == 'empty':
+        path.write_bytes(b'')
+    return path
+
+
+@pytest.mark.parametrize('kind', KINDS)
+@pytest.mark.parametrize('argument', list(ARGUMENTS))
+def test_every_file_argument_refuses_what_it_cannot_read(tmp_path, argument, kind):
+    """One line naming the file and the reason, non-zero status, no hang, nothing written."""
+    module, status, name, argv, needles = ARGUMENTS[argument]
+    path = _hostile(tmp_path / 'in', name, kind)
+    out = tmp_path / 'out'
+    before = tree_digest(tmp_path)
+    result = run_cli(module, argv(path, out, tmp_path), timeout=60)
+    assert_refused(result, status, dict(NEEDLES, **needles)[kind], path)
+    assert len(result[2].strip().splitlines()) == 1, result[2]
+    assert tree_digest(tmp_path) == before and not out.exists()
+
+
+OUTPUTS = {
+    'design_qfilter --out-dir': (DESIGN, 1, lambda o, t: [SPEC, '--out-dir', o] + _Q,
+                                 'is not a directory'),
+    'identify_joints --out': (
+        IDENTIFY, 1, lambda o, t: [t / 'bag', '--controller-params', PAPER_PARAMS, '--out', o],
+        'is not a directory'),
+    'identify report --out': (REPORT, 1, lambda o, t: ['--identified', t, '--out', o],
+                              'is not a directory'),
+    'identify deploy OUT': (DEPLOY, 1, lambda o, t: [SPEC, o / 'nominal.yaml'], 'cannot write'),
+    'certify --json': (CERTIFY, 2, lambda o, t: [PAPER_PARAMS, '--model', '--json', o / 'c.json'],
+                       'no folder'),
+    'run_experiments --out': (RUNNER, 2, lambda o, t: [_experiments(t), '--out', o],
+                              'cannot create'),
+}
+
+
+@pytest.mark.parametrize('argument', list(OUTPUTS))
+def test_every_output_argument_that_cannot_be_written_is_refused_before_any_work(tmp_path,
+                                                                                 argument):
+    """An output below a regular file (unwritable for root too): one line, nothing written."""
+    module, status, argv, needle = OUTPUTS[argument]
+    blocker = tmp_path / 'file'
+    blocker.write_text('not a directory')
+    args = argv(blocker / 'sub', tmp_path)
+    before = tree_digest(tmp_path)
+    result = run_cli(module, args, timeout=60)
+    assert_refused(result, status, needle, blocker)
+    assert tree_digest(tmp_path) == before
+
+
+def test_zz_counts_by_input_path():
+    """The closing-note figures of this matrix: cases per input path."""
+    print(f'\nfile arguments: {len(ARGUMENTS)} x {len(KINDS)} kinds = '
+          f'{len(ARGUMENTS) * len(KINDS)} cases; output arguments: {len(OUTPUTS)}')
+    assert len(ARGUMENTS) * len(KINDS) + len(OUTPUTS) >= 40

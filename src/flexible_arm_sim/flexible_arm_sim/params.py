@@ -23,7 +23,7 @@ import math
 from pathlib import Path
 
 from dob_common import params as common
-import yaml
+from dob_common.files import load_yaml
 
 from flexible_arm_sim.model import ArmParams, JointParams, LinkParams
 
@@ -213,19 +213,13 @@ def load_arm_params(path=None):
     Raises
     ------
     ValueError
-        File missing, unreadable, not YAML or invalid; the message names the file.
+        File missing, not a regular file, larger than 4 MiB or 200000 YAML nodes (with its
+        aliases expanded: :func:`dob_common.files.load_yaml`), not YAML or invalid; the
+        message names the file.
 
     """
-    path = Path(default_config_path() if path is None else path)
-    try:
-        text = path.read_text(encoding='utf-8')
-    except OSError as err:
-        raise ValueError(f'{path}: cannot read arm parameters: {err}') from err
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise ValueError(f'{path}: not valid YAML: {err}') from err
-    return arm_from_dict(data, source=str(path))
+    path = str(default_config_path() if path is None else path)
+    return arm_from_dict(load_yaml(path), source=path)      # a regular file, bounded
 
 
 # ---- node parameters: one table (dob_common.params) for declaration, validation, README ----

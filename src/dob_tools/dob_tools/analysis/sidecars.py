@@ -85,7 +85,8 @@ def load_sidecars(out_dir):
         file and the key).
     """
     if not os.path.isdir(out_dir):
-        raise AnalysisError(f'{out_dir}: no such directory')
+        raise AnalysisError(f'{out_dir}: ' + ('not a directory' if os.path.exists(out_dir)
+                                              else 'no such directory'))
     cars = []
     for path in sorted(glob.glob(os.path.join(out_dir, '*.json'))):
         stem = os.path.splitext(path)[0]

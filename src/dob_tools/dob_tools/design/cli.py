@@ -8,7 +8,7 @@ import re
 import sys
 import warnings
 
-from dob_common.files import write_atomic
+from dob_common.files import check_output_dir, check_regular, MAX_YAML_BYTES, write_atomic
 from dob_controller.qfilter import filter_structure, validate_qfilter
 import numpy as np
 from scipy.signal import BadCoefficients
@@ -85,6 +85,14 @@ def run(spec_path, out_dir, strict=False, plots=True, quiet=False, trust_weights
     :mod:`dob_tools.certify` decides strict mode instead of the paper's conditions.
     """
     spec = load_spec(spec_path)
+    check_output_dir(out_dir)
+    if certify is not None:         # the certificate's files, refused before any design work
+        from dob_tools.certify.inputs import load_workspace
+        from flexible_arm_sim.params import load_arm_params
+        load_arm_params(arm)
+        if certify:
+            check_regular(certify, MAX_YAML_BYTES)
+            load_workspace(certify, len(spec['joints']))
     records, reasons = design_spec(spec, strict=strict and certify is None,
                                    trust_weights=trust_weights, verbose=not quiet)
     errors = [r['error'] for r in records if r['error']]

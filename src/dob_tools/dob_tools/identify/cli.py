@@ -14,7 +14,7 @@ import os
 import sys
 import time
 
-from dob_common.files import write_atomic
+from dob_common.files import check_output_dir, write_atomic
 import numpy as np
 import yaml
 
@@ -138,6 +138,7 @@ def run(bags, params_path, out_dir, period, wu_order=4, wu_margin=0.1, structure
     """
     t0 = time.perf_counter()
     names, ctrl = controller_from_params(params_path, profile)
+    check_output_dir(out_dir)
     recs = []
     for b in bags:
         rec = read_recording(b)

@@ -39,12 +39,19 @@ def main(argv=None):
         print('usage: python -m dob_tools.identify.deploy SPEC OUT', file=sys.stderr)
         return 2
     try:
-        params = nominal_params(load_yaml(argv[0]))
+        spec = load_yaml(argv[0])          # its refusals name the file
+        try:
+            params = nominal_params(spec)
+        except ValueError as exc:
+            raise ValueError(f'{argv[0]}: {exc}') from None
         write_atomic(argv[1], f'# Identified nominal model of {argv[0]} (not a certified '
                      'design: the filters are those of the file this one is layered over)\n'
                      + yaml.safe_dump({'/**': {'ros__parameters': params}}, sort_keys=False))
-    except (OSError, ValueError) as exc:
+    except ValueError as exc:
         print(f'deploy: error: {exc}', file=sys.stderr)
+        return 1
+    except OSError as exc:
+        print(f'deploy: error: {argv[1]}: cannot write: {exc.strerror or exc}', file=sys.stderr)
         return 1
     return 0
 

@@ -19,10 +19,12 @@ the designer's ``design_record.json`` of the data-driven spec when there is one,
 """
 
 import argparse
+import io
 import json
 import os
 import sys
 
+from dob_common.files import check_output_dir, InputFileError, read_regular
 from dob_controller import paper
 import numpy as np
 
@@ -32,6 +34,11 @@ from dob_tools.identify import study as S
 from dob_tools.identify.frf import FRF
 
 __all__ = ['main', 'load_identification', 'PAPER_WU']
+
+#: Largest JSON file read (identification.json, a sidecar, design_record.json, results.json)
+#: and largest ``frfs.npz`` [bytes]; larger ones are refused before they are read.
+MAX_JSON_BYTES = 64 * 1024 * 1024
+MAX_NPZ_BYTES = 256 * 1024 * 1024
 
 #: The paper's uncertainty weights, eqs. (21)/(22), per joint (dob_controller.paper.W_U).
 PAPER_WU = [paper.W_U[j] for j in paper.JOINTS]
@@ -43,15 +50,28 @@ PAPER_FILTERS = {
                  for j in paper.JOINTS]}
 
 
+def _json(path):
+    """Return the JSON document of the regular file ``path`` (bounded; errors name the file)."""
+    try:
+        return json.loads(read_regular(path, MAX_JSON_BYTES))
+    except json.JSONDecodeError as err:
+        raise ValueError(f'{path}: not JSON: {err}') from None
+
+
 def load_identification(folder):
     """Return ``(record, idents)`` from ``identification.json`` and ``frfs.npz`` of ``folder``.
 
     ``idents`` has the structure of :func:`.pipeline.identify_condition` as far as the
     certificates need it (``fit`` and ``siso``).
     """
-    with open(os.path.join(folder, 'identification.json'), encoding='utf-8') as fh:
-        record = json.load(fh)
-    arrays = np.load(os.path.join(folder, 'frfs.npz'))
+    record = _json(os.path.join(folder, 'identification.json'))
+    path = os.path.join(folder, 'frfs.npz')
+    try:
+        arrays = np.load(io.BytesIO(read_regular(path, MAX_NPZ_BYTES, text=False)))
+    except (OSError, ValueError, EOFError) as err:
+        if isinstance(err, InputFileError):
+            raise
+        raise ValueError(f'{path}: not an npz archive of identify_joints: {err}') from None
     idents = []
     n = len(record['joints'])
     for c, fit in enumerate(record['fits']):
@@ -74,9 +94,8 @@ def _conditions(record):
         cond = {'posture': None, 'payload': (record.get('payloads') or [None] * 99)[c],
                 'arm_config': None}
         side = f'{bags[0]}.json' if bags and bags[0] else None
-        if side and os.path.isfile(side):
-            with open(side, encoding='utf-8') as fh:
-                sim = (json.load(fh).get('run') or {}).get('simulator') or {}
+        if side and os.path.exists(side):
+            sim = (_json(side).get('run') or {}).get('simulator') or {}
             cond['posture'] = sim.get('initial_positions')
             cond['payload'] = sim.get('payload', cond['payload'])
             cond['arm_config'] = sim.get('arm_config')
@@ -189,10 +208,9 @@ def _design_filters(design_dir):
     if not design_dir:
         return None, {}
     path = os.path.join(design_dir, 'design_record.json')
-    if not os.path.isfile(path):
+    if not os.path.exists(path):
         return None, {}
-    with open(path, encoding='utf-8') as fh:
-        rec = json.load(fh)
+    rec = _json(path)
     joints = rec['joints'] if isinstance(rec, dict) and 'joints' in rec else rec
     out = {}
     for r in joints:
@@ -248,8 +266,10 @@ def _fig_table(res, nominal_only):
 def write_report(identified, out, design_dir=None, analysis=None, scaled_design_dir=None,
                  nominal_only=None):
     """Write ``out/data_driven_report.md`` and its figures; return its path."""
-    os.makedirs(out, exist_ok=True)
+    check_output_dir(out)
     record, idents = load_identification(identified)
+    # every input is read before anything is written (absent: the analysis failed)
+    res = _json(analysis) if analysis and os.path.exists(analysis) else None
     conds = _conditions(record)
     names = [j['name'] for j in record['joints']]
     ctrl = record['controller']
@@ -266,6 +286,7 @@ def write_report(identified, out, design_dir=None, analysis=None, scaled_design_
         for k, v in dds.get(name, {}).items():
             f[f'data-driven {k} (scaled gains)'] = v[:2]
         filters.append(f)
+    os.makedirs(out, exist_ok=True)
     figs = _plots(out, record, idents, conds, filters)
     L = ['# Data-driven Q-filter design: identification -> design -> certificate -> runs', '',
          f"Conditions: {len(idents)} (from {sum(len(b) for b in record['conditions'])} bags); "
@@ -355,9 +376,7 @@ def write_report(identified, out, design_dir=None, analysis=None, scaled_design_
                  f"({'holds' if literal[0] < 1 else 'fails'}) | {dep['peak']:.3f} at "
                  f"{dep['w']:.4g} rad/s ({'holds' if dep['holds'] else 'fails'}) |")
     L += ['', f"![filters]({os.path.basename(figs['filters'])})", '']
-    if analysis and os.path.isfile(analysis):
-        with open(analysis, encoding='utf-8') as fh:
-            res = json.load(fh)
+    if res is not None:
         L += ["## Figs. 10/11 with the data-driven profile beside the paper's filters", '']
         if nominal_only:
             L += ['No data-driven filter certifies (above), so the runs named `*_data_*` used '
