@@ -17,6 +17,8 @@ import glob
 import os
 import sys
 
+from dob_common.files import check_output_dir, InputFileError
+
 from dob_tools.analysis import analyse, AnalysisError, format_table, write_report
 from dob_tools.analysis.certificates import read_certificate
 
@@ -65,8 +67,10 @@ def main(argv=None):
               'not written into a recording (give another --out)', file=sys.stderr)
         return 2
     try:
+        if os.path.isdir(args.bags_dir):      # (else analyse says what it is)
+            check_output_dir(out)             # before the analysis, not after it
         results = analyse(args.bags_dir)
-    except AnalysisError as exc:
+    except (AnalysisError, InputFileError) as exc:
         print(f'analyse_experiments: error: {exc}', file=sys.stderr)
         return 2
     results['certificates'] = certificates

@@ -291,6 +291,8 @@ OUTPUTS = {
                        'no folder'),
     'run_experiments --out': (RUNNER, 2, lambda o, t: [_experiments(t), '--out', o],
                               'cannot create'),
+    'analyse_experiments --out': (ANALYSIS, 2, lambda o, t: [t, '--out', o],
+                                  'is not a directory'),
 }
 
 
