@@ -282,11 +282,14 @@ def test_bad_commands_are_refused_counted_and_never_reach_the_plant(probe):
 
 
 ROGUE = [HOLD[0] + 600.0, HOLD[1] - 200.0]     # what a rogue commander asks for [N m]
-NEVER_PUBLISHED = [('one period ahead', 1_000_000), ('1 ns ahead', 1),
-                   ('between two states', 1_500_000), ('1e6 s ahead', 10**15)]
+# (label, stamp - current state [ns], periods to the first state at or after it; one beyond
+# command_timeout, 0.05 s here)
+NEVER_PUBLISHED = [('one period ahead', 1_000_000, 1), ('1 ns ahead', 1, 1),
+                   ('between two states', 1_500_000, 2), ('three periods ahead', 3_000_000, 3),
+                   ('1e6 s ahead', 10**15, 1)]
 
 
-def test_an_answer_to_a_state_never_published_costs_one_cycle_and_never_reaches_the_plant(
+def test_an_answer_to_a_state_never_published_costs_no_wait_and_never_reaches_the_plant(
         probe):
     # lockstep_timeout 60 s: a stall would outlast every deadline below; time is read from the
     # state stamps, one period = 1 ms of simulated time
@@ -298,19 +301,19 @@ def test_an_answer_to_a_state_never_published_costs_one_cycle_and_never_reaches_
         msg = JointState(name=list(NAMES), effort=list(efforts))
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp), 10**9)
         rogue.publish(msg)
-    for label, offset in NEVER_PUBLISHED:
+    for label, offset, steps in NEVER_PUBLISHED:
         k = ns(_advance(probe, 1))                   # answered with HOLD: the held command
+        end = k + steps * 1_000_000                  # the first state at or after the stamp
         before = probe.fresh_status()
         send(k + offset)
-        assert probe.spin_until(lambda: ns(probe.joint[-1]) > k, 30.0), (label, sim.log())
+        assert probe.spin_until(lambda: ns(probe.joint[-1]) >= end, 30.0), (label, sim.log())
         after = probe.fresh_status(lambda s, b=before: s.rejected_stamp > b.rejected_stamp)
-        assert ns(probe.joint[-1]) == k + 1_000_000, label         # one cycle, no more
-        assert after.steps == (k + 1_000_000) // 1_000_000, label
+        assert ns(probe.joint[-1]) == end and after.steps == end // 1_000_000, label
         assert after.rejected_stamp == before.rejected_stamp + 1, label
         assert after.commands_accepted == before.commands_accepted, label
         assert after.lockstep_timeouts == 0 and 'future' in after.last_rejection, label
-        applied = [list(m.effort) for m in probe.motor if ns(m) == k + 1_000_000]
-        assert applied == [HOLD], (label, applied)                  # the held command
+        applied = [list(m.effort) for m in probe.motor if k < ns(m) <= end]
+        assert applied == [HOLD] * steps, (label, applied)          # the held command
     # a burst costs one cycle in all (one per accepted command), and the loop goes on
     k = ns(_advance(probe, 1))
     before = probe.fresh_status()
@@ -422,6 +425,53 @@ def test_a_flood_of_invalid_commands_is_counted_and_logged_throttled(probe):
     assert sim.stop() == 0
 
 
+def test_rogue_states_ahead_of_the_stream_never_stall_the_loop_with_the_controller(probe):
+    """Simulator and controller in lockstep; a second publisher of joint_states/motor_states
+    sends copies of the latest state stamped two periods ahead. The controller may answer such
+    a state (it is within state_timeout of its last one) and then refuse the real next state as
+    older; the simulator then takes one period with the held command instead of waiting
+    lockstep_timeout (600 s here: a single stall outlasts every deadline below)."""
+    from dob_msgs.msg import ControllerState
+    from helpers.controller_rig import controller_argv
+    sim = start_sim('timing_mode:=lockstep', 'lockstep_timeout:=600.0', 'command_timeout:=1.0')
+    ctl = NodeProcess(controller_argv(rate=None), name='controller')     # 1 kHz, as the sim
+    states = []
+    probe.node.create_subscription(ControllerState, '/dob_controller/controller_state',
+                                   states.append, QOS)
+    rogue_j = probe.node.create_publisher(JointState, 'joint_states', QOS)
+    rogue_m = probe.node.create_publisher(JointState, 'motor_states', QOS)
+
+    def real(msgs):                      # the simulator's (the probe hears its own too)
+        return [x for x in msgs if x.header.frame_id != 'rogue']
+
+    def now():
+        return ns(real(probe.joint)[-1]) if real(probe.joint) else -1
+    assert probe.spin_until(lambda: now() >= 200_000_000 and states and probe.status, 120.0), \
+        sim.log() + ctl.log()
+    for _ in range(20):
+        k = now()
+        assert probe.spin_until(lambda: now() > k, 60.0), sim.log() + ctl.log()
+        j = real(probe.joint)[-1]
+        assert probe.spin_until(lambda: any(ns(x) == ns(j) for x in real(probe.motor)[-5:]),
+                                30.0)
+        m = next(x for x in reversed(real(probe.motor)) if ns(x) == ns(j))
+        ahead = ns(j) + 2_000_000
+        for pub, src in ((rogue_m, m), (rogue_j, j)):
+            msg = JointState(name=list(src.name), position=list(src.position),
+                             velocity=list(src.velocity), effort=list(src.effort))
+            msg.header.frame_id = 'rogue'
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ahead, 10**9)
+            pub.publish(msg)
+    k = now()
+    assert probe.spin_until(lambda: now() >= k + 500_000_000, 120.0), \
+        (sim.log() + ctl.log())[-3000:]
+    status = probe.fresh_status()
+    assert status.lockstep_timeouts == 0 and not status.safe_state, status
+    assert states[-1].restarts == 0 and max(abs(x.error) for x in states[-1].joints) < 0.5
+    assert sim.alive() and ctl.alive()
+    assert ctl.stop() == 0 and sim.stop() == 0
+
+
 # ---- faults ----------------------------------------------------------------------------------
 
 def test_commander_killed_makes_the_simulator_safe_within_its_command_timeout(probe):
@@ -486,7 +536,7 @@ def test_non_finite_step_keeps_the_last_good_state_goes_safe_and_recovers(probe)
 
 def test_suite_counts():
     """The closing-note figures: inputs tried, refused (all), crashes (none)."""
-    topics = len(_bad_commands(0)) + 1 + len(NEVER_PUBLISHED) + 1 + 1 + 4 + \
+    topics = len(_bad_commands(0)) + 1 + len(NEVER_PUBLISHED) + 1 + 20 + 1 + 4 + \
         len(DISTURBANCE_CASES) + 1
     runtime = len(RUNTIME_CASES) + 1
     tried = len(STARTUP_CASES) + runtime + topics

@@ -63,6 +63,13 @@ _plain = common.plain
 _TYPE_DESCRIPTION = 'start_type_description_service'
 
 
+def _keep(held, ns, msg, size=8):
+    """Hold ``msg`` under its stamp ``ns`` in ``held``, dropping the oldest beyond ``size``."""
+    held[ns] = msg
+    if len(held) > size:
+        del held[next(iter(held))]
+
+
 class ControllerNode(Node):
     """The DOB controller node; topics and parameters in the module docstring.
 
@@ -162,8 +169,9 @@ class ControllerNode(Node):
         self.joint_names_seen = None      # names of the last state (index maps follow them)
         self.motor_names_seen = None
         self.joint_why = self.motor_why = ''
-        self.pending_joint = None
-        self.last_motor = None
+        # the two halves of an instant, by stamp (a few each: a second publisher's state
+        # between the motor and the link half of one instant must not orphan it)
+        self.pending_joints, self.motors = {}, {}
         self.t0_ns = None
         self.last_state_ns = None
         self.last_state_wall = None
@@ -354,10 +362,10 @@ class ControllerNode(Node):
         if len(msg.position) != len(msg.name) or len(msg.velocity) != len(msg.name):
             self._refuse('motor_states', 'position/velocity arrays do not match the names')
             return
-        self.last_motor = msg
-        pj = self.pending_joint
-        if pj is not None and _stamp_ns(pj.header.stamp) == _stamp_ns(msg.header.stamp):
-            self.pending_joint = None
+        ns = _stamp_ns(msg.header.stamp)
+        _keep(self.motors, ns, msg)
+        pj = self.pending_joints.pop(ns, None)
+        if pj is not None:
             self.cycle(pj, msg)
 
     def on_joint_state(self, msg):
@@ -368,12 +376,12 @@ class ControllerNode(Node):
         if self.index is None:
             self._refuse('joint_states', self.joint_why)
             return
-        m = self.last_motor
-        if not self.needs_motor or (
-                m is not None and _stamp_ns(m.header.stamp) == _stamp_ns(msg.header.stamp)):
+        ns = _stamp_ns(msg.header.stamp)
+        m = self.motors.get(ns)
+        if not self.needs_motor or m is not None:
             self.cycle(msg, m)
         else:
-            self.pending_joint = msg
+            _keep(self.pending_joints, ns, msg)
 
     def on_reference(self, msg):
         """Override the reference from ~/reference (names + positions [+ velocities])."""

@@ -25,8 +25,8 @@ requests, the README table).
 
 Timing modes (``timing_mode``): ``realtime`` steps on a wall timer at ``rate_hz``; ``lockstep``
 advances one period only when the command answering the last published state arrived (or after
-``lockstep_timeout`` wall seconds, counted in ``~/status``, or at once with the held command when
-a command stamped for a state never published is refused), so results do not depend on load.
+``lockstep_timeout`` wall seconds, counted in ``~/status``; at once with the held command to a
+refused command's stamp of a state never published), so results do not depend on load.
 Every message is stamped with the simulated time ``k / rate_hz``. The stamp rule, the ranges
 and the safe state are in the package README.
 """
@@ -252,11 +252,15 @@ class SimNode(Node):
                           int(self.command_timeout * 1e9))
         if why:
             self._reject('stamp', why)
-            if lockstep and stamp > self.k * self.period_ns and self.skip_armed:
-                # an answer to a state never published (its commander took a rogue peer's):
-                # one period with the held command now, once per accepted command
-                self.skip_armed = False
-                self.advance()
+            ahead = stamp - self.k * self.period_ns
+            if lockstep and ahead > 0 and self.skip_armed:
+                # an answer to a state never published (its commander took a rogue peer's and
+                # refuses the states before it): on at once with the held command to the first
+                # state at or after it (one period if that is beyond command_timeout)
+                self.skip_armed = False             # once per accepted command
+                steps = -(-ahead // self.period_ns)
+                for _ in range(steps if steps * self.dt <= self.command_timeout else 1):
+                    self.advance()
             return
         self.last_stamp_ns = stamp
         self._accept(torques, lockstep)
