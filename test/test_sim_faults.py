@@ -243,8 +243,6 @@ def _bad_commands(k):
         ('three joints', named(NAMES + ['joint3'], [1.0, 2.0, 3.0]), 'rejected_size'),
         ('unknown name', named(['joint1', 'elbow'], [1.0, 2.0]), 'rejected_names'),
         ('duplicate name', named(['joint1', 'joint1'], [1.0, 2.0]), 'rejected_names'),
-        ('stamp one period in the future', named(NAMES, HOLD, k + 1_000_000), 'rejected_stamp'),
-        ('stamp 1e6 s in the future', named(NAMES, HOLD, k + 10**15), 'rejected_stamp'),
         ('stamp of an earlier state', named(NAMES, HOLD, k - 2_000_000), 'rejected_stamp'),
         ('unstamped (0) command', named(NAMES, HOLD, 0), 'rejected_stamp'),
         ('array of wrong length', array([1.0, 2.0, 3.0]), 'rejected_size'),
@@ -273,14 +271,59 @@ def test_bad_commands_are_refused_counted_and_never_reach_the_plant(probe):
         assert sim.alive(), sim.log()
     status = probe.fresh_status()
     assert status.commands_rejected >= len(cases) and status.steps == k // 1_000_000
-    # a burst of far-future stamps does not latch: the right answer still advances
+    # a burst of off-grid earlier stamps does not latch: the right answer still advances
     for i in range(20):
-        probe.command(NAMES, HOLD, k + 10**15 + i)
+        probe.command(NAMES, HOLD, k - 1 - i)
     after = _advance(probe, 2)
     assert ns(after) == k + 2_000_000
     log = sim.log()
     assert log.count('command refused') < len(cases) + 20     # throttled, not one per message
     assert sim.stop() == 0
+
+
+ROGUE = [HOLD[0] + 600.0, HOLD[1] - 200.0]     # what a rogue commander asks for [N m]
+# (label, stamp - current state [ns], periods to the first state at or after it; one beyond
+# command_timeout, 0.05 s here)
+NEVER_PUBLISHED = [('one period ahead', 1_000_000, 1), ('1 ns ahead', 1, 1),
+                   ('between two states', 1_500_000, 2), ('three periods ahead', 3_000_000, 3),
+                   ('1e6 s ahead', 10**15, 1)]
+
+
+def test_an_answer_to_a_state_never_published_costs_no_wait_and_never_reaches_the_plant(
+        probe):
+    # lockstep_timeout 60 s: a stall would outlast every deadline below; time is read from the
+    # state stamps, one period = 1 ms of simulated time
+    sim = _lockstep(probe)
+    rogue = probe.node.create_publisher(JointState, 'effort_command', QOS)   # a second peer
+    assert probe.spin_until(lambda: rogue.get_subscription_count() > 0, 20.0)
+
+    def send(stamp, efforts=ROGUE):
+        msg = JointState(name=list(NAMES), effort=list(efforts))
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp), 10**9)
+        rogue.publish(msg)
+    for label, offset, steps in NEVER_PUBLISHED:
+        k = ns(_advance(probe, 1))                   # answered with HOLD: the held command
+        end = k + steps * 1_000_000                  # the first state at or after the stamp
+        before = probe.fresh_status()
+        send(k + offset)
+        assert probe.spin_until(lambda: ns(probe.joint[-1]) >= end, 30.0), (label, sim.log())
+        after = probe.fresh_status(lambda s, b=before: s.rejected_stamp > b.rejected_stamp)
+        assert ns(probe.joint[-1]) == end and after.steps == end // 1_000_000, label
+        assert after.rejected_stamp == before.rejected_stamp + 1, label
+        assert after.commands_accepted == before.commands_accepted, label
+        assert after.lockstep_timeouts == 0 and 'future' in after.last_rejection, label
+        applied = [list(m.effort) for m in probe.motor if k < ns(m) <= end]
+        assert applied == [HOLD] * steps, (label, applied)          # the held command
+    # a burst costs one cycle in all (one per accepted command), and the loop goes on
+    k = ns(_advance(probe, 1))
+    before = probe.fresh_status()
+    for i in range(20):
+        send(k + 1_000_000 + i)
+    after = probe.fresh_status(lambda s: s.rejected_stamp == before.rejected_stamp + 20)
+    assert after.steps == k // 1_000_000 + 1 and after.lockstep_timeouts == 0
+    assert ns(_advance(probe, 3)) == k + 4_000_000
+    assert all(list(m.effort) != ROGUE for m in probe.motor)        # never reached the plant
+    assert sim.alive() and sim.stop() == 0
 
 
 def test_a_late_answer_is_refused_and_never_applied_later(probe):
@@ -382,6 +425,63 @@ def test_a_flood_of_invalid_commands_is_counted_and_logged_throttled(probe):
     assert sim.stop() == 0
 
 
+def test_rogue_states_ahead_of_the_stream_never_stall_the_loop_with_the_controller(probe):
+    """Simulator and controller in lockstep; a second publisher of joint_states/motor_states
+    sends copies of the latest state stamped two periods ahead. The controller may answer such
+    a state (it is within state_timeout of its last one) and then refuse the real next state as
+    older; the simulator then takes one period with the held command instead of waiting
+    lockstep_timeout (600 s here: a single stall outlasts every deadline below), and the
+    controller pairs the halves of each instant by stamp, whatever arrives between them."""
+    from dob_msgs.msg import ControllerState
+    from helpers.controller_rig import controller_argv
+    sim = start_sim('timing_mode:=lockstep', 'lockstep_timeout:=600.0', 'command_timeout:=1.0')
+    ctl = NodeProcess(controller_argv(rate=None), name='controller')     # 1 kHz, as the sim
+    states = []
+    probe.node.create_subscription(ControllerState, '/dob_controller/controller_state',
+                                   states.append, QOS)
+    rogue_j = probe.node.create_publisher(JointState, 'joint_states', QOS)
+    rogue_m = probe.node.create_publisher(JointState, 'motor_states', QOS)
+    sim_j, sim_m = [], {}                # the simulator's states (the probe hears its own too)
+
+    def take_joint(msg):
+        if msg.header.frame_id != 'rogue':
+            sim_j.append(msg)
+
+    def take_motor(msg):
+        if msg.header.frame_id != 'rogue':
+            sim_m[ns(msg)] = msg
+    probe.node.create_subscription(JointState, 'joint_states', take_joint, QOS)
+    probe.node.create_subscription(JointState, 'motor_states', take_motor, QOS)
+
+    def now():
+        return ns(sim_j[-1]) if sim_j else -1
+    assert probe.spin_until(lambda: now() >= 200_000_000 and states and probe.status, 120.0), \
+        sim.log() + ctl.log()
+    for _ in range(20):
+        k = now()
+        assert probe.spin_until(lambda: now() > k, 60.0), sim.log() + ctl.log()
+        j = sim_j[-1]
+        assert probe.spin_until(lambda: ns(j) in sim_m, 30.0)
+        m = sim_m[ns(j)]
+        ahead = ns(j) + 2_000_000
+        for pub, src in ((rogue_m, m), (rogue_j, j)):
+            msg = JointState(name=list(src.name), position=list(src.position),
+                             velocity=list(src.velocity), effort=list(src.effort))
+            msg.header.frame_id = 'rogue'
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ahead, 10**9)
+            pub.publish(msg)
+    k = now()
+    assert probe.spin_until(lambda: now() >= k + 500_000_000, 120.0), \
+        (sim.log() + ctl.log())[-3000:]
+    status = probe.fresh_status()
+    assert status.lockstep_timeouts == 0 and not status.safe_state, status
+    # (a restart is the controller's rule when a loaded machine pauses the stream for
+    # state_timeout of wall time; the loop goes on either way, which is what counts here)
+    assert max(abs(x.error) for x in states[-1].joints) < 0.5
+    assert sim.alive() and ctl.alive()
+    assert ctl.stop() == 0 and sim.stop() == 0
+
+
 # ---- faults ----------------------------------------------------------------------------------
 
 def test_commander_killed_makes_the_simulator_safe_within_its_command_timeout(probe):
@@ -448,7 +548,8 @@ def test_non_finite_step_keeps_the_last_good_state_goes_safe_and_recovers(probe)
 
 def test_suite_counts():
     """The closing-note figures: inputs tried, refused (all), crashes (none)."""
-    topics = len(_bad_commands(0)) + 1 + 1 + 4 + len(DISTURBANCE_CASES) + 1
+    topics = len(_bad_commands(0)) + 1 + len(NEVER_PUBLISHED) + 1 + 20 + 1 + 4 + \
+        len(DISTURBANCE_CASES) + 1
     runtime = len(RUNTIME_CASES) + 1
     tried = len(STARTUP_CASES) + runtime + topics
     print(f'\nsimulator bad inputs: {tried} tried (start-up {len(STARTUP_CASES)}, runtime '

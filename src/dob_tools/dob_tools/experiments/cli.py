@@ -8,8 +8,8 @@ Usage::
                     [--domain-base ID] [--list] [--overwrite]
 
 Every run is executed by a worker process of its own, in a ROS domain of its own
-(``--domain-base`` + index), with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (bound to loopback
-with ``DOB_DDS_LOOPBACK=1``: :func:`dob_common.dds.loopback_env`); ``--jobs N``
+(``--domain-base`` + index), with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` bound to loopback
+(:func:`dob_common.dds.loopback_env`); ``--jobs N``
 runs N of them side by side (default: the number of cores). A worker starts the recorder, the
 controller and the simulator: composed (default for lockstep runs) in one process and one
 executor (``ros2 run dob_tools compose``), separate (default for real-time runs) each as a

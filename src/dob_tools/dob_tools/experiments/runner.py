@@ -14,6 +14,7 @@ import re
 import subprocess
 import time
 
+from dob_common.dds import discovery_range
 from dob_common.files import write_atomic
 
 from dob_tools.experiments.plan import (controller_args, controller_joints, PlanError,
@@ -170,7 +171,7 @@ def _attempt(node, run, out_dir, domain):
     car = {'format': SIDECAR_FORMAT, 'name': name, 'figure': run['figure'],
            'profile': run['profile'], 'side': run['side'], 'run': run,
            'source': run.get('source'), 'domain': domain,
-           'discovery_range': os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE'),
+           'discovery_range': discovery_range(os.environ),
            'controller_params': run['controller_params'], 'bag': bag, 'status': 'failed',
            'reason': None, 'processes': {}, 'live_parameters': {}, 'swap_result': None,
            'topics': {}, 'start_order': None, 'composition': composition(run)}

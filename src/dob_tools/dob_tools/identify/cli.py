@@ -15,7 +15,7 @@ import os
 import sys
 import time
 
-from dob_common.files import write_atomic
+from dob_common.files import check_output_dir, write_atomic
 from dob_common.spinning import ArgumentParser
 import numpy as np
 import yaml
@@ -82,6 +82,7 @@ def run(bags, out_dir, wu_order=4, wu_margin=0.1, structure=(3, 1, 2), quiet=Fal
     t0 = time.perf_counter()
     if not bags:
         raise ValueError('no bag given')
+    check_output_dir(out_dir)
     runs = [load_run(b) for b in bags]
     conditions = group_conditions(runs)
     names, ctrl, period = runs[0]['names'], runs[0]['controller'], runs[0]['period']
