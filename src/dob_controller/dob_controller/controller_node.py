@@ -13,13 +13,9 @@ Topics (relative names):
   the stamp of the state it answers, and ``~/controller_state`` (``dob_msgs/ControllerState``)
   every cycle while it has a subscriber (not built otherwise).
 
-Parameters: the table of :mod:`dob_controller.params` (``joints``, gains, nominal model, live
-filter ``<joint>.q_num/q_den``, profiles ``profile.<name>.<joint>.q_*``, ``active_profile``,
-``dob_enabled``, limits, reference, ``switch_at``) plus ``state_timeout``. rclpy's own parameter
-services answer them, in the executor that runs the cycle; every request goes through
-:func:`dob_controller.changes.apply` (completed, checked, refused with the reasons or turned
-into the cycle's next update) and the cycle takes the update by one reference swap at its
-start: filters swapped bumplessly, never half a request.
+Parameters: the table of :mod:`dob_controller.params`, answered by rclpy's own services through
+:mod:`dob_controller.parameter_path`; the cycle takes each accepted update by one reference swap
+at its start: filters swapped bumplessly, never half a request.
 """
 
 import copy
