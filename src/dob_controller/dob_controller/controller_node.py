@@ -6,12 +6,10 @@ Topics (relative names):
 - subscribes ``joint_states`` (``sensor_msgs/JointState``: link angle, link velocity) and
   ``motor_states`` (``sensor_msgs/JointState``: motor angle and velocity, same stamp as the link
   state of the same instant); a cycle runs when both halves of one instant have arrived.
-- subscribes ``~/reference`` (``sensor_msgs/JointState``: names + positions [rad], optional
-  velocities): overrides the parameter reference generator while messages keep arriving
-  (within ``reference_timeout``).
-- publishes ``effort_command`` (``sensor_msgs/JointState``: names + efforts [N m]) stamped with
-  the stamp of the state it answers, and ``~/controller_state`` (``dob_msgs/ControllerState``)
-  every cycle while it has a subscriber (not built otherwise).
+- subscribes ``~/reference`` (names + positions [rad], optional velocities): overrides the
+  parameter reference while messages keep arriving (within ``reference_timeout``).
+- publishes ``effort_command`` (names + efforts [N m]) stamped as the state it answers, and
+  ``~/controller_state`` (``dob_msgs/ControllerState``) while it has a subscriber.
 
 Parameters: the table of :mod:`dob_controller.params`, answered by rclpy's own services through
 :mod:`dob_controller.parameter_path`; the cycle takes each accepted update by one reference swap
