@@ -47,6 +47,13 @@ class Checker:
                 self.bad(f'{where}.{key}' if where else str(key),
                          f'unknown key (allowed: {", ".join(allowed)})')
 
+    def at_most(self, where, items, most, what):
+        """Refuse ``items`` longer than ``most`` (``N what, at most M``); return if they fit."""
+        if len(items) > most:
+            self.bad(where, f'{len(items)} {what}, at most {most}')
+            return False
+        return True
+
     def mapping(self, where, value):
         if value is None:
             return {}

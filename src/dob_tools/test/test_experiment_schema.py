@@ -78,6 +78,24 @@ def test_every_bad_key_is_one_line_naming_it(run, key):
     assert sum(line.startswith(f'f.yaml: {key}:') for line in lines) == 1, lines
 
 
+@pytest.mark.parametrize('run, key, count', [
+    ({'metrics': [{'type': 'amplitude', 'frequency': 1.0}] * 101}, 'runs[0] (r).metrics',
+     '101 metrics, at most 100'),
+    ({'disturbance': {'side': 'link', 'terms': [
+        {'joint': '*', 'type': 'step', 't0': 1.0, 'amplitude': 1.0}] * 101}},
+     'runs[0] (r).disturbance.terms', '101 terms, at most 100'),
+    ({'reference': {f'j{i}': {'type': 'hold'} for i in range(65)}}, 'runs[0] (r).reference',
+     '65 joints, at most 64'),
+    ({'controller_params': ['/p.yaml'] * 33}, 'runs[0] (r).controller_params',
+     '33 files, at most 32'),
+])
+def test_the_lists_of_a_run_are_bounded_before_they_are_checked(run, key, count):
+    with pytest.raises(ExperimentFileError) as err:
+        validate_document(_doc(**run), source='f.yaml')
+    assert f'f.yaml: {key}: {count}' in err.value.problems, err.value.problems
+    assert len(err.value.problems) == 1        # the entries themselves were not checked
+
+
 def test_duplicate_names_within_and_across_files(tmp_path):
     doc = _doc()
     doc['runs'].append(dict(doc['runs'][0]))

@@ -17,8 +17,8 @@ import itertools
 import math
 from pathlib import Path
 
+from dob_common.files import InputFileError, load_yaml
 from dob_common.qfilter import validate_qfilter
-import yaml
 
 from dob_tools.certify.loop import Controller
 from dob_tools.param_file import ParamFileError, read_parameters
@@ -154,15 +154,9 @@ def load_workspace(path, n_joints):
 
     """
     try:
-        doc = yaml.safe_load(Path(path).read_text(encoding='utf-8'))
-    except OSError as err:
-        raise CertifyInputError(f'{path}: cannot read: {err.strerror or err}') from None
-    except UnicodeDecodeError:
-        raise CertifyInputError(f'{path}: not a text file (not UTF-8)') from None
-    except yaml.YAMLError as err:
-        mark = getattr(err, 'problem_mark', None)
-        where = f' (line {mark.line + 1})' if mark is not None else ''
-        raise CertifyInputError(f'{path}: not YAML{where}') from None
+        doc = load_yaml(path)
+    except InputFileError as err:
+        raise CertifyInputError(str(err)) from None
     if not isinstance(doc, dict):
         raise CertifyInputError(f'{path}: not a workspace (a mapping q1: [...], ..., '
                                 'payload: [...])')

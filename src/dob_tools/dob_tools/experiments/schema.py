@@ -29,33 +29,11 @@ An experiment file is YAML::
 An entry with ``sweep: {axis: [values], ...}`` stands for the product of its axes, one run per
 point, ``${axis}`` in its keys and strings replaced (:mod:`dob_tools.experiments.sweep`).
 
-Run keys (all validated, every problem reported as ``FILE: runs[i] (name).key: reason``,
-``runs[i].sweep[k] (name).key`` for the runs of a sweep; the rules: :mod:`dob_common.checks`):
-
-``name`` (required), ``figure``, ``description``, ``profile`` (required), ``duration``
-(required, > 0 s), ``rate_hz`` (default 1000), ``timing`` (``lockstep`` | ``realtime``),
-``composition`` (``composed``: the recorder, controller and simulator in one process;
-``separate``: a process each; default composed for lockstep runs, separate for real time),
-``controller_params`` (list of ``parameter_files`` names or paths), ``reference``
-(``{joint or '*': {type, amplitude, frequency, offset, phase, step_time, step_value}}`` ->
-``<joint>.reference.*``), ``disturbance`` (``{side, terms: [{joint, type: step|sinusoid,
-amplitude, frequency, t0, phase}]}``; ``joint`` is a name of the arm, ``'*'`` or an index),
-``swap`` (``{at, to}``), ``excitation`` (controller parameters for an excitation signal, e.g.
-for identification: passed unchanged as ``--ros-args -p name:=value``), ``controller`` and
-``simulator`` (further parameter overrides of the two nodes; keys the run sets itself are
-refused with the run key to use instead), ``metrics`` (list: ``{type: amplitude, frequency,
-periods}``, ``{type: max_deviation, t_step}``, ``{type: swap, frequency, window}``,
-``{type: growth, t_start, window, segment}``: the error envelope's growth after ``t_start``,
-:func:`dob_tools.analysis.metrics.envelope_growth`) and
-``compare`` (``{group, filter}``: runs of one group with ``filter`` binomial and optimal form the
-binomial/optimal ratio rows of the report).
-
-Bounds (checked before any run is planned; refusals name the key): the file at most 4 MiB and
-200000 YAML nodes once its aliases are expanded (:func:`dob_common.files.load_yaml`); at most
-1000 runs, counted with the sweeps' grids before any is expanded; ``description`` (file or
-run) a string of at most 4000 characters; a run ``name`` a plain name of at most 100
-characters (letters, digits, ``_``, ``-``; starting with a letter or digit) and not one of the
-runner's own files in ``--out`` (``experiments``, ``logs``, ``report``, case-insensitive).
+Every problem is reported as ``FILE: runs[i] (name).key: reason`` (``runs[i].sweep[k]
+(name).key`` for the runs of a sweep), with the rules of :mod:`dob_common.checks`. The run keys,
+their values and the bounds (file size and YAML nodes, runs, descriptions, run names, the
+lengths of a run's lists: :data:`MAX_RUNS`, :data:`MAX_METRICS`, ...) are documented in
+``docs/dob_tools.md``, "Experiments as data".
 """
 
 import math
@@ -81,6 +59,8 @@ _RUN_NAME = re.compile(r'^[A-Za-z0-9][A-Za-z0-9_-]{0,99}$')
 #: Names in a runner's --out that a run (its bag directory, its sidecar) must not take.
 RESERVED_RUN_NAMES = ('experiments', 'logs', 'report')
 MAX_RUNS = 1000
+#: Longest lists of a run: metrics, disturbance terms, reference joints, controller files.
+MAX_METRICS, MAX_TERMS, MAX_REFERENCE_JOINTS, MAX_CONTROLLER_PARAMS = 100, 100, 64, 32
 MAX_DESCRIPTION = 4000
 _PARAM = re.compile(r'^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$')
 _VAR = re.compile(r'\$\{([A-Za-z_][A-Za-z0-9_]*)\}')
@@ -210,7 +190,10 @@ RUN_KEYS = ('name', *RUN_RULES, 'controller_params', 'reference', 'disturbance',
 
 def _reference(chk, where, value):
     out = {}
-    for name, fields in chk.mapping(where, value).items():
+    joints = chk.mapping(where, value)
+    if not chk.at_most(where, joints, MAX_REFERENCE_JOINTS, 'joints'):
+        return out
+    for name, fields in joints.items():
         if not isinstance(name, str) or not (name == '*' or _PARAM.match(name)):
             chk.bad(f'{where}.{name}', "must be a joint name or '*'")
             continue
@@ -227,6 +210,8 @@ def _disturbance(chk, where, value):
     if not isinstance(terms, list) or not terms:
         chk.bad(f'{where}.terms', 'must be a non-empty list of terms')
         terms = []
+    elif not chk.at_most(f'{where}.terms', terms, MAX_TERMS, 'terms'):
+        terms = []
     return {'side': string(SIDES, required=True)(chk, f'{where}.side', d.get('side')),
             'terms': [chk.fields(f'{where}.terms[{i}]', t, TERM_RULES)
                       for i, t in enumerate(terms)]}
@@ -237,6 +222,8 @@ def _metrics(chk, where, value, run):
         return []
     if not isinstance(value, list):
         chk.bad(where, 'must be a list of metrics')
+        return []
+    if not chk.at_most(where, value, MAX_METRICS, 'metrics'):
         return []
     out = []
     for i, m in enumerate(value):
@@ -278,6 +265,8 @@ def _controller_params(chk, where, params, files, variables, base_dir):
     params = [params] if isinstance(params, str) else params
     if not isinstance(params, list) or not params:
         chk.bad(where, 'must be a non-empty list of parameter_files names or paths')
+        return []
+    if not chk.at_most(where, params, MAX_CONTROLLER_PARAMS, 'files'):
         return []
     out = []
     for i, p in enumerate(params):
