@@ -246,6 +246,9 @@ ARGUMENTS = {
     'certify --arm ARM': (
         CERTIFY, 2, 'arm.yaml', lambda p, o, t: [PAPER_PARAMS, '--model', '--arm', p, '--json', o],
         {'random bytes': NO_TEXT, 'empty': 'top level must be a mapping'}),
+    'certify --model WORKSPACE': (
+        CERTIFY, 2, 'ws.yaml', lambda p, o, t: [PAPER_PARAMS, '--model', p, '--json', o],
+        {'random bytes': NO_TEXT, 'empty': 'not a workspace'}),
 }
 
 
