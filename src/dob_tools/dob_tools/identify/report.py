@@ -14,10 +14,8 @@ the designer's ``design_record.json`` of the data-driven spec when there is one,
   paper's ``W_U`` (21)/(22);
 - ``filters.png``: ``|Q|`` and ``|1 - Q|`` of the data-driven and the paper's filters;
 - the tables: the fits, the W_U over-bound, the data bound of (11), the designer's verdict, the
-  data certificates (the paper's loop, :func:`.pipeline.certify_on_data`; the deployed loop,
-  :func:`.study.deployed_certificate`), the Fig. 10/11 metrics beside the paper's filters and
-  the slow-mode runs (metric ``growth``: the deployed filter beside the paper's optimal pair at
-  20 kg, q2 = 0, with the analysis' ``growth.png``).
+  data certificates, the Fig. 10/11 metrics beside the paper's filters and the slow-mode runs
+  (metric ``growth``: the deployed filter beside the paper's optimal pair at 20 kg, q2 = 0).
 """
 
 import io
@@ -39,8 +37,7 @@ __all__ = ['main', 'load_identification', 'PAPER_WU']
 
 #: Largest JSON file read (identification.json, a sidecar, design_record.json, results.json)
 #: and largest ``frfs.npz`` [bytes]; larger ones are refused before they are read.
-MAX_JSON_BYTES = 64 * 1024 * 1024
-MAX_NPZ_BYTES = 256 * 1024 * 1024
+MAX_JSON_BYTES, MAX_NPZ_BYTES = 64 * 1024 * 1024, 256 * 1024 * 1024
 
 #: The paper's uncertainty weights, eqs. (21)/(22), per joint (dob_common.paper.W_U).
 PAPER_WU = [paper.W_U[j] for j in paper.JOINTS]
