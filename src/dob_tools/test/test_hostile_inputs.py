@@ -191,7 +191,7 @@ def test_write_atomic_on_a_full_disk_leaves_the_old_file_and_no_temporary(tmp_pa
 # ---- every file argument of every CLI: a FIFO, a directory, random bytes, an empty file,
 # ---- a missing file; then every output argument that cannot be written -------------------
 
-ANALYSIS, BAG, IDENTIFY = 'dob_tools.analysis_cli', 'dob_tools.bag.cli', 'dob_tools.identify.cli'
+ANALYSIS, BAG, IDENTIFY = 'dob_tools.analysis.cli', 'dob_tools.bag.cli', 'dob_tools.identify.cli'
 REPORT, DEPLOY = 'dob_tools.identify.report', 'dob_tools.identify.deploy'
 SET_PROFILE, CERTIFY = 'dob_tools.set_profile', 'dob_tools.certify.cli'
 PAPER_PARAMS = os.path.join(HERE, '..', '..', 'dob_controller', 'config', 'paper_dob.yaml')
