@@ -227,9 +227,9 @@ ARGUMENTS = {
     'dob_bag recover BAG': (BAG, 1, 'b_0.mcap', lambda p, o, t: ['recover', p],
                             {'directory': 'expected one .mcap file',
                              'random bytes': 'not an MCAP file', 'empty': 'not an MCAP file'}),
-    'identify_joints --controller-params': (
-        IDENTIFY, 1, 'p.yaml', lambda p, o, t: [t, '--controller-params', p, '--out', o],
-        {'random bytes': NO_TEXT, 'empty': 'not a ROS parameter file'}),
+    'identify_joints BAG (its sidecar BAG.json)': (
+        IDENTIFY, 1, 'bag.json', lambda p, o, t: [str(p)[:-len('.json')], '--out', o],
+        {'random bytes': NO_TEXT, 'empty': 'not JSON'}),
     'set_profile --params-file': (
         SET_PROFILE, 2, 'p.yaml', lambda p, o, t: ['--params-file', p, '--timeout', '3'],
         {'random bytes': NO_TEXT, 'empty': 'not a ROS parameter file'}),
@@ -287,7 +287,7 @@ OUTPUTS = {
     'design_qfilter --out-dir': (DESIGN, 1, lambda o, t: [SPEC, '--out-dir', o] + _Q,
                                  'is not a directory'),
     'identify_joints --out': (
-        IDENTIFY, 1, lambda o, t: [t / 'bag', '--controller-params', PAPER_PARAMS, '--out', o],
+        IDENTIFY, 1, lambda o, t: [t / 'bag', '--out', o],
         'is not a directory'),
     'identify report --out': (REPORT, 1, lambda o, t: ['--identified', t, '--out', o],
                               'is not a directory'),
