@@ -1,16 +1,14 @@
 #!/usr/bin/env bash
 # The data-driven design loop as one command: identification runs (recorded as MCAP
 # bags through the experiment runner: src/dob_tools/config/experiments/identification.yaml)
-# -> FRFs -> design spec (identify_joints) -> design_qfilter --certify -> the certificate of
-# each designed profile (`certify --model` on the model workspace decides; the lines-only
-# `certify --data` verdict on the measured matrices is reported beside it) -> when no designed
-# profile is certified (or the designer refuses), the certified binomial search (python -m
-# dob_tools.certify.search: cutoff x factor, J_n x scale, from the designed binomial profile,
-# else from the paper's with the identified nominal model) -> deploy only the
-# certified profile(s) -> Figs. 10/11 with them beside the paper's filters
-# (config/experiments/data_driven.yaml) and the slow mode at 20 kg, q2 = 0: each certified
-# profile beside the paper's optimal pair, 120 s after a kick, lockstep
-# (config/experiments/slow_mode.yaml) -> report (Markdown + PNG).
+# -> FRFs -> design spec (identify_joints) -> design_qfilter --certify (its profiles'
+# certificates reported) -> the certified search (python -m dob_tools.certify.search: from
+# the paper's binomial pair with the identified nominal model, Q shaped for rejection within
+# the paper's noise budget and J_n scaled, certified on the model workspace and checked on the
+# identified lines) -> deploy its profile `certified` only when certify passes it on the
+# model -> Figs. 10/11 with it beside the paper's filters (config/experiments/data_driven.yaml)
+# and the slow mode at 20 kg, q2 = 0: the certified profile beside the paper's optimal pair,
+# 120 s after a kick, lockstep (config/experiments/slow_mode.yaml) -> report (Markdown + PNG).
 #
 # Usage: scripts/run_data_driven_design.sh [OUT_DIR]          (default results_data_driven/)
 # Environment: QUICK=1 (2 conditions - 0 kg q2 = pi and 20 kg q2 = pi/2 - instead of 9, and the
@@ -22,8 +20,8 @@
 #              DOB_DOMAIN_BASE (ROS domain of the first run, default $ROS_DOMAIN_ID, else 100),
 #              REUSE_BAGS=1 (keep the identification bags of an earlier call in OUT_DIR and
 #              start from step 3).
-# Exit status: 0 when a data-driven filter that certify passes on the model was designed (or
-# found by the search), deployed and run; 1 when a step failed (its reason is printed); 3 when
+# Exit status: 0 when the search found a filter that certify passes on the model, and it was
+# deployed and run; 1 when a step failed (its reason is printed); 3 when
 # the loop ran through but no filter is certified (only the paper's filters ran; the
 # certificate tables say why).
 set -euo pipefail
@@ -105,10 +103,10 @@ certify_profile() {
   return "$rc"
 }
 
-echo "== 4/7 Q-filter design on the identified spec, each profile certified on the model"
+echo "== 4/7 Q-filter design: the designer's profiles, then the certified search"
 certs="$out/certificates"; searched="$out/design_searched"
-rm -rf "$certs" "$searched"; mkdir -p "$certs"
-deployed=""; dd_profiles=(); cert_args=()
+rm -rf "$certs" "$searched"; mkdir -p "$certs" "$searched" "$nominal"
+deployed=""; cert_args=()
 rc=0
 "$here/ros_run.sh" dob_tools design_qfilter "$identified/identified_design.yaml" \
   --out-dir "$design" --certify --quiet > "$out/design.log" 2>&1 || rc=$?
@@ -116,60 +114,46 @@ rc=0
 [ "$rc" = 0 ] || [ "$rc" = 2 ] \
   || fail "design_qfilter failed on the identified spec (see $out/design.log):" "$out/design.log"
 if [ "$rc" = 0 ]; then
-  for profile in binomial optimal; do
-    if certify_profile "$design/dob_params.yaml" "$profile" "designed_$profile"; then
-      dd_profiles+=("$profile"); cert_args+=(--certificate "$certs/designed_$profile.json")
-    fi
+  for profile in binomial optimal; do   # reported beside the search (status 1: not certified)
+    certify_profile "$design/dob_params.yaml" "$profile" "designed_$profile" \
+      || echo "   designed $profile: not certified on the model (reported, not deployed)"
   done
-  base=("$design/dob_params.yaml")
-  start="the designed binomial profile"
 else
   echo "   the designer refused: $(tail -n 1 "$out/design.log" | cut -c1-200)"
-  mkdir -p "$nominal"
-  python -m dob_tools.identify.deploy "$identified/identified_design.yaml" \
-    "$nominal/dob_params.yaml" || fail "could not write the identified nominal model"
-  base=("$params" "$nominal/dob_params.yaml")
-  start="the paper's binomial profile with the identified nominal model"
 fi
-if [ "${#dd_profiles[@]}" -gt 0 ]; then
-  deployed="$design"
-else
-  echo "   no designed profile is certified: search the binomial family (cutoff x factor,"
-  echo "   J_n x scale) from $start (python -m dob_tools.certify.search)"
-  mkdir -p "$searched"
-  rc=0
-  python -m dob_tools.certify.search "${base[@]}" --profile binomial \
-    --factors 0.5,0.7,0.85,1,1.2,1.4,1.6,1.8,2,2.25,2.5 --scales 1,1.5,2,3 \
-    --out "$searched/dob_params.yaml" --json "$searched/search.json" \
-    > "$searched/search.log" 2>&1 || rc=$?
-  [ "$rc" = 0 ] || [ "$rc" = 1 ] \
-    || fail "the certified search failed (see $searched/search.log):" "$searched/search.log"
-  echo "   $(tail -n 1 "$searched/search.log" | cut -c1-200)"
-  if [ "$rc" = 0 ] && certify_profile "$searched/dob_params.yaml" binomial searched_binomial; then
-    deployed="$searched"; dd_profiles=(binomial)
-    cert_args+=(--certificate "$certs/searched_binomial.json")
-  fi
+# the search starts from the paper's binomial pair with the identified nominal model; its
+# noise budget is the paper's W_Q (eq. (23)), its data check the identified lines
+python -m dob_tools.identify.deploy "$identified/identified_design.yaml" \
+  "$nominal/dob_params.yaml" || fail "could not write the identified nominal model"
+echo "   certified search (python -m dob_tools.certify.search): Q shaped for rejection at"
+echo "   0.5 rad/s within the noise budget, J_n scaled, from the paper's binomial pair with the"
+echo "   identified nominal model"
+rc=0
+python -m dob_tools.certify.search "$params" "$nominal/dob_params.yaml" --profile binomial \
+  --data "$identified" --out "$searched/dob_params.yaml" --json "$searched/search.json" \
+  > "$searched/search.log" 2>&1 || rc=$?
+[ "$rc" = 0 ] || [ "$rc" = 1 ] \
+  || fail "the certified search failed (see $searched/search.log):" "$searched/search.log"
+echo "   $(tail -n 1 "$searched/search.log" | cut -c1-200)"
+if [ "$rc" = 0 ] && certify_profile "$searched/dob_params.yaml" certified certified; then
+  deployed="$searched"; cert_args+=(--certificate "$certs/certified.json")
 fi
 
-echo "== 5/7 deploy the data-driven profile (only what certify passes on the model)"
+echo "== 5/7 deploy the certified profile (only what certify passes on the model)"
 only=()
 if [ "${QUICK:-0}" = 1 ]; then sides=(motor); else sides=(motor link); fi
 for side in "${sides[@]}"; do
-  for f in binomial optimal; do
-    for fig in fig10 fig11; do
-      only+=(--only "${fig}_${side}_paper_$f")
-      for g in "${dd_profiles[@]}"; do
-        [ "$g" = "$f" ] && only+=(--only "${fig}_${side}_data_$f")
-      done
-    done
+  for fig in fig10 fig11; do
+    only+=(--only "${fig}_${side}_paper_binomial" --only "${fig}_${side}_paper_optimal")
+    [ -n "$deployed" ] && only+=(--only "${fig}_${side}_data_certified")
   done
 done
-# the slow mode at 20 kg, q2 = 0: the paper's optimal pair (it grows there) beside each
+# the slow mode at 20 kg, q2 = 0: the paper's optimal pair (it grows there) beside the
 # certified profile
 only+=(--only slow_mode_paper_optimal)
-for g in "${dd_profiles[@]}"; do only+=(--only "slow_mode_data_$g"); done
 if [ -n "$deployed" ]; then
-  echo "   $deployed/dob_params.yaml, certified profiles: ${dd_profiles[*]}"
+  only+=(--only slow_mode_data_certified)
+  echo "   $deployed/dob_params.yaml, profile certified"
 else
   echo "   no certified data-driven filter: only the paper's filters run (no 'data' runs)"
 fi
@@ -184,7 +168,8 @@ analysis_ok=1
   "${cert_args[@]}" > "$out/analysis.log" 2>&1 || analysis_ok=0
 
 echo "== 7/7 report"
-rep=(--identified "$identified" --out "$report" --analysis "$report/analysis/results.json")
+rep=(--identified "$identified" --out "$report" --analysis "$report/analysis/results.json"
+     --search "$searched/search.json")
 [ -f "$design/design_record.json" ] && rep+=(--design "$design")
 python -m dob_tools.identify.report "${rep[@]}" > "$out/report.log" 2>&1 \
   || fail "the report failed (see $out/report.log):" "$out/report.log"
@@ -197,7 +182,7 @@ if [ "$runs_ok" = 0 ] || [ "$analysis_ok" = 0 ]; then
   exit 1
 fi
 if [ -z "$deployed" ]; then
-  echo "no certified data-driven filter: neither a designed profile nor the binomial search" \
-       "passes certify on the model (exit 3; the tables: $certs, $searched/search.log)" >&2
+  echo "no certified data-driven filter: no candidate of the search passes certify on the" \
+       "model and the data (exit 3; the tables: $certs, $searched/search.log)" >&2
   exit 3
 fi

@@ -6,7 +6,7 @@
 # (dob_tools.analysis.metrics.envelope_growth) compares the error envelope of the first and
 # the last 20 s and fits its growth rate. Run by scripts/run_data_driven_design.sh beside
 # data_driven.yaml (--set dd_dir=DIR: the deployed dob_params.yaml; the script names the
-# slow_mode_data_<profile> run of each certified profile). Format: dob_tools/experiments/
+# slow_mode_data_certified run). Format: dob_tools/experiments/
 # schema.py (dob_experiments/1).
 format: dob_experiments/1
 description: the slow mode at 20 kg, q2 = 0 - the certified filter beside the paper's optimal pair
@@ -32,11 +32,7 @@ runs:
   - name: slow_mode_paper_optimal
     profile: optimal
     description: 20 kg, q2 = 0, kick at 1 s, the paper's optimal pair (eqs. (25)/(26))
-  - name: slow_mode_data_binomial
-    profile: binomial
+  - name: slow_mode_data_certified
+    profile: certified
     controller_params: [base, data]
-    description: 20 kg, q2 = 0, kick at 1 s, the deployed data-driven binomial filter
-  - name: slow_mode_data_optimal
-    profile: optimal
-    controller_params: [base, data]
-    description: 20 kg, q2 = 0, kick at 1 s, the deployed data-driven optimal filter
+    description: 20 kg, q2 = 0, kick at 1 s, the deployed certified data-driven filter

@@ -23,8 +23,8 @@ from dob_common.qfilter import validate_qfilter
 from dob_tools.certify.loop import Controller
 from dob_tools.param_file import ParamFileError, read_parameters
 
-__all__ = ['CertifyInputError', 'MAX_CONDITIONS', 'DEFAULT_WORKSPACE', 'default_workspace_path',
-           'load_candidate', 'load_workspace']
+__all__ = ['CertifyInputError', 'MAX_CONDITIONS', 'DEFAULT_WORKSPACE', 'shipped_config',
+           'default_workspace_path', 'load_candidate', 'load_workspace']
 
 #: Largest grid of a workspace (the product of its lists): about 0.3 s per condition.
 MAX_CONDITIONS = 400
@@ -36,15 +36,20 @@ class CertifyInputError(ValueError):
     """Input that cannot be certified: one line, ``<file>: <key>: <reason>``."""
 
 
-def default_workspace_path():
-    """Return the shipped workspace: the source tree's ``config/certify`` or the share."""
+def shipped_config(folder, name, option):
+    """Return the shipped ``config/<folder>/<name>``: the source tree's or the share's."""
     here = Path(__file__).resolve().parent
     for root in [here.parents[1]] + [p / 'share' / 'dob_tools' for p in here.parents]:
-        path = root / 'config' / 'certify' / DEFAULT_WORKSPACE
+        path = root / 'config' / folder / name
         if path.is_file():
             return path
-    raise CertifyInputError(f'{DEFAULT_WORKSPACE}: default workspace not found (is dob_tools '
-                            'built?); give --model WORKSPACE.yaml')
+    raise CertifyInputError(f'{name}: shipped file not found (is dob_tools built?); give '
+                            f'{option}')
+
+
+def default_workspace_path():
+    """Return the shipped workspace of the paper arm (:data:`DEFAULT_WORKSPACE`)."""
+    return shipped_config('certify', DEFAULT_WORKSPACE, '--model WORKSPACE.yaml')
 
 
 def _number(path, key, value, positive=False, nonneg=False):

@@ -1,36 +1,42 @@
-# dob_tools/certify/search.py - the certified binomial filter that rejects a disturbance best
-r"""Design against the certificate: a grid search over the binomial family and ``J_n``.
+# dob_tools/certify/search.py - the certified Q-filters that reject a disturbance best
+r"""Design against the certificate: Q-filters shaped for rejection, and ``J_n``, certified.
 
-Starting from a candidate whose filters are binomial (``Q = 1 - s^n/(s + w_c)^n`` for the
-class ``(3, 1, 2)``, :func:`dob_common.paper.binomial_filter`), each grid point scales
-every joint's cutoff by ``factor`` and its nominal inertia ``J_n`` by ``scale`` (gains and
-``B_n`` unchanged), and is certified on the model (:func:`.model_form.certify_model`: no
-unstable closed-loop pole and disk margin ``alpha >= min_alpha`` at every condition).
+The filters of every joint are searched together, with the nominal inertia ``J_n`` as a design
+variable, subject to the certificate on every condition of the workspace and to the noise
+budget of each joint, eq. (23) :math:`\max_\omega |W_Q Q| \le 1` (the spec's ``W_Q``;
+default the paper's, ``config/design/paper_design.yaml``).
 
-Rejection is measured by the sensitivity of the observer loop, :math:`|1 - Q(j\omega_d)|`
-per joint at the disturbance frequency (default 0.5 rad/s, Fig. 10): the fraction of a
-disturbance the observer leaves. The ratio of a candidate is, per joint, the start's value
-over the candidate's; a candidate's score is its smallest joint ratio. The chosen one is the
-certified candidate with the best score (then the largest margin).
+The family. A start filter of the class ``(n, 1, n - 1)`` (the paper's ``(3, 1, 2)``: the
+binomial ``1 - s^3/(s + w_c)^3`` or eqs. (25)-(26)) is :math:`Q = 1 - s^n/D(s)`, ``D`` monic
+of degree ``n``, so any Hurwitz ``D`` gives a filter of the class. Rejection is the sensitivity
+of the observer loop at the disturbance frequency (default 0.5 rad/s, Fig. 10),
+:math:`|1 - Q(j\omega_d)| = \omega_d^n / |D(j\omega_d)|`: the fraction of a disturbance the
+observer leaves. Per joint, :func:`shaped_filter` finds the ``D`` of largest
+:math:`|D(j\omega_d)|` within the budget (SLSQP on the logarithms of its coefficients,
+:math:`|W_Q Q| \le 1` on the spec's grid): at high frequency :math:`Q \to d_{n-1}/s` fixes
+:math:`d_{n-1}` (the binomial of the paper sits on the budget), and the rest of the budget
+goes to a lightly damped pole pair that raises :math:`d_0`, the low-frequency gain of ``D``.
+A candidate at ``level`` t in [0, 1] has the coefficients of ``D`` interpolated between the
+start's (t = 0) and the shaped filter's (t = 1) on every joint, and ``J_n`` scaled by
+``scale`` (gains and ``B_n`` unchanged). It is certified on the model
+(:func:`.model_form.certify_model`: no unstable closed-loop pole and disk margin
+``alpha >= min_alpha`` at every condition) when it is within the budget.
 
-With ``data_dir`` (an ``identify_joints`` output folder) a model-certified candidate is also
-checked on the data (:func:`.data_form.certify_data`: the measured lines, and between them
-the fitted models with their misfit allowance) and chosen only when no condition of the data
-fails.
-
-With a noise budget (``--spec``: the design spec whose ``W_Q`` of each joint states it, eq.
-(23) :math:`\|W_Q Q\|_\infty \le 1`) a candidate whose :math:`\max_\omega |W_Q Q|` of any
-joint exceeds 1 (by more than :data:`NOISE_TOLERANCE`: the paper's filters meet (23) with
-equality) is not certified and never chosen; the table reports the largest value per candidate.
-
-Per ``scale`` the factors are tried in increasing order and the row stops at the first that
-fails the certificate or the budget (a wider filter was never certified where a narrower one
-failed on the paper's arm; the table says which points were not evaluated).
+A candidate's ratio is, per joint, the start's :math:`|1 - Q|` over the candidate's; its score
+is the smallest joint ratio. Per ``scale`` the levels are tried in increasing order and the
+row stops at the first that fails (the table says which points were not evaluated). The chosen
+candidate is the certified one of the best score, then of the smallest ``J_n`` (the observer's
+torque noise, :math:`J_n |Q(j\omega)|\,\omega` times the velocity noise, grows with it), then
+of the largest margin. With ``data_dir`` (an ``identify_joints`` output folder) a
+model-certified candidate is also checked on the data (:func:`.data_form.certify_data`: the
+measured lines, and between them the fitted models with their misfit allowance) and chosen
+only when no condition of the data fails.
 
 Usage: ``python -m dob_tools.certify.search PARAMS [PARAMS ...] [--profile binomial]
-[--model WS.yaml] [--factors 1,1.2,...] [--scales 1,1.5,...] [--data IDENT_DIR]
-[--spec SPEC.yaml] [--out OUT.yaml] [--json OUT.json]``;
-exit 0 a certified candidate was found (and written), 1 none, 2 bad input.
+[--model WS.yaml] [--levels 0,0.25,...] [--scales 1,1.5,...] [--data IDENT_DIR]
+[--spec SPEC.yaml] [--out OUT.yaml] [--json OUT.json]``; the chosen candidate is written as
+the profile ``certified``; exit 0 a certified candidate was found (and written), 1 none,
+2 bad input.
 """
 
 import argparse
@@ -38,22 +44,25 @@ import dataclasses
 import json
 import sys
 
-from dob_common.paper import binomial_cutoff, binomial_filter
 from dob_common.spinning import ArgumentParser
 import numpy as np
 
 from dob_tools.certify.inputs import (CertifyInputError, default_workspace_path, load_candidate,
-                                      load_workspace)
+                                      load_workspace, shipped_config)
 from dob_tools.certify.model_form import certify_model, DEFAULT_MIN_ALPHA
 
-__all__ = ['rejection', 'noise_gain', 'load_budget', 'binomial_class', 'candidate', 'search',
-           'main']
+__all__ = ['rejection', 'noise_gain', 'load_budget', 'filter_class', 'shaped_filter',
+           'candidate', 'search', 'main', 'PROFILE']
 
-DEFAULT_FACTORS = (1.0, 1.2, 1.4, 1.6, 1.8, 2.0, 2.25, 2.5)
+DEFAULT_LEVELS = (0.0, 0.25, 0.5, 0.75, 1.0)
 DEFAULT_SCALES = (1.0, 1.5, 2.0, 3.0)
 DISTURBANCE_FREQUENCY = 0.5   # [rad/s], Fig. 10
 #: Excess of max |W_Q Q| over 1 still inside the noise budget.
 NOISE_TOLERANCE = 1e-3
+#: The profile the chosen candidate is written as.
+PROFILE = 'certified'
+#: The paper's design spec, whose W_Q (eq. (23)) is the default noise budget.
+DEFAULT_SPEC = 'paper_design.yaml'
 
 
 def rejection(num, den, w=DISTURBANCE_FREQUENCY):
@@ -100,26 +109,68 @@ def load_budget(path, joints):
     return out, np.geomspace(g['lo'], g['hi'], g['points'])
 
 
-def binomial_class(num, den, rtol=1e-6):
-    """Return ``(n, k, q, wc)`` of a binomial filter, or ``None`` if it is not one."""
-    n, p = len(den) - 1, len(num) - 1
-    if n < 1 or not 0 <= p < n or not den[0]:
+def filter_class(num, den, rtol=1e-9):
+    """Return ``n`` when ``num/den`` is ``1 - s^n/D`` (class ``(n, 1, n - 1)``), else ``None``.
+
+    ``D = den/den[0]`` must be Hurwitz with positive coefficients.
+    """
+    den = np.asarray(den, dtype=float)
+    num = np.asarray(num, dtype=float)
+    n = len(den) - 1
+    if n < 1 or len(num) != n or not den[0] > 0.0:
         return None
-    wc = binomial_cutoff(den)
-    if not wc > 0.0:
+    d = den / den[0]
+    if not np.all(d > 0.0) or not np.all(np.roots(d).real < 0.0):
         return None
-    bn, bd = binomial_filter(n, n - p, p, wc)
-    scale = float(den[0])
-    if np.allclose(np.asarray(num) / scale, bn, rtol=rtol, atol=0.0) and np.allclose(
-            np.asarray(den) / scale, bd, rtol=rtol, atol=0.0):
-        return n, n - p, p, wc
-    return None
+    if not np.allclose(num / den[0], d[1:], rtol=rtol, atol=0.0):
+        return None
+    return n
 
 
-def candidate(base, classes, factor, scale):
-    """Return ``base`` (a :class:`.loop.Controller`) with cutoffs x ``factor``, J_n x ``scale``."""
-    filters = tuple(tuple(binomial_filter(n, k, q, wc * factor)) for n, k, q, wc in classes)
-    return dataclasses.replace(base, filters=filters,
+def shaped_filter(den, wq, grid, w=DISTURBANCE_FREQUENCY):
+    r"""Return ``(num, den)``: the filter ``1 - s^n/D`` of the largest :math:`|D(j w)|` in budget.
+
+    Starts from ``D = den`` (monic, a filter of the class within the budget) and maximises
+    :math:`\log|D(j w)|` over the logarithms of the coefficients of ``D`` (SLSQP), subject to
+    :math:`|W_Q Q| \le 1 - 10^{-4}` on ``grid`` and the poles of ``D`` left of
+    :math:`-10^{-3}`. The result is the start when the optimiser ends off the budget.
+    """
+    from scipy import optimize
+    d0 = np.asarray(den, dtype=float) / float(den[0])
+    n = len(d0) - 1
+    s = 1j * np.asarray(grid, dtype=float)
+    wqv = np.polyval(wq[0], s) / np.polyval(wq[1], s)
+    sn = s ** n
+
+    def coeffs(x):
+        return np.concatenate(([1.0], np.exp(x)))
+
+    def noise(x):
+        dv = np.polyval(coeffs(x), s)
+        return (1.0 - 1e-4) - np.abs(wqv * (dv - sn) / dv)
+
+    def poles(x):
+        return [-float(np.max(np.roots(coeffs(x)).real)) - 1e-3]
+
+    res = optimize.minimize(lambda x: -np.log(abs(np.polyval(coeffs(x), 1j * w))),
+                            np.log(d0[1:]), method='SLSQP',
+                            constraints=[{'type': 'ineq', 'fun': noise},
+                                         {'type': 'ineq', 'fun': poles}],
+                            options={'maxiter': 300, 'ftol': 1e-12})
+    d = coeffs(res.x)
+    if not (np.all(noise(res.x) >= -NOISE_TOLERANCE) and poles(res.x)[0] >= 0.0
+            and abs(np.polyval(d, 1j * w)) > abs(np.polyval(d0, 1j * w))):
+        d = d0
+    return tuple(d[1:].tolist()), tuple(d.tolist())
+
+
+def candidate(base, starts, shaped, level, scale):
+    """Return ``base`` with every ``D`` at ``level`` from start to shaped, ``J_n`` x ``scale``."""
+    filters = []
+    for d_start, d_shaped in zip(starts, shaped):
+        d = (1.0 - level) * np.asarray(d_start) + level * np.asarray(d_shaped)
+        filters.append((tuple(d[1:].tolist()), tuple(d.tolist())))
+    return dataclasses.replace(base, filters=tuple(filters),
                                j_n=tuple(j * scale for j in base.j_n))
 
 
@@ -132,63 +183,67 @@ def _data_ok(ctrl, data_dir, min_alpha):
     return all(r['verdict'] != 'fail' for r in rows)
 
 
-def _row(base, classes, factor, scale, result, w, budget=None):
-    ctrl = candidate(base, classes, factor, scale)
-    noise = None if budget is None else [noise_gain(*f, wq, budget[1])
-                                         for f, wq in zip(ctrl.filters, budget[0])]
+def _row(base, ctrl, level, scale, result, w, budget):
+    noise = [noise_gain(*f, wq, budget[1]) for f, wq in zip(ctrl.filters, budget[0])]
     rej = [rejection(*f, w) for f in ctrl.filters]
     ref = [rejection(*f, w) for f in base.filters]
     rows = result['conditions'] if result else []
-    return {'factor': factor, 'scale': scale, 'evaluated': result is not None,
+    return {'level': level, 'scale': scale, 'evaluated': result is not None,
             'certified': bool(result and result['certified']), 'noise': noise,
-            'noise_ok': None if noise is None else max(noise) <= 1.0 + NOISE_TOLERANCE,
+            'noise_ok': max(noise) <= 1.0 + NOISE_TOLERANCE,
             'min_alpha': min(r['alpha'] for r in rows) if rows else None,
             'unstable_conditions': sum(r['unstable_poles'] > 0 for r in rows),
-            'cutoffs': [wc * factor for *_, wc in classes], 'J_n': list(ctrl.j_n),
+            'J_n': list(ctrl.j_n), 'filters': [[list(f[0]), list(f[1])] for f in ctrl.filters],
             'rejection': rej, 'ratio': [a / b for a, b in zip(ref, rej)],
             'score': min(a / b for a, b in zip(ref, rej)), '_ctrl': ctrl, '_result': result}
 
 
-def search(base, arm, conditions, factors=DEFAULT_FACTORS, scales=DEFAULT_SCALES,
-           min_alpha=DEFAULT_MIN_ALPHA, w=DISTURBANCE_FREQUENCY, data_dir=None, budget=None):
+def search(base, arm, conditions, budget, levels=DEFAULT_LEVELS, scales=DEFAULT_SCALES,
+           min_alpha=DEFAULT_MIN_ALPHA, w=DISTURBANCE_FREQUENCY, data_dir=None):
     """Return ``(rows, best)``: every grid point (a dict) and the chosen one (or ``None``).
 
-    ``budget``: :func:`load_budget` (``None``: no noise budget); a candidate over it is not
-    certified (nor evaluated).
+    ``budget``: :func:`load_budget`; a candidate over it is not certified (nor evaluated).
 
     Raises
     ------
     CertifyInputError
-        A filter of ``base`` is not binomial.
+        A filter of ``base`` is not of the class ``(n, 1, n - 1)``, or the start is over the
+        budget.
 
     """
-    classes = []
-    for joint, f in zip(base.joints, base.filters):
-        cls = None if f is None else binomial_class(*f)
-        if cls is None:
-            raise CertifyInputError(f'{joint}: the filter is not binomial (1 - s^n/(s + wc)^n '
-                                    'family); the search starts from a binomial profile')
-        classes.append(cls)
+    starts, shaped = [], []
+    for joint, f, wq in zip(base.joints, base.filters, budget[0]):
+        if f is None or filter_class(*f) is None:
+            raise CertifyInputError(f'{joint}: the start filter is not 1 - s^n/D(s) (class '
+                                    '(n, 1, n - 1), Hurwitz D); the search starts from one')
+        if noise_gain(*f, wq, budget[1]) > 1.0 + NOISE_TOLERANCE:
+            raise CertifyInputError(f'{joint}: the start filter is over the noise budget, max '
+                                    f'|W_Q Q| = {noise_gain(*f, wq, budget[1]):.3g} > 1')
+        d = tuple((np.asarray(f[1], float) / f[1][0]).tolist())
+        starts.append(d)
+        shaped.append(shaped_filter(d, wq, budget[1], w)[1])
     rows = []
     for scale in scales:
         failed = False
-        for factor in sorted(factors):
-            row = _row(base, classes, factor, scale, None, w, budget)
-            if not failed and row['noise_ok'] is not False:
-                row = _row(base, classes, factor, scale, certify_model(
-                    row['_ctrl'], arm, conditions, min_alpha), w, budget)
+        for level in sorted(levels):
+            ctrl = candidate(base, starts, shaped, level, scale)
+            row = _row(base, ctrl, level, scale, None, w, budget)
+            if not failed and row['noise_ok']:
+                row = _row(base, ctrl, level, scale,
+                           certify_model(ctrl, arm, conditions, min_alpha), w, budget)
             rows.append(row)
             failed = failed or not row['certified']
-            rows[-1]['data_ok'] = (_data_ok(rows[-1]['_ctrl'], data_dir, min_alpha)
-                                   if rows[-1]['certified'] else None)
+            row['data_ok'] = (_data_ok(ctrl, data_dir, min_alpha) if row['certified']
+                              else None)
     ok = [r for r in rows if r['certified'] and r['data_ok'] is not False]
-    best = max(ok, key=lambda r: (r['score'], r['min_alpha'])) if ok else None
+    best = max(ok, key=lambda r: (round(r['score'], 9), -r['scale'], r['min_alpha'])) \
+        if ok else None
     return rows, best
 
 
 def format_rows(rows, joints):
     """Return the candidate table as text."""
-    head = (f"{'factor':>7}{'J_n scale':>10}{'min alpha':>10}{'unstable':>9}  "
+    head = (f"{'level':>6}{'J_n scale':>10}{'min alpha':>10}{'unstable':>9}  "
             + ''.join(f'{"1-Q " + j:>14}' for j in joints) + f"{'ratio':>8}{'|W_Q Q|':>9}"
             + '  verdict')
     data = {None: '', True: ', the data do not refuse it', False: ', the data REFUSE it'}
@@ -197,27 +252,43 @@ def format_rows(rows, joints):
         alpha = f"{r['min_alpha']:>10.3f}" if r['evaluated'] else f"{'-':>10}"
         unst = f"{r['unstable_conditions']:>9d}" if r['evaluated'] else f"{'-':>9}"
         verdict = ('certified' if r['certified'] else 'fails' if r['evaluated']
-                   else 'over the noise budget' if r['noise_ok'] is False
-                   else 'not evaluated (a narrower filter failed)')
-        noise = f"{max(r['noise']):>9.3f}" if r['noise'] else f"{'-':>9}"
-        out.append(f"{r['factor']:>7.3g}{r['scale']:>10.3g}{alpha}{unst}  "
+                   else 'over the noise budget' if not r['noise_ok']
+                   else 'not evaluated (a lower level failed)')
+        out.append(f"{r['level']:>6.3g}{r['scale']:>10.3g}{alpha}{unst}  "
                    + ''.join(f'{v:>14.4g}' for v in r['rejection'])
-                   + f"{r['score']:>8.3f}{noise}  {verdict}{data[r.get('data_ok')]}")
+                   + f"{r['score']:>8.3f}{max(r['noise']):>9.3f}  {verdict}"
+                   + data[r.get('data_ok')])
     return '\n'.join(out)
 
 
-def _floats(text):
-    try:
-        vals = [float(v) for v in text.split(',') if v.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected comma-separated numbers, got {text!r}')
-    if not vals or not all(np.isfinite(v) and v > 0 for v in vals):
-        raise argparse.ArgumentTypeError(f'expected numbers > 0, got {text!r}')
-    return vals
+def _numbers(lo, hi):
+    def parse(text):
+        try:
+            vals = [float(v) for v in text.split(',') if v.strip()]
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'expected comma-separated numbers, got {text!r}')
+        if not vals or not all(np.isfinite(v) and lo <= v <= hi for v in vals) or (
+                lo == 0.0 and hi == np.inf and 0.0 in vals):
+            raise argparse.ArgumentTypeError(
+                f'expected numbers in [{lo:g}, {hi:g}], got {text!r}' if hi < np.inf
+                else f'expected numbers > 0, got {text!r}')
+        return vals
+    return parse
+
+
+def filters_text(ctrl):
+    """Return the filters of ``ctrl`` as one line: ``joint: den`` with the poles' damping."""
+    out = []
+    for joint, (_, den) in zip(ctrl.joints, ctrl.filters):
+        p = np.roots(den)
+        zeta = min(float(-r.real / abs(r)) for r in p)
+        out.append(f"{joint}: D = [{', '.join(f'{c:.5g}' for c in den)}] (least damping "
+                   f'{zeta:.2f})')
+    return '; '.join(out)
 
 
 def write_candidate(path, row, description):
-    """Write the chosen candidate as a parameter file with the one profile ``binomial``."""
+    """Write the chosen candidate as a parameter file with the one profile :data:`PROFILE`."""
     from dob_tools.design.param_yaml import write_params_yaml
     ctrl = row['_ctrl']
     joints = [{'name': j, 'kp': ctrl.kp[i], 'kd': ctrl.kd[i], 'J_n': ctrl.j_n[i],
@@ -225,27 +296,29 @@ def write_candidate(path, row, description):
     prof = {'description': description}
     prof.update({j: {'num': list(ctrl.filters[i][0]), 'den': list(ctrl.filters[i][1])}
                  for i, j in enumerate(ctrl.joints)})
-    write_params_yaml(path, joints, {'binomial': prof}, active='binomial')
+    write_params_yaml(path, joints, {PROFILE: prof}, active=PROFILE)
 
 
 def main(argv=None):
     """Entry point: search, print the table, write the chosen candidate; return the status."""
     p = ArgumentParser(prog='certify_search', description=__doc__.splitlines()[0])
-    p.add_argument('params', nargs='+', help='controller parameter file(s) with a binomial '
-                   'profile (several: layered as --params-file, later files win)')
+    p.add_argument('params', nargs='+', help='controller parameter file(s) whose profile is '
+                   'the start (several: layered as --params-file, later files win)')
     p.add_argument('--profile', default='binomial', help='start profile (default binomial)')
     p.add_argument('--model', default='', metavar='WORKSPACE.yaml',
                    help='workspace (default the paper arm workspace)')
     p.add_argument('--arm', metavar='ARM.yaml', help='arm (default the paper arm)')
-    p.add_argument('--factors', type=_floats, default=list(DEFAULT_FACTORS))
-    p.add_argument('--scales', type=_floats, default=list(DEFAULT_SCALES))
+    p.add_argument('--levels', type=_numbers(0.0, 1.0), default=list(DEFAULT_LEVELS),
+                   help='levels from the start filter (0) to the shaped one (1)')
+    p.add_argument('--scales', type=_numbers(0.0, np.inf), default=list(DEFAULT_SCALES),
+                   help='J_n scales')
     p.add_argument('--min-alpha', type=float, default=DEFAULT_MIN_ALPHA)
     p.add_argument('--frequency', type=float, default=DISTURBANCE_FREQUENCY,
                    help='disturbance frequency of the rejection measure [rad/s]')
     p.add_argument('--data', metavar='IDENT_DIR', help='choose only candidates no measured '
                    'line of this identify_joints folder fails (certify --data)')
     p.add_argument('--spec', metavar='SPEC.yaml', help='design spec whose W_Q per joint is '
-                   'the noise budget, max |W_Q Q| <= 1 (eq. (23); default: none)')
+                   "the noise budget, max |W_Q Q| <= 1 (eq. (23); default the paper's)")
     p.add_argument('--out', metavar='OUT.yaml', help='write the chosen candidate here')
     p.add_argument('--json', metavar='OUT.json', help='write the table as JSON')
     args = p.parse_args(argv)
@@ -258,36 +331,36 @@ def main(argv=None):
             raise CertifyInputError(str(err)) from None
         ws = args.model or str(default_workspace_path())
         conditions, _ = load_workspace(ws, base.n_joints)
-        budget = load_budget(args.spec, base.joints) if args.spec else None
-        rows, best = search(base, arm, conditions, args.factors, args.scales, args.min_alpha,
-                            args.frequency, args.data, budget)
+        spec = args.spec or str(shipped_config('design', DEFAULT_SPEC, '--spec SPEC.yaml'))
+        budget = load_budget(spec, base.joints)
+        rows, best = search(base, arm, conditions, budget, args.levels, args.scales,
+                            args.min_alpha, args.frequency, args.data)
     except CertifyInputError as err:
         print(f'certify_search: error: {err}', file=sys.stderr)
         return 2
-    print(f'certify_search: {label} of {" + ".join(args.params)}, workspace {ws}; rejection '
-          f'|1 - Q(j{args.frequency:g})| per joint, ratio = smallest joint ratio to the start; '
-          + (f'noise budget max |W_Q Q| <= 1 with the W_Q of {args.spec}' if args.spec
-             else 'no noise budget (--spec)'))
+    print(f'certify_search: from {label} of {" + ".join(args.params)}, workspace {ws}; '
+          f'rejection |1 - Q(j{args.frequency:g})| per joint, ratio = smallest joint ratio to '
+          f'the start; noise budget max |W_Q Q| <= 1 with the W_Q of {spec}')
     print(format_rows(rows, base.joints))
     if args.json:
         with open(args.json, 'w', encoding='utf-8') as fh:
             json.dump({'params': args.params, 'profile': args.profile, 'workspace': ws,
-                       'noise_budget': args.spec,
-                       'frequency': args.frequency, 'joints': list(base.joints),
+                       'noise_budget': spec, 'frequency': args.frequency,
+                       'joints': list(base.joints),
+                       'chosen': None if best is None else rows.index(best),
                        'rows': [{k: v for k, v in r.items() if not k.startswith('_')}
                                 for r in rows]}, fh, indent=1)
     if best is None:
-        print('certify_search: no candidate of the grid is certified'
-              + (' within the noise budget' if args.spec else '')
+        print('certify_search: no candidate of the grid is certified within the noise budget'
               + (' and not refused by the data' if args.data else ''))
         return 1
-    desc = (f"certified search: {label} cutoffs x {best['factor']:g}, J_n x {best['scale']:g}"
+    desc = (f"certified search from {label}: level {best['level']:g}, J_n x {best['scale']:g}"
             f" (min alpha {best['min_alpha']:.3f}, rejection at {args.frequency:g} rad/s "
-            f"{best['score']:.2f} x better"
-            + (f", max |W_Q Q| {max(best['noise']):.3f}" if best['noise'] else '') + ')')
+            f"{best['score']:.2f} x better, max |W_Q Q| {max(best['noise']):.3f})")
     if args.out:
         write_candidate(args.out, best, desc)
-    print(f'chosen: {desc}' + (f'; wrote {args.out}' if args.out else ''))
+    print(f'filters: {filters_text(best["_ctrl"])}')
+    print(f'chosen: {desc}' + (f'; wrote {args.out} (profile {PROFILE})' if args.out else ''))
     return 0
 
 

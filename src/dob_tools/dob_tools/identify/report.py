@@ -32,6 +32,7 @@ import numpy as np
 from dob_tools.design._lti import freqresp
 from dob_tools.identify import study as S
 from dob_tools.identify.frf import FRF
+from dob_tools.identify.report_runs import chosen_row, fig_table, growth_section, search_section
 
 __all__ = ['main', 'load_identification', 'PAPER_WU']
 
@@ -239,60 +240,7 @@ def _fmt_tf(num, den):
     return (f"[{', '.join(f'{v:.6g}' for v in num)}] / [{', '.join(f'{v:.6g}' for v in den)}]")
 
 
-def _fig_table(res, nominal_only):
-    """Rows ``| figure | side | filter | joint | paper | data-driven | data/paper |``."""
-    exps = res.get('experiments', {})
-    rows = ['| figure | side | filter | joint | metric | paper [rad] | '
-            + ('identified nominal, paper filter' if nominal_only else 'data-driven')
-            + ' [rad] | ratio data/paper |', '|---|---|---|---|---|---|---|---|']
-    for name, e in sorted(exps.items()):
-        if '_paper_' not in name or e.get('metric') not in ('amplitude', 'max_deviation'):
-            continue
-        twin = exps.get(name.replace('_paper_', '_data_'))
-        for joint, m in sorted((e.get('joints') or {}).items()):
-            key = e.get('metric')
-            v = m.get(key) if key in m else m.get('max_abs')
-            w = None
-            if twin:
-                tm = (twin.get('joints') or {}).get(joint, {})
-                w = tm.get(key) if key in tm else tm.get('max_abs')
-            tail = f'{w:.4g} | {w / v:.3f} |' if (w is not None and v) else 'n/a | n/a |'
-            rows.append(f"| {e.get('figure')} | {e.get('side')} | {e.get('filter')} | {joint} "
-                        f'| {key} | {v:.4g} | ' + tail)
-    return rows
-
-
-def _growth_section(res, analysis_dir, out):
-    """Return the rows of the slow-mode runs (metric ``growth``): envelopes, rates, figure."""
-    runs = [e for _, e in sorted(res.get('experiments', {}).items())
-            if 'growth' in (e.get('metrics') or {}) or e.get('metric') == 'growth']
-    if not runs:
-        return []
-    L = ["## The slow mode at 20 kg, q2 = 0: the deployed filter beside the paper's optimal "
-         'pair', '', 'A short kick, then the posture held for the rest of the run; envelope = '
-         'half peak-to-peak of the link-angle error over the first and the last window, rate = '
-         'the fitted slope of its log (> 0 grows).', '',
-         '| run | profile | joint | early [rad] | late [rad] | late / early | rate [1/s] '
-         '| verdict |', '|---|---|---|---|---|---|---|---|']
-    for e in runs:
-        if 'error' in e:
-            L.append(f"| {e['name']} | {e.get('profile')} | - | error: {e['error']} "
-                     '| | | | |')
-            continue
-        for joint, m in sorted(e['metrics']['growth'].items()):
-            rate = m.get('rate')
-            L.append(f"| {e['name']} | {e.get('profile')} | {joint} | {m['early']:.4g} "
-                     f"| {m['late']:.4g} | {m['ratio']:.3g} | "
-                     + ('-' if rate is None else f'{rate:+.3g}')
-                     + f" | {'grows' if m['grows'] else 'decays'} |")
-    png = os.path.join(analysis_dir, 'growth.png')
-    if os.path.isfile(png):
-        L += ['', f'![growth]({os.path.relpath(png, out)})']
-    return L + ['']
-
-
-def write_report(identified, out, design_dir=None, analysis=None, scaled_design_dir=None,
-                 nominal_only=None):
+def write_report(identified, out, design_dir=None, analysis=None, search=None):
     """Write ``out/data_driven_report.md`` and its figures; return its path."""
     check_output_dir(out)
     record, idents = load_identification(identified)
@@ -302,7 +250,8 @@ def write_report(identified, out, design_dir=None, analysis=None, scaled_design_
     names = [j['name'] for j in record['joints']]
     ctrl = record['controller']
     _, dd = _design_filters(design_dir)
-    _, dds = _design_filters(scaled_design_dir)
+    found = _json(search) if search else None
+    chosen = chosen_row(found)
     filters = []
     for i, name in enumerate(names):
         f = {}
@@ -311,8 +260,8 @@ def write_report(identified, out, design_dir=None, analysis=None, scaled_design_
             f['paper binomial'] = PAPER_FILTERS['binomial'][i]
         for k, v in dd.get(name, {}).items():
             f[f'data-driven {k}'] = v[:2]
-        for k, v in dds.get(name, {}).items():
-            f[f'data-driven {k} (scaled gains)'] = v[:2]
+        if chosen:
+            f['certified (search)'] = chosen['filters'][i]
         filters.append(f)
     os.makedirs(out, exist_ok=True)
     figs = _plots(out, record, idents, conds, filters)
@@ -371,19 +320,17 @@ def write_report(identified, out, design_dir=None, analysis=None, scaled_design_
             bounds = ', '.join(f'{b:.3f}' for b in tr['bounds'])
             L.append(f"- x {tr['scale']:g}: data bounds {bounds} - {tr['verdict']}")
     L += ['', '## Designed filters and certificates', '']
-    for title, dmap in (('at the gains of the runs', dd), ('at the scaled gains', dds)):
-        if not dmap:
-            continue
-        L.append(f'Designer ({title}):')
-        for name, fl in dmap.items():
-            for k, (num, den, cert) in fl.items():
-                bad = [kk for kk, c in cert['conditions'].items() if not c['holds']
-                       and kk != 'family_closed_loop_paper']
-                L.append(f'- {name} {k}: Q = {_fmt_tf(num, den)}: '
-                         f"{'CERTIFIED' if cert['certified'] else 'NOT certified'}"
-                         f"{'' if cert['model_valid'] else ' (model check (4) fails)'}"
-                         + (f" - failing: {', '.join(bad)}" if bad else ''))
-        L.append('')
+    if dd:
+        L.append('Designer (at the gains of the runs):')
+    for name, fl in dd.items():
+        for k, (num, den, cert) in fl.items():
+            bad = [kk for kk, c in cert['conditions'].items() if not c['holds']
+                   and kk != 'family_closed_loop_paper']
+            L.append(f'- {name} {k}: Q = {_fmt_tf(num, den)}: '
+                     f"{'CERTIFIED' if cert['certified'] else 'NOT certified'}"
+                     f"{'' if cert['model_valid'] else ' (model check (4) fails)'}"
+                     + (f" - failing: {', '.join(bad)}" if bad else ''))
+    L.append('')
     if not dd:
         L += ['The designer refused the spec identified at the gains of the runs (see '
               'design.log): condition (11) fails, as the data bound above proves it must.', '']
@@ -398,25 +345,19 @@ def write_report(identified, out, design_dir=None, analysis=None, scaled_design_
           '| joint | filter | kp / kd | paper loop max abs(Delta T) | deployed loop max abs(M) |',
           '|---|---|---|---|---|']
     for name, label, kp, kd, literal, dep in rows:
-        if 'scaled' in label:
-            continue
         L.append(f'| {name} | {label} | {kp:g} / {kd:g} | {literal[0]:.3f} '
                  f"({'holds' if literal[0] < 1 else 'fails'}) | {dep['peak']:.3f} at "
                  f"{dep['w']:.4g} rad/s ({'holds' if dep['holds'] else 'fails'}) |")
     L += ['', f"![filters]({os.path.basename(figs['filters'])})", '']
+    L += search_section(found, chosen)
     if res is not None:
-        L += ["## Figs. 10/11 with the data-driven profile beside the paper's filters", '']
-        if nominal_only:
-            L += ['No data-driven filter certifies (above), so the runs named `*_data_*` used '
-                  f'the identified nominal model (`{nominal_only}`: J_n, B_n of the table '
-                  "above) with the paper's filters - **not a certified design**; they show "
-                  'what the identified nominal model alone changes.', '']
-        L += _fig_table(res, nominal_only)
+        L += ["## Figs. 10/11 with the certified profile beside the paper's filters", '']
+        L += fig_table(res)
         L += ['', 'Metrics: amplitude of the link-angle error at the disturbance frequency '
               '(Fig. 10), largest deviation after the step (Fig. 11), from '
               f'`{analysis}`; the disturbance responses are the figures of the analysis '
               'report beside it (report.md).', '']
-        L += _growth_section(res, os.path.dirname(os.path.abspath(analysis)), out)
+        L += growth_section(res, os.path.dirname(os.path.abspath(analysis)), out)
     path = os.path.join(out, 'data_driven_report.md')
     with open(path, 'w', encoding='utf-8') as fh:
         fh.write('\n'.join(L) + '\n')
@@ -428,17 +369,14 @@ def main(argv=None):
     ap = ArgumentParser(prog='python -m dob_tools.identify.report')
     ap.add_argument('--identified', required=True, help='output folder of identify_joints')
     ap.add_argument('--design', default=None, help='design_qfilter output of the spec')
-    ap.add_argument('--scaled-design', default=None,
-                    help='design_qfilter output of the scaled-gain spec')
     ap.add_argument('--analysis', default=None, help='results.json of analyse_experiments')
-    ap.add_argument('--nominal-only', default=None,
-                    help='the nominal-model parameter file the data runs used (no certified '
-                         'filter)')
+    ap.add_argument('--search', default=None,
+                    help='JSON of python -m dob_tools.certify.search (the deployed candidate)')
     ap.add_argument('--out', required=True)
     args = ap.parse_args(argv)
     try:
         path = write_report(args.identified, args.out, args.design, args.analysis,
-                            args.scaled_design, args.nominal_only)
+                            args.search)
     except (OSError, KeyError, ValueError) as exc:
         print(f'report: error: {exc}', file=sys.stderr)
         return 1

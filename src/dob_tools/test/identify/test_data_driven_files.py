@@ -99,16 +99,18 @@ def test_fine_runs_cover_the_worst_posture_with_dense_lines():
 
 
 def test_fig_file_pairs_data_driven_with_paper_runs():
-    """Every data-driven run has its paper twin (same figure, side, filter, disturbance)."""
+    """Every certified run has its paper twins (same figure, side, disturbance), both filters."""
     doc = load_experiment_file(os.path.join(CONFIG, 'data_driven.yaml'),
                                {'dd_dir': '/nonexistent'})
     runs = {r['name']: r for r in doc['runs']}
     data = [n for n in runs if '_data_' in n]
-    assert len(data) == 8
+    assert len(data) == 4
     for n in data:
-        twin = runs[n.replace('_data_', '_paper_')]
-        assert twin['disturbance'] == runs[n]['disturbance']
-        assert twin['profile'] == runs[n]['profile']
+        assert runs[n]['profile'] == 'certified' and n.endswith('_data_certified')
+        for paper_filter in ('binomial', 'optimal'):
+            twin = runs[n.replace('_data_certified', '_paper_' + paper_filter)]
+            assert twin['disturbance'] == runs[n]['disturbance']
+            assert twin['profile'] == paper_filter
         assert runs[n]['controller_params'][-1].endswith('/nonexistent/dob_params.yaml')
 
 
@@ -123,13 +125,13 @@ def test_script_parses_and_names_existing_runs():
     figs = {r['name'] for r in load_experiment_file(
         os.path.join(CONFIG, 'data_driven.yaml'), {'dd_dir': 'x'})['runs']}
     assert {f'id_c{c}_{j}' for c in range(9) for j in ('joint1', 'joint2')} <= ident
-    assert {f'{f}_{s}_{src}_{q}' for f in ('fig10', 'fig11') for s in ('motor', 'link')
-            for src in ('paper', 'data') for q in ('binomial', 'optimal')} == figs
+    assert {f'{f}_{s}_{src}' for f in ('fig10', 'fig11') for s in ('motor', 'link')
+            for src in ('paper_binomial', 'paper_optimal', 'data_certified')} == figs
     slow = {r['name'] for r in load_experiment_file(
         os.path.join(CONFIG, 'slow_mode.yaml'), {'dd_dir': 'x'})['runs']}
-    assert slow == {'slow_mode_paper_optimal', 'slow_mode_data_binomial',
-                    'slow_mode_data_optimal'}
-    assert '--only slow_mode_paper_optimal' in text and '"slow_mode_data_$g"' in text
+    assert slow == {'slow_mode_paper_optimal', 'slow_mode_data_certified'}
+    assert '--only slow_mode_paper_optimal' in text and '--only slow_mode_data_certified' in text
+    assert '_data_certified"' in text
     assert '"$runs_file" "$slow_file"' in text
 
 

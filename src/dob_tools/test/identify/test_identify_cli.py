@@ -171,7 +171,7 @@ def test_study_record_and_report(bag_setup):
 
 def test_report_shows_the_slow_mode_runs_beside_the_figure_runs(tmp_path):
     """Growth runs get their own table (both runs, each joint) and stay out of the Fig. table."""
-    from dob_tools.identify.report import _fig_table, _growth_section
+    from dob_tools.identify.report_runs import fig_table, growth_section
     g = {'early': 0.002, 'late': 0.015, 'ratio': 7.5, 'rate': 0.0201, 'grows': True}
     d = {'early': 0.002, 'late': 1e-7, 'ratio': 5e-5, 'rate': -0.5, 'grows': False}
     res = {'experiments': {
@@ -181,16 +181,19 @@ def test_report_shows_the_slow_mode_runs_beside_the_figure_runs(tmp_path):
         'slow_mode_paper_optimal': {'name': 'slow_mode_paper_optimal', 'profile': 'optimal',
                                     'metric': 'growth',
                                     'metrics': {'growth': {'j1': g, 'j2': g}}},
-        'slow_mode_data_binomial': {'name': 'slow_mode_data_binomial', 'profile': 'binomial',
-                                    'metric': 'growth',
-                                    'metrics': {'growth': {'j1': d, 'j2': d}}}}}
-    fig = _fig_table(res, None)
-    assert len(fig) == 3 and 'fig10' in fig[2]
+        'fig10_motor_data_certified': {'figure': 'fig10', 'side': 'motor',
+                                       'metric': 'amplitude',
+                                       'joints': {'j1': {'amplitude': 2.5e-4}}},
+        'slow_mode_data_certified': {'name': 'slow_mode_data_certified', 'profile': 'certified',
+                                     'metric': 'growth',
+                                     'metrics': {'growth': {'j1': d, 'j2': d}}}}}
+    fig = fig_table(res)
+    assert len(fig) == 3 and 'fig10' in fig[2] and '| 0.00025 | 0.250 |' in fig[2]
     (tmp_path / 'growth.png').write_bytes(b'png')
-    text = '\n'.join(_growth_section(res, str(tmp_path), str(tmp_path / 'report')))
+    text = '\n'.join(growth_section(res, str(tmp_path), str(tmp_path / 'report')))
     assert text.count('| grows |') == 2 and text.count('| decays |') == 2
     assert '+0.0201' in text and '-0.5' in text and '](../growth.png)' in text
-    assert _growth_section({'experiments': {}}, str(tmp_path), str(tmp_path)) == []
+    assert growth_section({'experiments': {}}, str(tmp_path), str(tmp_path)) == []
 
 
 @pytest.mark.parametrize('extra, needle', [
