@@ -5,7 +5,8 @@ Measured in one run, side by side, on this machine, each in lockstep at ``--rate
 
 1. **floor**: the raw rclpy ping-pong - a minimal lockstep "simulator" (this script with
    ``--pinger``: publish a JointState, wait for the answer, publish the next) against
-   ``command_echo`` (a bare subscriber that answers every state with one JointState);
+   ``command_echo`` (a bare subscriber that answers every state with one JointState); composed:
+   both nodes in the pinger's process on one EventsExecutor (``--pinger --composed``);
 2. ``sim_node`` + ``controller_node``;
 3. ``sim_node`` + ``controller_node`` + ``recorder_node`` (all topics);
 
@@ -18,12 +19,9 @@ simulator's ``~/status``), and the CPU per cycle of every process from its own C
 (``utime + stime`` of ``/proc/<pid>/stat``) over the same window, divided by the cycles
 simulated in it. Then, unless ``--no-profile``, the recorded run of each mode once more: the
 CPU per cycle of every thread (``/proc/<pid>/task``; Python threads named by ``py-spy dump``),
-and the main threads sampled by ``py-spy`` (pinned in requirements/pins.txt), idle samples left
-out, each sample in the category of its innermost frame that has one (message construction,
-publishing, taking, logging, writing (MCAP), timers, executor: wait sets, dispatch, rclpy
-internals; the simulator's, controller's, recorder's Python code, numpy included; other); a
-category's share times the thread's CPU per cycle is its ms per cycle. (The controller's
-real-time latency against the raw round trip: ``benchmarks/bench_ros_loop.py``.)
+and the main threads sampled by ``py-spy``, each sample in the category of its innermost frame
+that has one (:data:`CATEGORIES`); a category's share times the thread's CPU per cycle is its
+ms per cycle.
 
 Ends with one line ``loop cost: total X ms/cycle, RTF Y (recorded), floor Z``.
 
@@ -101,11 +99,11 @@ def thread_names(pid):
 
 
 # ---- the floor: a minimal lockstep pinger ----------------------------------------------------
-def pinger(rate, seconds):
-    """Lockstep ping-pong against command_echo; prints 'PINGER steps wall'."""
+def pinger(rate, seconds, composed):
+    """Lockstep ping-pong against command_echo (composed: in this process); prints 'PINGER ...'."""
     import rclpy
     from builtin_interfaces.msg import Time
-    from rclpy.executors import SingleThreadedExecutor
+    from dob_common.spinning import make_executor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -114,8 +112,13 @@ def pinger(rate, seconds):
     pub = node.create_publisher(JointState, 'joint_states', qos)
     got = []
     node.create_subscription(JointState, 'effort_command', got.append, qos)
-    ex = SingleThreadedExecutor()
+    ex = make_executor('events' if composed else 'single')
     ex.add_node(node)
+    if composed:
+        from flexible_arm_sim.command_echo import CommandEcho
+        from rclpy.parameter import Parameter
+        ex.add_node(CommandEcho(parameter_overrides=[Parameter('offset', value=[0.0]),
+                                                     Parameter('amplitude', value=[0.0])]))
     msg = JointState(name=['joint1', 'joint2'], position=[0.0, 0.0], velocity=[0.0, 0.0],
                      effort=[0.0, 0.0])
     while pub.get_subscription_count() == 0:
@@ -293,26 +296,29 @@ def side_by_side(label, rate, seconds, composed, n=2):
     return out
 
 
-def floor_run(rate, seconds):
+def floor_run(rate, seconds, composed=False):
     """Return (rtf, {process: cpu ms per cycle}, round trip ms) of the raw ping-pong."""
     next_domain()
-    echo = NodeProcess([installed_executable('flexible_arm_sim', 'command_echo')],
-                       'loopcost-echo')
-    ping = NodeProcess([sys.executable, os.path.abspath(__file__), '--pinger',
-                        '--rate', str(rate), '--seconds', str(seconds)], 'loopcost-pinger')
+    echo = None if composed else NodeProcess([installed_executable(
+        'flexible_arm_sim', 'command_echo')], 'loopcost-echo')
+    ping = NodeProcess([sys.executable, os.path.abspath(__file__), '--pinger', '--rate',
+                        str(rate), '--seconds', str(seconds)] + ['--composed'] * composed,
+                       'loopcost-pinger')
     deadline = time.monotonic() + 60.0 + seconds
-    c0 = c1 = None
+    c0 = c1 = 0.0 if composed else None
+    echo_cpu = (lambda: 0.0) if composed else (lambda: cpu_seconds(echo.pid))
     while time.monotonic() < deadline and ping.alive():
         log = ping.log()
         if c0 is None and 'PINGER start' in log:
-            c0 = cpu_seconds(echo.pid)
+            c0 = echo_cpu()
         if 'PINGER steps' in log:
-            c1 = cpu_seconds(echo.pid)
+            c1 = echo_cpu()
             break
         time.sleep(0.01)
     line = [ln for ln in ping.log().splitlines() if ln.startswith('PINGER steps')]
     ping.close()
-    echo.close()
+    if echo:
+        echo.close()
     if not line or c0 is None or c1 is None:
         raise RuntimeError('ping-pong floor did not run; log: ' + ping.log_path)
     _, _, steps, _, wall, _, cpu_ping = line[0].split()
@@ -384,16 +390,19 @@ def main():
     ap.add_argument('--no-pair', action='store_true',
                     help='skip the two recorded runs side by side (each mode)')
     ap.add_argument('--pinger', action='store_true', help=argparse.SUPPRESS)
+    ap.add_argument('--composed', action='store_true', help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.pinger:
-        pinger(args.rate, args.seconds)
+        pinger(args.rate, args.seconds, args.composed)
         return
     print(f'loop cost benchmark: lockstep {args.rate:g} Hz, {args.seconds:g} s windows, '
           f'ROS_DOMAIN_ID from {domain_id()}, executor {os.environ.get("DOB_EXECUTOR", "events")}'
           f', {os.cpu_count()} cores, load average '
           + ' '.join(open('/proc/loadavg').read().split()[:3]), flush=True)
     rtf_f, cpu_f, rt_ms = floor_run(args.rate, args.seconds)
-    print(f'  floor: RTF {rtf_f:.2f}, round trip {rt_ms:.3f} ms', flush=True)
+    rtf_fc, cpu_fc, _ = floor_run(args.rate, args.seconds, composed=True)
+    print(f'  floor: RTF {rtf_f:.2f}, round trip {rt_ms:.3f} ms; composed RTF {rtf_fc:.2f}',
+          flush=True)
     results = {}
     for composed in (False, True):
         mode = 'composed' if composed else 'separate'
@@ -421,7 +430,7 @@ def main():
           'composed: CPU per cycle |')
     print('|---|---|---|---|---|')
     print(f'| raw ping-pong floor (pinger + command_echo) | {rtf_f:.2f}x | '
-          f'{sum(cpu_f.values()):.3f} ms | - | - |')
+          f'{sum(cpu_f.values()):.3f} ms | {rtf_fc:.2f}x | {sum(cpu_fc.values()):.3f} ms |')
     configs = [('sim + controller', False), ('sim + controller + recorder (all topics)', True)]
     if not args.no_pair:
         configs.append(('two recorded runs side by side (each)', 'pair'))
