@@ -2,7 +2,7 @@
 # The data-driven design loop as one command: identification runs (recorded as MCAP
 # bags through the experiment runner: src/dob_tools/config/experiments/identification.yaml)
 # -> FRFs -> design spec (identify_joints) -> design_qfilter --certify (its profiles'
-# certificates reported) -> the certified search (python -m dob_tools.certify.search: from
+# certificates reported) -> the certified search (certify_search: from
 # the paper's binomial pair with the identified nominal model, Q shaped for rejection within
 # the paper's noise budget and J_n scaled, certified on the model workspace and checked on the
 # identified lines) -> deploy its profile `certified` only when certify passes it on the
@@ -125,11 +125,11 @@ fi
 # noise budget is the paper's W_Q (eq. (23)), its data check the identified lines
 python -m dob_tools.identify.deploy "$identified/identified_design.yaml" \
   "$nominal/dob_params.yaml" || fail "could not write the identified nominal model"
-echo "   certified search (python -m dob_tools.certify.search): Q shaped for rejection at"
+echo "   certified search (certify_search): Q shaped for rejection at"
 echo "   0.5 rad/s within the noise budget, J_n scaled, from the paper's binomial pair with the"
 echo "   identified nominal model"
 rc=0
-python -m dob_tools.certify.search "$params" "$nominal/dob_params.yaml" --profile binomial \
+"$here/ros_run.sh" dob_tools certify_search "$params" "$nominal/dob_params.yaml" --profile binomial \
   --data "$identified" --out "$searched/dob_params.yaml" --json "$searched/search.json" \
   > "$searched/search.log" 2>&1 || rc=$?
 [ "$rc" = 0 ] || [ "$rc" = 1 ] \

@@ -174,39 +174,48 @@ def test_the_nodes_of_a_run_end_when_the_runner_is_killed(tmp_path, composition,
 
 
 def _messages(bag):
-    """``topic -> [raw CDR of each message]`` of the loop topics, read with rosbags.
+    """``topic -> [each message, decoded: its repr]`` of the loop topics, read with rosbags.
 
-    A message equal to the one before it is left out: the simulator re-offers its first state
-    until the controller answers (lockstep), and a controller in a process of its own answers
-    it a few milliseconds later than one in the simulator's process. The controller's
-    ``compute_time`` (wall time of its cycle) is set to 0.
+    Decoded, not raw: the CDR padding bytes after a string or a bool are not part of the
+    message (the serialiser leaves them as it finds them). A message equal to the one before
+    it is left out: the simulator re-offers its first state until the controller answers
+    (lockstep), and a controller in a process of its own answers it a few milliseconds later
+    than one in the simulator's process. The controller's ``compute_time`` (wall time of its
+    cycle) is set to 0.
     """
-    from dob_msgs.msg import ControllerState
-    from rclpy.serialization import deserialize_message, serialize_message
+    import importlib
+
+    from rclpy.serialization import deserialize_message
     from rosbags.rosbag2 import Reader
+
+    def get_message(msgtype):                       # 'pkg/msg/Name' -> the rclpy class
+        pkg, _, name = msgtype.split('/')
+        return getattr(importlib.import_module(f'{pkg}.msg'), name)
     with Reader(bag) as reader:
         conns = [c for c in reader.connections if c.topic in LOOP]
         out = {t: [] for t in LOOP}
         for conn, _, raw in reader.messages(connections=conns):
-            raw = bytes(raw)
+            msg = deserialize_message(bytes(raw), get_message(conn.msgtype))
             if conn.msgtype == 'dob_msgs/msg/ControllerState':
-                msg = deserialize_message(raw, ControllerState)
                 msg.compute_time = 0.0
-                raw = serialize_message(msg)
-            if not out[conn.topic] or out[conn.topic][-1] != raw:
-                out[conn.topic].append(raw)
+            text = repr(msg)
+            if not out[conn.topic] or out[conn.topic][-1] != text:
+                out[conn.topic].append(text)
     return out
 
 
 @pytest.mark.slow
 def test_composed_and_separate_runs_give_identical_metrics_and_bags(tmp_path):
-    """Lockstep: the nodes in one process or a process each - the same numbers, bit for bit."""
+    """Lockstep: the nodes in one process or a process each - the same numbers, bit for bit.
+
+    The swap run included: its switch is scheduled (``switch_at``) before the start.
+    """
     comp, sep = tmp_path / 'composed', tmp_path / 'separate'
-    res = _run([SHORT, '--out', comp, '--jobs', '1', '--only', 'step_motor_binomial'],
-               domain_id())
+    runs = ['--only', 'step_motor_binomial', '--only', 'swap_binomial_to_optimal']
+    res = _run([SHORT, '--out', comp, '--jobs', '1'] + runs, domain_id())
     assert res.returncode == 0, res.stdout + res.stderr
-    res = _run([SHORT, '--out', sep, '--jobs', '1', '--only', 'step_motor_binomial',
-                '--composition', 'separate'], spare_domains(1))
+    res = _run([SHORT, '--out', sep, '--jobs', '1', '--composition', 'separate'] + runs,
+               spare_domains(2))
     assert res.returncode == 0, res.stdout + res.stderr
     cars = {m: json.loads((d / 'step_motor_binomial.json').read_text())
             for m, d in (('composed', comp), ('separate', sep))}
@@ -226,6 +235,15 @@ def test_composed_and_separate_runs_give_identical_metrics_and_bags(tmp_path):
     for topic in LOOP:
         assert len(bc[topic]) == 2 * 500 + 1, topic
         assert bc[topic] == bs[topic], topic
+    swaps = {m: json.loads((d / 'swap_binomial_to_optimal.json').read_text())
+             for m, d in (('composed', comp), ('separate', sep))}
+    assert all(c['status'] == 'ok' and c['swap_result']['exit'] == 0 for c in swaps.values())
+    assert mc['swap_binomial_to_optimal'] == ms['swap_binomial_to_optimal']
+    bc = _messages(str(comp / 'swap_binomial_to_optimal'))
+    bs = _messages(str(sep / 'swap_binomial_to_optimal'))
+    for topic in LOOP:
+        assert bc[topic] == bs[topic], (topic, len(bc[topic]), len(bs[topic]), next(
+            (i for i, (x, y) in enumerate(zip(bc[topic], bs[topic])) if x != y), None))
 
 
 @pytest.mark.slow

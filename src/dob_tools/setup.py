@@ -37,6 +37,7 @@ setup(
             'dob_bag = dob_tools.bag.cli:main',
             'identify_joints = dob_tools.identify.cli:main',
             'certify = dob_tools.certify.cli:main',
+            'certify_search = dob_tools.certify.search:main',
         ],
     },
 )

@@ -25,6 +25,12 @@ runs:
                                        {joint: 1, type: step, amplitude: 1.0, t0: 0.5}]}
     metrics: [{type: max_deviation}]
     compare: {group: step_motor, filter: optimal}
+  - name: swap_binomial_to_optimal
+    profile: binomial
+    duration: 1.0
+    swap: {at: 0.5, to: optimal}
+    disturbance: {side: motor, terms: [{joint: '*', type: step, amplitude: 1.0, t0: 0.2}]}
+    metrics: [{type: max_deviation}]
   - name: refused_swap
     profile: binomial
     duration: 10.0

@@ -194,6 +194,7 @@ def test_write_atomic_on_a_full_disk_leaves_the_old_file_and_no_temporary(tmp_pa
 ANALYSIS, BAG, IDENTIFY = 'dob_tools.analysis.cli', 'dob_tools.bag.cli', 'dob_tools.identify.cli'
 REPORT, DEPLOY = 'dob_tools.identify.report', 'dob_tools.identify.deploy'
 SET_PROFILE, CERTIFY = 'dob_tools.set_profile', 'dob_tools.certify.cli'
+SEARCH = 'dob_tools.certify.search'
 PAPER_PARAMS = os.path.join(HERE, '..', '..', 'dob_controller', 'config', 'paper_dob.yaml')
 KINDS = ('fifo', 'directory', 'random bytes', 'empty', 'missing')
 NEEDLES = {'fifo': 'a FIFO', 'directory': 'a directory', 'missing': 'no such file'}
@@ -249,6 +250,16 @@ ARGUMENTS = {
     'certify --model WORKSPACE': (
         CERTIFY, 2, 'ws.yaml', lambda p, o, t: [PAPER_PARAMS, '--model', p, '--json', o],
         {'random bytes': NO_TEXT, 'empty': 'not a workspace'}),
+    'certify_search PARAMS': (
+        SEARCH, 2, 'p.yaml', lambda p, o, t: [p, '--levels', '0', '--scales', '1', '--json', o],
+        {'random bytes': NO_TEXT, 'empty': 'not a ROS parameter file'}),
+    'certify_search --spec SPEC': (
+        SEARCH, 2, 'spec.yaml',
+        lambda p, o, t: [PAPER_PARAMS, '--spec', p, '--levels', '0', '--scales', '1', '--json', o],
+        {'random bytes': NO_TEXT, 'empty': 'expected a mapping'}),
+    'identify report --search': (
+        REPORT, 1, 'search.json', lambda p, o, t: ['--identified', t, '--search', p, '--out', o],
+        {'random bytes': NO_TEXT, 'empty': 'not JSON'}),
 }
 
 
@@ -294,6 +305,10 @@ OUTPUTS = {
     'identify deploy OUT': (DEPLOY, 1, lambda o, t: [SPEC, o / 'nominal.yaml'], 'cannot write'),
     'certify --json': (CERTIFY, 2, lambda o, t: [PAPER_PARAMS, '--model', '--json', o / 'c.json'],
                        'no folder'),
+    'certify_search --out': (SEARCH, 2, lambda o, t: [PAPER_PARAMS, '--out', o / 'c.yaml'],
+                             'no folder'),
+    'certify_search --json': (SEARCH, 2, lambda o, t: [PAPER_PARAMS, '--json', o / 'c.json'],
+                              'no folder'),
     'run_experiments --out': (RUNNER, 2, lambda o, t: [_experiments(t), '--out', o],
                               'cannot create'),
     'analyse_experiments --out': (ANALYSIS, 2, lambda o, t: [t, '--out', o],

@@ -15,8 +15,8 @@ import sys
 
 from dob_common.spinning import ArgumentParser
 
-from dob_tools.certify.inputs import (CertifyInputError, default_workspace_path, load_candidate,
-                                      load_workspace)
+from dob_tools.certify.inputs import (CertifyInputError, check_outputs, default_workspace_path,
+                                      load_candidate, load_workspace)
 from dob_tools.certify.model_form import (certify_model, DEFAULT_MIN_ALPHA, frequency_grid,
                                           nyquist_curve, worst_index)
 
@@ -109,10 +109,7 @@ def _check_options(args):
                                 f'{args.min_alpha}')
     if args.delay_samples < 0:
         raise CertifyInputError(f'--delay-samples: must be >= 0, got {args.delay_samples}')
-    for path in (args.json, args.plot):
-        folder = os.path.dirname(os.path.abspath(path)) if path else None
-        if folder and not os.path.isdir(folder):
-            raise CertifyInputError(f'{path}: no folder {folder}')
+    check_outputs(args.json, args.plot)
 
 
 def _model(args, ctrl):

@@ -15,6 +15,7 @@ Every problem is a :class:`CertifyInputError`: one line naming the file, the key
 
 import itertools
 import math
+import os
 from pathlib import Path
 
 from dob_common.files import InputFileError, load_yaml
@@ -24,7 +25,7 @@ from dob_tools.certify.loop import Controller
 from dob_tools.param_file import ParamFileError, read_parameters
 
 __all__ = ['CertifyInputError', 'MAX_CONDITIONS', 'DEFAULT_WORKSPACE', 'shipped_config',
-           'default_workspace_path', 'load_candidate', 'load_workspace']
+           'default_workspace_path', 'check_outputs', 'load_candidate', 'load_workspace']
 
 #: Largest grid of a workspace (the product of its lists): about 0.3 s per condition.
 MAX_CONDITIONS = 400
@@ -45,6 +46,14 @@ def shipped_config(folder, name, option):
             return path
     raise CertifyInputError(f'{name}: shipped file not found (is dob_tools built?); give '
                             f'{option}')
+
+
+def check_outputs(*paths):
+    """Raise :class:`CertifyInputError` when the folder of an output path is absent."""
+    for path in paths:
+        folder = os.path.dirname(os.path.abspath(path)) if path else None
+        if folder and not os.path.isdir(folder):
+            raise CertifyInputError(f'{path}: no folder {folder}')
 
 
 def default_workspace_path():

@@ -32,7 +32,7 @@ model-certified candidate is also checked on the data (:func:`.data_form.certify
 measured lines, and between them the fitted models with their misfit allowance) and chosen
 only when no condition of the data fails.
 
-Usage: ``python -m dob_tools.certify.search PARAMS [PARAMS ...] [--profile binomial]
+Usage: ``certify_search PARAMS [PARAMS ...] [--profile binomial]
 [--model WS.yaml] [--levels 0,0.25,...] [--scales 1,1.5,...] [--data IDENT_DIR]
 [--spec SPEC.yaml] [--out OUT.yaml] [--json OUT.json]``; the chosen candidate is written as
 the profile ``certified``; exit 0 a certified candidate was found (and written), 1 none,
@@ -44,11 +44,12 @@ import dataclasses
 import json
 import sys
 
+from dob_common.files import write_atomic
 from dob_common.spinning import ArgumentParser
 import numpy as np
 
-from dob_tools.certify.inputs import (CertifyInputError, default_workspace_path, load_candidate,
-                                      load_workspace, shipped_config)
+from dob_tools.certify.inputs import (CertifyInputError, check_outputs, default_workspace_path,
+                                      load_candidate, load_workspace, shipped_config)
 from dob_tools.certify.model_form import certify_model, DEFAULT_MIN_ALPHA
 
 __all__ = ['rejection', 'noise_gain', 'load_budget', 'filter_class', 'shaped_filter',
@@ -94,7 +95,8 @@ def load_budget(path, joints):
     try:
         spec = load_spec(path)
     except (ValueError, OSError) as err:
-        raise CertifyInputError(f'{path}: {err}') from None
+        msg = str(err)
+        raise CertifyInputError(msg if str(path) in msg else f'{path}: {msg}') from None
     by_name = {j['name']: j for j in spec['joints']}
     out = []
     for name in joints:
@@ -323,6 +325,10 @@ def main(argv=None):
     p.add_argument('--json', metavar='OUT.json', help='write the table as JSON')
     args = p.parse_args(argv)
     try:
+        for opt, v in (('--min-alpha', args.min_alpha), ('--frequency', args.frequency)):
+            if not (np.isfinite(v) and v > 0.0):
+                raise CertifyInputError(f'{opt}: must be a finite number > 0, got {v}')
+        check_outputs(args.out, args.json)
         from flexible_arm_sim.params import load_arm_params
         base, label = load_candidate(args.params, args.profile)
         try:
@@ -342,23 +348,28 @@ def main(argv=None):
           f'rejection |1 - Q(j{args.frequency:g})| per joint, ratio = smallest joint ratio to '
           f'the start; noise budget max |W_Q Q| <= 1 with the W_Q of {spec}')
     print(format_rows(rows, base.joints))
-    if args.json:
-        with open(args.json, 'w', encoding='utf-8') as fh:
-            json.dump({'params': args.params, 'profile': args.profile, 'workspace': ws,
-                       'noise_budget': spec, 'frequency': args.frequency,
-                       'joints': list(base.joints),
-                       'chosen': None if best is None else rows.index(best),
-                       'rows': [{k: v for k, v in r.items() if not k.startswith('_')}
-                                for r in rows]}, fh, indent=1)
+    desc = None if best is None else (
+        f"certified search from {label}: level {best['level']:g}, J_n x {best['scale']:g} "
+        f"(min alpha {best['min_alpha']:.3f}, rejection at {args.frequency:g} rad/s "
+        f"{best['score']:.2f} x better, max |W_Q Q| {max(best['noise']):.3f})")
+    try:
+        if args.json:
+            write_atomic(args.json, json.dumps(
+                {'params': args.params, 'profile': args.profile, 'workspace': ws,
+                 'noise_budget': spec, 'frequency': args.frequency, 'joints': list(base.joints),
+                 'chosen': None if best is None else rows.index(best),
+                 'rows': [{k: v for k, v in r.items() if not k.startswith('_')} for r in rows]},
+                indent=1))
+        if args.out and best is not None:
+            write_candidate(args.out, best, desc)
+    except OSError as err:
+        print(f'certify_search: error: cannot write {err.filename}: {err.strerror}',
+              file=sys.stderr)
+        return 2
     if best is None:
         print('certify_search: no candidate of the grid is certified within the noise budget'
               + (' and not refused by the data' if args.data else ''))
         return 1
-    desc = (f"certified search from {label}: level {best['level']:g}, J_n x {best['scale']:g}"
-            f" (min alpha {best['min_alpha']:.3f}, rejection at {args.frequency:g} rad/s "
-            f"{best['score']:.2f} x better, max |W_Q Q| {max(best['noise']):.3f})")
-    if args.out:
-        write_candidate(args.out, best, desc)
     print(f'filters: {filters_text(best["_ctrl"])}')
     print(f'chosen: {desc}' + (f'; wrote {args.out} (profile {PROFILE})' if args.out else ''))
     return 0

@@ -229,10 +229,11 @@ def _attempt(node, run, out_dir, domain):
         if not composed:
             start('simulator', [executable('flexible_arm_sim', 'sim_node')] + sim_args)
             car['start_order'] = ['controller', 'simulator', 'trigger']
+        # the nodes, and a set_profile still waiting (a scheduled one has ended, status 0)
+        nodes = [p for k, p in procs.items() if k != 'set_profile' or car['swap_result'] is None]
         for label, fqn in (('controller', CONTROLLER), ('simulator', SIMULATOR)):
-            car['recorded_before_start'][label] = wait_recorded(
-                node, fqn, list(procs.values()), 60.0)
-        car['start'] = trigger(node, SIMULATOR + '/start', list(procs.values()), 60.0)
+            car['recorded_before_start'][label] = wait_recorded(node, fqn, nodes, 60.0)
+        car['start'] = trigger(node, SIMULATOR + '/start', nodes, 60.0)
         car['startup_s'] = time.monotonic() - t0
         _supervise(node, run, procs, composed)
         if 'set_profile' in procs and car['swap_result'] is None:

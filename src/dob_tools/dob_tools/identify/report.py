@@ -243,6 +243,11 @@ def _fmt_tf(num, den):
 def write_report(identified, out, design_dir=None, analysis=None, search=None):
     """Write ``out/data_driven_report.md`` and its figures; return its path."""
     check_output_dir(out)
+    found = _json(search) if search else None
+    if found is not None and not (isinstance(found, dict) and isinstance(found.get('rows'), list)
+                                  and 'chosen' in found):
+        raise ValueError(f'{search}: not a certify_search --json record (rows, chosen)')
+    chosen = chosen_row(found)
     record, idents = load_identification(identified)
     # every input is read before anything is written (absent: the analysis failed)
     res = _json(analysis) if analysis and os.path.exists(analysis) else None
@@ -250,8 +255,6 @@ def write_report(identified, out, design_dir=None, analysis=None, search=None):
     names = [j['name'] for j in record['joints']]
     ctrl = record['controller']
     _, dd = _design_filters(design_dir)
-    found = _json(search) if search else None
-    chosen = chosen_row(found)
     filters = []
     for i, name in enumerate(names):
         f = {}
@@ -371,7 +374,7 @@ def main(argv=None):
     ap.add_argument('--design', default=None, help='design_qfilter output of the spec')
     ap.add_argument('--analysis', default=None, help='results.json of analyse_experiments')
     ap.add_argument('--search', default=None,
-                    help='JSON of python -m dob_tools.certify.search (the deployed candidate)')
+                    help='JSON of certify_search (the deployed candidate)')
     ap.add_argument('--out', required=True)
     args = ap.parse_args(argv)
     try:

@@ -1,7 +1,7 @@
 # dob_tools/identify/report_runs.py - the runs' sections of the data-driven report
 """Sections of ``data_driven_report.md`` on what was deployed and run.
 
-The certified search (the table of ``python -m dob_tools.certify.search --json``), Figs. 10/11
+The certified search (the table of ``certify_search --json``), Figs. 10/11
 of the certified profile beside the paper's filters, and the slow mode at 20 kg, q2 = 0
 (metric ``growth``). Each function returns Markdown lines.
 """
