@@ -46,7 +46,7 @@ def test_binomial_pair_passes_on_the_default_workspace(tmp_path, capsys):
     assert out.strip().splitlines()[-1].startswith('CERTIFIED')
     rec = json.loads(js.read_text())
     assert rec['certified'] is True and rec['form'] == 'model'
-    assert len(rec['conditions']) == 15
+    assert len(rec['conditions']) == 18
     assert rec['workspace'] == str(default_workspace_path())
     for c in rec['conditions']:
         assert set(c) >= {'payload', 'q1', 'q2', 'unstable_poles', 'alpha', 'alpha_frequency',
