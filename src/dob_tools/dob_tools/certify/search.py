@@ -185,19 +185,24 @@ def _data_ok(ctrl, data_dir, min_alpha):
     return all(r['verdict'] != 'fail' for r in rows)
 
 
-def _row(base, ctrl, level, scale, result, w, budget):
+def _row(ctrl, level, scale, ref, w, budget):
+    """Return the row of a candidate before its certificate (noise and rejection)."""
     noise = [noise_gain(*f, wq, budget[1]) for f, wq in zip(ctrl.filters, budget[0])]
     rej = [rejection(*f, w) for f in ctrl.filters]
-    ref = [rejection(*f, w) for f in base.filters]
-    rows = result['conditions'] if result else []
-    return {'level': level, 'scale': scale, 'evaluated': result is not None,
-            'certified': bool(result and result['certified']), 'noise': noise,
-            'noise_ok': max(noise) <= 1.0 + NOISE_TOLERANCE,
-            'min_alpha': min(r['alpha'] for r in rows) if rows else None,
-            'unstable_conditions': sum(r['unstable_poles'] > 0 for r in rows),
+    return {'level': level, 'scale': scale, 'evaluated': False, 'certified': False,
+            'noise': noise, 'noise_ok': max(noise) <= 1.0 + NOISE_TOLERANCE,
+            'min_alpha': None, 'unstable_conditions': 0,
             'J_n': list(ctrl.j_n), 'filters': [[list(f[0]), list(f[1])] for f in ctrl.filters],
             'rejection': rej, 'ratio': [a / b for a, b in zip(ref, rej)],
-            'score': min(a / b for a, b in zip(ref, rej)), '_ctrl': ctrl, '_result': result}
+            'score': min(a / b for a, b in zip(ref, rej)), '_ctrl': ctrl, '_result': None}
+
+
+def _add_certificate(row, result):
+    """Enter a model certificate (:func:`.model_form.certify_model`) into ``row``."""
+    rows = result['conditions']
+    row.update(evaluated=True, certified=bool(result['certified']), _result=result,
+               min_alpha=min(r['alpha'] for r in rows) if rows else None,
+               unstable_conditions=sum(r['unstable_poles'] > 0 for r in rows))
 
 
 def search(base, arm, conditions, budget, levels=DEFAULT_LEVELS, scales=DEFAULT_SCALES,
@@ -218,21 +223,22 @@ def search(base, arm, conditions, budget, levels=DEFAULT_LEVELS, scales=DEFAULT_
         if f is None or filter_class(*f) is None:
             raise CertifyInputError(f'{joint}: the start filter is not 1 - s^n/D(s) (class '
                                     '(n, 1, n - 1), Hurwitz D); the search starts from one')
-        if noise_gain(*f, wq, budget[1]) > 1.0 + NOISE_TOLERANCE:
+        start_noise = noise_gain(*f, wq, budget[1])
+        if start_noise > 1.0 + NOISE_TOLERANCE:
             raise CertifyInputError(f'{joint}: the start filter is over the noise budget, max '
-                                    f'|W_Q Q| = {noise_gain(*f, wq, budget[1]):.3g} > 1')
+                                    f'|W_Q Q| = {start_noise:.3g} > 1')
         d = tuple((np.asarray(f[1], float) / f[1][0]).tolist())
         starts.append(d)
         shaped.append(shaped_filter(d, wq, budget[1], w)[1])
+    ref = [rejection(*f, w) for f in base.filters]
     rows = []
     for scale in scales:
         failed = False
         for level in sorted(levels):
             ctrl = candidate(base, starts, shaped, level, scale)
-            row = _row(base, ctrl, level, scale, None, w, budget)
+            row = _row(ctrl, level, scale, ref, w, budget)
             if not failed and row['noise_ok']:
-                row = _row(base, ctrl, level, scale,
-                           certify_model(ctrl, arm, conditions, min_alpha), w, budget)
+                _add_certificate(row, certify_model(ctrl, arm, conditions, min_alpha))
             rows.append(row)
             failed = failed or not row['certified']
             row['data_ok'] = (_data_ok(ctrl, data_dir, min_alpha) if row['certified']
@@ -263,17 +269,15 @@ def format_rows(rows, joints):
     return '\n'.join(out)
 
 
-def _numbers(lo, hi):
+def _numbers(accept, what):
+    """Return an argparse type: comma-separated finite numbers, each ``accept``-ed (``what``)."""
     def parse(text):
         try:
             vals = [float(v) for v in text.split(',') if v.strip()]
         except ValueError:
             raise argparse.ArgumentTypeError(f'expected comma-separated numbers, got {text!r}')
-        if not vals or not all(np.isfinite(v) and lo <= v <= hi for v in vals) or (
-                lo == 0.0 and hi == np.inf and 0.0 in vals):
-            raise argparse.ArgumentTypeError(
-                f'expected numbers in [{lo:g}, {hi:g}], got {text!r}' if hi < np.inf
-                else f'expected numbers > 0, got {text!r}')
+        if not vals or not all(np.isfinite(v) and accept(v) for v in vals):
+            raise argparse.ArgumentTypeError(f'expected numbers {what}, got {text!r}')
         return vals
     return parse
 
@@ -310,9 +314,11 @@ def main(argv=None):
     p.add_argument('--model', default='', metavar='WORKSPACE.yaml',
                    help='workspace (default the paper arm workspace)')
     p.add_argument('--arm', metavar='ARM.yaml', help='arm (default the paper arm)')
-    p.add_argument('--levels', type=_numbers(0.0, 1.0), default=list(DEFAULT_LEVELS),
+    p.add_argument('--levels', type=_numbers(lambda v: 0.0 <= v <= 1.0, 'in [0, 1]'),
+                   default=list(DEFAULT_LEVELS),
                    help='levels from the start filter (0) to the shaped one (1)')
-    p.add_argument('--scales', type=_numbers(0.0, np.inf), default=list(DEFAULT_SCALES),
+    p.add_argument('--scales', type=_numbers(lambda v: v > 0.0, '> 0'),
+                   default=list(DEFAULT_SCALES),
                    help='J_n scales')
     p.add_argument('--min-alpha', type=float, default=DEFAULT_MIN_ALPHA)
     p.add_argument('--frequency', type=float, default=DISTURBANCE_FREQUENCY,
@@ -325,12 +331,16 @@ def main(argv=None):
     p.add_argument('--json', metavar='OUT.json', help='write the table as JSON')
     args = p.parse_args(argv)
     try:
-        for opt, v in (('--min-alpha', args.min_alpha), ('--frequency', args.frequency)):
-            if not (np.isfinite(v) and v > 0.0):
-                raise CertifyInputError(f'{opt}: must be a finite number > 0, got {v}')
+        if not (np.isfinite(args.min_alpha) and args.min_alpha >= 0.0):
+            raise CertifyInputError(f'--min-alpha: must be a finite number >= 0, got '
+                                    f'{args.min_alpha}')
         check_outputs(args.out, args.json)
         from flexible_arm_sim.params import load_arm_params
         base, label = load_candidate(args.params, args.profile)
+        if not 0.0 < args.frequency < np.pi / base.dt:      # NaN fails the comparison too
+            raise CertifyInputError(f'--frequency: must lie in (0, {np.pi / base.dt:.6g}) '
+                                    f'rad/s (below the Nyquist frequency of the loop), got '
+                                    f'{args.frequency}')
         try:
             arm = load_arm_params(args.arm)
         except ValueError as err:

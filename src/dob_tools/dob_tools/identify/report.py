@@ -240,13 +240,25 @@ def _fmt_tf(num, den):
     return (f"[{', '.join(f'{v:.6g}' for v in num)}] / [{', '.join(f'{v:.6g}' for v in den)}]")
 
 
+def _is_search_record(doc):
+    """Whether ``doc`` holds what the report reads of a ``certify_search --json`` record."""
+    row_keys = ('level', 'scale', 'min_alpha', 'score', 'noise', 'certified', 'evaluated')
+    if not (isinstance(doc, dict) and all(k in doc for k in (
+            'profile', 'noise_budget', 'workspace', 'frequency', 'rows', 'chosen'))
+            and isinstance(doc['rows'], list)
+            and all(isinstance(r, dict) and all(k in r for k in row_keys) for r in doc['rows'])):
+        return False
+    chosen = doc['chosen']
+    return chosen is None or (type(chosen) is int and 0 <= chosen < len(doc['rows']))
+
+
 def write_report(identified, out, design_dir=None, analysis=None, search=None):
     """Write ``out/data_driven_report.md`` and its figures; return its path."""
     check_output_dir(out)
     found = _json(search) if search else None
-    if found is not None and not (isinstance(found, dict) and isinstance(found.get('rows'), list)
-                                  and 'chosen' in found):
-        raise ValueError(f'{search}: not a certify_search --json record (rows, chosen)')
+    if found is not None and not _is_search_record(found):
+        raise ValueError(f'{search}: not a certify_search --json record (profile, noise_budget, '
+                         'workspace, frequency, rows, chosen: a row index or null)')
     chosen = chosen_row(found)
     record, idents = load_identification(identified)
     # every input is read before anything is written (absent: the analysis failed)

@@ -211,3 +211,13 @@ def test_bad_levels_and_scales_are_one_line(argv, capsys):
         S.main([PARAMS] + argv)
     err = capsys.readouterr().err
     assert exc.value.code == 2 and err.strip().count('\n') <= 1 and argv[0] in err
+
+
+@pytest.mark.parametrize('argv, needle', [
+    (['--frequency', '1e300'], '--frequency'), (['--frequency', 'nan'], '--frequency'),
+    (['--frequency', '0'], '--frequency'), (['--min-alpha', 'inf'], '--min-alpha'),
+    (['--min-alpha', '-0.1'], '--min-alpha')])
+def test_bad_frequency_and_margin_are_one_line(argv, needle, capsys):
+    rc = S.main([PARAMS, '--levels', '0', '--scales', '1'] + argv)
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count('\n') == 1 and needle in err and 'Traceback' not in err

@@ -214,3 +214,21 @@ def test_bad_options_one_line(bag_setup, extra, needle):
         proc.stderr
     assert needle in lines[0]
     assert not (out / 'identified_design.yaml').exists()
+
+
+@pytest.mark.parametrize('doc', [{'rows': []}, {'profile': 'b', 'noise_budget': 's',
+                                                'workspace': 'w', 'frequency': 0.5,
+                                                'rows': [], 'chosen': 3},
+                                 {'profile': 'b', 'noise_budget': 's', 'workspace': 'w',
+                                  'frequency': 0.5, 'rows': [1], 'chosen': None}],
+                         ids=['keys missing', 'chosen out of range', 'row not a record'])
+def test_report_refuses_a_malformed_search_record(tmp_path, capsys, doc):
+    """--search: JSON that is not a certify_search record is one line, nothing written."""
+    from dob_tools.identify.report import main as report_main
+    path = tmp_path / 'search.json'
+    path.write_text(json.dumps(doc))
+    assert report_main(['--identified', str(tmp_path), '--search', str(path),
+                        '--out', str(tmp_path / 'out')]) == 1
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1 and 'not a certify_search --json record' in err
+    assert not (tmp_path / 'out').exists()
