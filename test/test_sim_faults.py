@@ -321,7 +321,13 @@ def test_an_answer_to_a_state_never_published_costs_no_wait_and_never_reaches_th
         send(k + 1_000_000 + i)
     after = probe.fresh_status(lambda s: s.rejected_stamp == before.rejected_stamp + 20)
     assert after.steps == k // 1_000_000 + 1 and after.lockstep_timeouts == 0
-    assert ns(_advance(probe, 3)) == k + 4_000_000
+    # no accepted command since that skip: a stamp on the state grid still moves time there (a
+    # controller that took a second rogue state refuses the one it skipped to)
+    send(k + 3_000_000)
+    assert probe.spin_until(lambda: ns(probe.joint[-1]) == k + 3_000_000, 30.0), sim.log()
+    after = probe.fresh_status(lambda s: s.rejected_stamp == before.rejected_stamp + 21)
+    assert after.steps == k // 1_000_000 + 3 and after.lockstep_timeouts == 0
+    assert ns(_advance(probe, 3)) == k + 6_000_000
     assert all(list(m.effort) != ROGUE for m in probe.motor)        # never reached the plant
     assert sim.alive() and sim.stop() == 0
 

@@ -253,14 +253,19 @@ class SimNode(Node):
         if why:
             self._reject('stamp', why)
             ahead = stamp - self.k * self.period_ns
-            if lockstep and ahead > 0 and self.skip_armed:
+            if lockstep and ahead > 0:
                 # an answer to a state never published (its commander took a rogue peer's and
                 # refuses the states before it): on at once with the held command to the first
-                # state at or after it (one period if that is beyond command_timeout)
-                self.skip_armed = False             # once per accepted command
+                # state at or after it (one period if that is beyond command_timeout). Once per
+                # accepted command, and each time for a stamp on the state grid within
+                # command_timeout: a commander that took a second rogue state before the real
+                # one it skipped to refuses that one too, and would stall the loop
                 steps = -(-ahead // self.period_ns)
-                for _ in range(steps if steps * self.dt <= self.command_timeout else 1):
-                    self.advance()
+                within = steps * self.dt <= self.command_timeout
+                if self.skip_armed or (within and stamp % self.period_ns == 0):
+                    self.skip_armed = False
+                    for _ in range(steps if within else 1):
+                        self.advance()
             return
         self.last_stamp_ns = stamp
         self._accept(torques, lockstep)
