@@ -1,18 +1,21 @@
 #!/usr/bin/env bash
 # The data-driven design loop as one command: identification runs (recorded as MCAP
-# bags through the experiment runner: src/dob_tools/config/experiments/identification.yaml)
-# -> FRFs -> design spec (identify_joints) -> design_qfilter --certify (its profiles'
+# bags through the experiment runner: src/dob_tools/config/experiments/identification.yaml;
+# the id_c* runs, 1 rad/s lines, and the id_fine_* runs at q2 = pi/6, where the margin is
+# smallest, 0.25 rad/s lines) -> FRFs -> design spec (identify_joints of the id_c* runs; the
+# id_fine_* runs identified apart, for the data certificates) -> design_qfilter --certify (its
+# profiles'
 # certificates reported) -> the certified search (certify_search: from
 # the paper's binomial pair with the identified nominal model, Q shaped for rejection within
 # the paper's noise budget and J_n scaled, certified on the model workspace and checked on the
-# identified lines) -> deploy its profile `certified` only when certify passes it on the
+# lines of both identifications) -> deploy its profile `certified` only when certify passes it on the
 # model -> Figs. 10/11 with it beside the paper's filters (config/experiments/data_driven.yaml)
 # and the slow mode at 20 kg, q2 = 0: the certified profile beside the paper's optimal pair,
 # 120 s after a kick, lockstep (config/experiments/slow_mode.yaml) -> report (Markdown + PNG).
 #
 # Usage: scripts/run_data_driven_design.sh [OUT_DIR]          (default results_data_driven/)
-# Environment: QUICK=1 (2 conditions - 0 kg q2 = pi and 20 kg q2 = pi/2 - instead of 9, and the
-#              Fig. 10/11 runs at the motor side only), JOBS (runs side by side, default: the
+# Environment: QUICK=1 (2 conditions - 0 kg q2 = pi and 20 kg q2 = pi/2 - instead of 9, no
+#              id_fine_* runs, and the Fig. 10/11 runs at the motor side only), JOBS (runs side by side, default: the
 #              number of cores),
 #              ATTEMPTS (of a run whose bag misses samples, default 3),
 #              SCALES (PD gain scales of identify_joints' study of the paper's conditions,
@@ -51,25 +54,36 @@ runs_file="$share/config/experiments/data_driven.yaml"
 slow_file="$share/config/experiments/slow_mode.yaml"
 params="$ctrl_share/config/paper_dob.yaml"
 id_bags="$out/identification_bags"; identified="$out/identified"; design="$out/design"
+fine="$out/identified_fine"
 fig_bags="$out/bags"; report="$out/report"; nominal="$out/nominal_model"
 if [ "${REUSE_BAGS:-0}" = 1 ]; then
-  rm -rf "$identified" "$design" "$nominal" "$fig_bags" "$report"
+  rm -rf "$identified" "$fine" "$design" "$nominal" "$fig_bags" "$report"
 else
-  rm -rf "$id_bags" "$identified" "$design" "$nominal" "$fig_bags" "$report"
+  rm -rf "$id_bags" "$identified" "$fine" "$design" "$nominal" "$fig_bags" "$report"
 fi
 mkdir -p "$id_bags" "$identified" "$report"
 
 # conditions (c in the run names id_c<c>_<joint> of identification.yaml); identify_joints reads
 # each run's payload, posture and excited joint from its sidecar
-if [ "${QUICK:-0}" = 1 ]; then conds=(2 7); else conds=(0 1 2 3 4 5 6 7 8); fi
-only=(); bags=()
+# the id_fine_* runs (q2 = pi/6 at 0 / 10 / 20 kg, 0.25 rad/s lines) are identified apart: their
+# line grid differs; the data certificates take both folders
+conds=(0 1 2 3 4 5 6 7 8); masses=(0 1 2)
+if [ "${QUICK:-0}" = 1 ]; then conds=(2 7); masses=(); fi
+only=(); bags=(); fine_bags=(); data_dirs=("$identified")
 for c in "${conds[@]}"; do
   for j in joint1 joint2; do only+=(--only "id_c${c}_$j"); bags+=("$id_bags/id_c${c}_$j"); done
 done
+for m in "${masses[@]}"; do
+  for j in joint1 joint2; do
+    only+=(--only "id_fine_m${m}_q0_$j"); fine_bags+=("$id_bags/id_fine_m${m}_q0_$j")
+  done
+done
+[ "${#fine_bags[@]}" -gt 0 ] && data_dirs+=("$fine")
 
-echo "== 2/7 identification runs: ${#bags[@]} runs of $id_file (${#conds[@]} conditions)"
+echo "== 2/7 identification runs: $(( ${#bags[@]} + ${#fine_bags[@]} )) runs of $id_file" \
+  "(${#conds[@]} conditions, ${#masses[@]} at q2 = pi/6 with 0.25 rad/s lines)"
 if [ "${REUSE_BAGS:-0}" = 1 ]; then
-  for b in "${bags[@]}"; do
+  for b in "${bags[@]}" "${fine_bags[@]}"; do
     [ -d "$b" ] && [ -f "$b.json" ] || fail "REUSE_BAGS=1: no bag $b with its sidecar $b.json"
   done
   echo "   reusing $id_bags"
@@ -83,10 +97,17 @@ echo "== 3/7 identification: FRFs, fits, W_U, E, W_Q -> design spec"
   --out "$identified" > "$out/identify.log" 2>&1 \
   || fail "identify_joints failed (see $out/identify.log):" "$out/identify.log"
 sed -e 's/^/   /' "$out/identify.log"
+if [ "${#fine_bags[@]}" -gt 0 ]; then
+  "$here/ros_run.sh" dob_tools identify_joints "${fine_bags[@]}" --out "$fine" \
+    > "$out/identify_fine.log" 2>&1 \
+    || fail "identify_joints failed on the id_fine_* runs (see $out/identify_fine.log):" \
+      "$out/identify_fine.log"
+  echo "   id_fine_* runs (q2 = pi/6, 0.25 rad/s lines): $fine"
+fi
 
 # certify_profile FILE PROFILE NAME: the model certificate (certify --model, the default
-# workspace) of one profile into $certs/NAME.{json,txt}, and its lines-only data verdict
-# (certify --data $identified) into $certs/NAME_data.{json,txt}. Status 0: certified on the
+# workspace) of one profile into $certs/NAME.{json,txt}, and its data verdict (certify --data
+# on both identifications) into $certs/NAME_data.{json,txt}. Status 0: certified on the
 # model; 1: not; any other status of certify ends the script (fail).
 certify_profile() {
   local rc=0 rd=0
@@ -94,7 +115,7 @@ certify_profile() {
     > "$certs/$3.txt" 2>&1 || rc=$?
   [ "$rc" = 0 ] || [ "$rc" = 1 ] || fail "certify failed on $1 profile $2 (see $certs/$3.txt):" \
     "$certs/$3.txt"
-  "$here/ros_run.sh" dob_tools certify "$1" --profile "$2" --data "$identified" \
+  "$here/ros_run.sh" dob_tools certify "$1" --profile "$2" --data "${data_dirs[@]}" \
     --json "$certs/$3_data.json" > "$certs/$3_data.txt" 2>&1 || rd=$?
   [ "$rd" = 0 ] || [ "$rd" = 1 ] \
     || fail "certify --data failed on $1 profile $2 (see $certs/$3_data.txt):" "$certs/$3_data.txt"
@@ -122,7 +143,7 @@ else
   echo "   the designer refused: $(tail -n 1 "$out/design.log" | cut -c1-200)"
 fi
 # the search starts from the paper's binomial pair with the identified nominal model; its
-# noise budget is the paper's W_Q (eq. (23)), its data check the identified lines
+# noise budget is the paper's W_Q (eq. (23)), its data check the lines of both identifications
 python -m dob_tools.identify.deploy "$identified/identified_design.yaml" \
   "$nominal/dob_params.yaml" || fail "could not write the identified nominal model"
 echo "   certified search (certify_search): Q shaped for rejection at"
@@ -130,7 +151,7 @@ echo "   0.5 rad/s within the noise budget, J_n scaled, from the paper's binomia
 echo "   identified nominal model"
 rc=0
 "$here/ros_run.sh" dob_tools certify_search "$params" "$nominal/dob_params.yaml" --profile binomial \
-  --data "$identified" --out "$searched/dob_params.yaml" --json "$searched/search.json" \
+  --data "${data_dirs[@]}" --out "$searched/dob_params.yaml" --json "$searched/search.json" \
   > "$searched/search.log" 2>&1 || rc=$?
 [ "$rc" = 0 ] || [ "$rc" = 1 ] \
   || fail "the certified search failed (see $searched/search.log):" "$searched/search.log"

@@ -1,8 +1,9 @@
 # dob_tools/certify/cli.py - `certify`: MIMO Nyquist and disk-margin certificate of a candidate
 """Command line of the certificate: a controller parameter file -> verdict, table, JSON, PNG.
 
-``certify PARAMS.yaml [--profile NAME] (--model [WORKSPACE.yaml] | --data IDENT_DIR)
-[--json OUT.json] [--plot OUT.png] [--min-alpha A] [--arm ARM.yaml] [--delay-samples D]``
+``certify PARAMS.yaml [--profile NAME] (--model [WORKSPACE.yaml] | --data IDENT_DIR
+[IDENT_DIR ...]) [--json OUT.json] [--plot OUT.png] [--min-alpha A] [--arm ARM.yaml]
+[--delay-samples D]``
 
 Exit status: 0 every condition passes, 1 a condition fails (the last line names the worst),
 2 bad input (one line, nothing written).
@@ -38,9 +39,10 @@ def _parser():
     form.add_argument('--model', nargs='?', const='', metavar='WORKSPACE.yaml',
                       help='certify on the model over a workspace (default: the paper arm '
                            'workspace config/certify/paper_workspace.yaml)')
-    form.add_argument('--data', metavar='IDENT_DIR', help='certify on the measured open-loop '
-                      'matrices of an identify_joints output folder, bounded between the '
-                      'lines by its fitted models (without them: lines-only, never certified)')
+    form.add_argument('--data', nargs='+', metavar='IDENT_DIR', help='certify on the measured '
+                      'open-loop matrices of identify_joints output folders (the conditions of '
+                      'each in turn), bounded between the lines by their fitted models '
+                      '(without them: lines-only, never certified)')
     p.add_argument('--json', metavar='OUT.json', help='write the result as JSON')
     p.add_argument('--plot', metavar='OUT.png', help='write alpha per condition and the '
                    'Nyquist determinant of the worst condition')
@@ -137,11 +139,12 @@ def _data(args, ctrl):
     """Return ``(result, source line)`` of the data form."""
     from dob_tools.certify.data_form import certify_data
     result = certify_data(ctrl, args.data, args.min_alpha)
-    result['source'] = str(args.data)
+    result['source'] = [str(d) for d in args.data]
     between = ('between the lines: the fitted models with an allowance for their misfit'
                if result['between_lines'] else 'no fitted models: nothing known between the '
                'lines (lines-only)')
-    return result, (f'on the data of {args.data}: measured open-loop matrices, relative '
+    return result, (f'on the data of {", ".join(result["source"])}: measured open-loop '
+                    'matrices, relative '
                     f'Nyquist det(I - (K_new - K_id) G) and disk margin on the measured lines '
                     f'({len(result["conditions"])} conditions);\n  {between}')
 

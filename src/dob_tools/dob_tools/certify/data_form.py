@@ -206,11 +206,13 @@ def _check_fits(folder, fits, n_conditions, n):
                 raise CertifyInputError(f'{folder}: fits[{c}].{key}: expected {what}, finite')
 
 
-def certify_data(ctrl, folder, min_alpha):
+def certify_data(ctrl, folders, min_alpha):
     """Return ``{'certified', 'form': 'data', 'between_lines', 'conditions'}`` of ``ctrl``.
 
-    ``certified``: every condition passes (which needs the fitted models, ``fits``, of the
-    folder); ``between_lines``: the folder has them.
+    ``folders``: one ``identify_joints`` folder or a list of them (runs of different line
+    grids are identified apart); the conditions of each in turn, each row naming its
+    ``ident_dir``. ``certified``: every condition passes (which needs the fitted models,
+    ``fits``, of every folder); ``between_lines``: every folder has them.
 
     Raises
     ------
@@ -219,6 +221,19 @@ def certify_data(ctrl, folder, min_alpha):
         models that are not one per condition of the joints' size.
 
     """
+    if isinstance(folders, (str, Path)):
+        folders = [folders]
+    rows, between = [], True
+    for folder in folders:
+        found, fitted = _certify_folder(ctrl, folder, min_alpha)
+        rows.extend(found)
+        between = between and fitted
+    return {'certified': all(r['verdict'] == 'pass' for r in rows), 'form': 'data',
+            'min_alpha': float(min_alpha), 'between_lines': between, 'conditions': rows}
+
+
+def _certify_folder(ctrl, folder, min_alpha):
+    """Return ``(rows, has fits)`` of one folder (see :func:`certify_data`)."""
     record, conds = load_identification(folder)
     names = tuple(j.get('name') for j in record['joints'])
     if names != ctrl.joints:
@@ -251,8 +266,8 @@ def certify_data(ctrl, folder, min_alpha):
     for c, cond in enumerate(conds):
         z = np.exp(1j * cond['w'] * ctrl.dt)
         bound = None if fits is None else bound_condition(cond, fits[c], ctrl, ctrl_id, k_of)
-        rows.append(certify_condition_data(cond, k_of(ctrl, z), k_of(ctrl_id, z), min_alpha,
-                                           out_new - out_id, bound))
-    return {'certified': all(r['verdict'] == 'pass' for r in rows), 'form': 'data',
-            'min_alpha': float(min_alpha), 'between_lines': fits is not None,
-            'conditions': rows}
+        row = certify_condition_data(cond, k_of(ctrl, z), k_of(ctrl_id, z), min_alpha,
+                                     out_new - out_id, bound)
+        row['ident_dir'] = str(folder)
+        rows.append(row)
+    return rows, fits is not None

@@ -27,13 +27,13 @@ is the smallest joint ratio. Per ``scale`` the levels are tried in increasing or
 row stops at the first that fails (the table says which points were not evaluated). The chosen
 candidate is the certified one of the best score, then of the smallest ``J_n`` (the observer's
 torque noise, :math:`J_n |Q(j\omega)|\,\omega` times the velocity noise, grows with it), then
-of the largest margin. With ``data_dir`` (an ``identify_joints`` output folder) a
+of the largest margin. With ``data_dir`` (``identify_joints`` output folders) a
 model-certified candidate is also checked on the data (:func:`.data_form.certify_data`: the
 measured lines, and between them the fitted models with their misfit allowance) and chosen
 only when no condition of the data fails.
 
 Usage: ``certify_search PARAMS [PARAMS ...] [--profile binomial]
-[--model WS.yaml] [--levels 0,0.25,...] [--scales 1,1.5,...] [--data IDENT_DIR]
+[--model WS.yaml] [--levels 0,0.25,...] [--scales 1,1.5,...] [--data IDENT_DIR ...]
 [--spec SPEC.yaml] [--out OUT.yaml] [--json OUT.json]``; the chosen candidate is written as
 the profile ``certified``; exit 0 a certified candidate was found (and written), 1 none,
 2 bad input.
@@ -323,8 +323,8 @@ def main(argv=None):
     p.add_argument('--min-alpha', type=float, default=DEFAULT_MIN_ALPHA)
     p.add_argument('--frequency', type=float, default=DISTURBANCE_FREQUENCY,
                    help='disturbance frequency of the rejection measure [rad/s]')
-    p.add_argument('--data', metavar='IDENT_DIR', help='choose only candidates no measured '
-                   'line of this identify_joints folder fails (certify --data)')
+    p.add_argument('--data', nargs='+', metavar='IDENT_DIR', help='choose only candidates no '
+                   'measured line of these identify_joints folders fails (certify --data)')
     p.add_argument('--spec', metavar='SPEC.yaml', help='design spec whose W_Q per joint is '
                    "the noise budget, max |W_Q Q| <= 1 (eq. (23); default the paper's)")
     p.add_argument('--out', metavar='OUT.yaml', help='write the chosen candidate here')
@@ -366,7 +366,8 @@ def main(argv=None):
         if args.json:
             write_atomic(args.json, json.dumps(
                 {'params': args.params, 'profile': args.profile, 'workspace': ws,
-                 'noise_budget': spec, 'frequency': args.frequency, 'joints': list(base.joints),
+                 'noise_budget': spec, 'data': args.data, 'frequency': args.frequency,
+                 'joints': list(base.joints),
                  'chosen': None if best is None else rows.index(best),
                  'rows': [{k: v for k, v in r.items() if not k.startswith('_')} for r in rows]},
                 indent=1))

@@ -248,6 +248,9 @@ def _is_search_record(doc):
             and isinstance(doc['rows'], list)
             and all(isinstance(r, dict) and all(k in r for k in row_keys) for r in doc['rows'])):
         return False
+    data = doc.get('data')
+    if data is not None and not (isinstance(data, list) and all(isinstance(d, str) for d in data)):
+        return False
     chosen = doc['chosen']
     return chosen is None or (type(chosen) is int and 0 <= chosen < len(doc['rows']))
 
@@ -258,7 +261,8 @@ def write_report(identified, out, design_dir=None, analysis=None, search=None):
     found = _json(search) if search else None
     if found is not None and not _is_search_record(found):
         raise ValueError(f'{search}: not a certify_search --json record (profile, noise_budget, '
-                         'workspace, frequency, rows, chosen: a row index or null)')
+                         'workspace, frequency, rows, chosen: a row index or null; data: '
+                         'folders or null)')
     chosen = chosen_row(found)
     record, idents = load_identification(identified)
     # every input is read before anything is written (absent: the analysis failed)

@@ -24,8 +24,9 @@ def search_section(found, chosen):
          f"From `{found['profile']}` with the identified nominal model: ``D`` of each joint's "
          '1 - s^n/D from the start (level 0) to the best rejection within the noise budget '
          f"max |W_Q Q| <= 1 of `{found['noise_budget']}` (level 1), J_n scaled; certified on "
-         f"the model over `{found['workspace']}`, checked on the data. Rejection "
-         f"abs(1 - Q(j{found['frequency']:g})).", '',
+         f"the model over `{found['workspace']}`, checked on the data"
+         + (f" of {', '.join(f'`{d}`' for d in found['data'])}" if found.get('data') else '')
+         + f". Rejection abs(1 - Q(j{found['frequency']:g})).", '',
          '| level | J_n scale | min alpha (model) | ratio to the start | max abs(W_Q Q) | '
          'verdict |', '|---|---|---|---|---|---|']
     for r in found['rows']:

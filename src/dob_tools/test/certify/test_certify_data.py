@@ -101,6 +101,32 @@ def test_optimal_pair_fails_on_the_data_at_20_kg(ident_dir, tmp_path, capsys):
     assert light['verdict'] == 'pass' and light['unstable_poles'] == 0
 
 
+def test_several_folders_are_certified_in_turn_each_naming_its_rows(ident_dir, tmp_path, capsys):
+    # runs of another line grid are identified apart (0.25 rad/s lines where the margin is
+    # smallest): certify takes both folders, the verdict is that of every condition
+    fine = write_folder(tmp_path / 'fine', [(20.0, (0.0, math.pi / 6))], np.arange(0.25, 20.0,
+                                                                                   0.25))
+    _, _, _, one = _run(capsys, tmp_path, PARAMS, '--profile', 'optimal', '--data', fine)
+    rc, out, err, rec = _run(capsys, tmp_path, PARAMS, '--profile', 'optimal', '--data',
+                             ident_dir, fine)
+    assert rc == 1, out + err
+    rows = rec['conditions']
+    assert rec['ident_dir'] == [str(ident_dir), str(fine)]
+    assert [r['ident_dir'] for r in rows] == [str(ident_dir)] * 2 + [str(fine)]
+    assert rows[2]['q2'] == pytest.approx(math.pi / 6) and rows[2]['payload'] == 20.0
+    assert {k: v for k, v in rows[2].items() if k != 'ident_dir'} == \
+        {k: v for k, v in one['conditions'][0].items() if k != 'ident_dir'}
+    assert rows[2]['verdict'] == 'fail' and rows[2]['unstable_poles'] == 2
+    assert sum(r['verdict'] == 'fail' for r in rows) == 2
+    assert out.strip().splitlines()[-1].startswith('NOT CERTIFIED (2 of 3')
+    # one folder without fitted models leaves the whole verdict lines-only at best
+    bare = write_folder(tmp_path / 'bare', CONDITIONS[:1], LINES, error=None)
+    rc, out, err, rec = _run(capsys, tmp_path, PARAMS, '--profile', 'binomial', '--data',
+                             ident_dir, bare)
+    assert rc == 1 and rec['certified'] is False, out + err
+    assert [r['verdict'] for r in rec['conditions']] == ['pass', 'pass', 'lines-only']
+
+
 def test_the_runs_controller_changes_nothing_for_the_same_candidate(ident_dir, tmp_path,
                                                                     capsys):
     # the candidate equal to the runs' controller: D = 1 on every line, no turn at all

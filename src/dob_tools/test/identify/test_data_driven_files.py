@@ -125,6 +125,8 @@ def test_script_parses_and_names_existing_runs():
     figs = {r['name'] for r in load_experiment_file(
         os.path.join(CONFIG, 'data_driven.yaml'), {'dd_dir': 'x'})['runs']}
     assert {f'id_c{c}_{j}' for c in range(9) for j in ('joint1', 'joint2')} <= ident
+    assert {f'id_fine_m{m}_q0_{j}' for m in range(3) for j in ('joint1', 'joint2')} <= ident
+    assert 'id_fine_m${m}_q0_$j' in text and '--data "${data_dirs[@]}"' in text
     assert {f'{f}_{s}_{src}' for f in ('fig10', 'fig11') for s in ('motor', 'link')
             for src in ('paper_binomial', 'paper_optimal', 'data_certified')} == figs
     slow = {r['name'] for r in load_experiment_file(

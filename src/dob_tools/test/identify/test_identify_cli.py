@@ -220,8 +220,11 @@ def test_bad_options_one_line(bag_setup, extra, needle):
                                                 'workspace': 'w', 'frequency': 0.5,
                                                 'rows': [], 'chosen': 3},
                                  {'profile': 'b', 'noise_budget': 's', 'workspace': 'w',
-                                  'frequency': 0.5, 'rows': [1], 'chosen': None}],
-                         ids=['keys missing', 'chosen out of range', 'row not a record'])
+                                  'frequency': 0.5, 'rows': [1], 'chosen': None},
+                                 {'profile': 'b', 'noise_budget': 's', 'workspace': 'w',
+                                  'frequency': 0.5, 'rows': [], 'chosen': None, 'data': 7}],
+                         ids=['keys missing', 'chosen out of range', 'row not a record',
+                              'data not folders'])
 def test_report_refuses_a_malformed_search_record(tmp_path, capsys, doc):
     """--search: JSON that is not a certify_search record is one line, nothing written."""
     from dob_tools.identify.report import main as report_main
