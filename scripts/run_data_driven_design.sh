@@ -4,19 +4,18 @@
 # the id_c* runs, 1 rad/s lines, and the id_fine_* runs at q2 = pi/6, where the margin is
 # smallest, 0.25 rad/s lines) -> FRFs -> design spec (identify_joints of the id_c* runs; the
 # id_fine_* runs identified apart, for the data certificates) -> design_qfilter --certify (its
-# profiles'
-# certificates reported) -> the certified search (certify_search: from
-# the paper's binomial pair with the identified nominal model, Q shaped for rejection within
-# the paper's noise budget and J_n scaled, certified on the model workspace and checked on the
-# lines of both identifications) -> deploy its profile `certified` only when certify passes it on the
+# profiles' certificates reported) -> the certified search (certify_search: from the paper's
+# binomial pair with the identified nominal model, Q shaped for rejection within the paper's
+# noise budget and J_n scaled, certified on the model workspace and checked on the lines of
+# both identifications) -> deploy its profile `certified` only when certify passes it on the
 # model -> Figs. 10/11 with it beside the paper's filters (config/experiments/data_driven.yaml)
 # and the slow mode at 20 kg, q2 = 0: the certified profile beside the paper's optimal pair,
 # 120 s after a kick, lockstep (config/experiments/slow_mode.yaml) -> report (Markdown + PNG).
 #
 # Usage: scripts/run_data_driven_design.sh [OUT_DIR]          (default results_data_driven/)
 # Environment: QUICK=1 (2 conditions - 0 kg q2 = pi and 20 kg q2 = pi/2 - instead of 9, no
-#              id_fine_* runs, and the Fig. 10/11 runs at the motor side only), JOBS (runs side by side, default: the
-#              number of cores),
+#              id_fine_* runs, and the Fig. 10/11 runs at the motor side only),
+#              JOBS (runs side by side, default: the number of cores),
 #              ATTEMPTS (of a run whose bag misses samples, default 3),
 #              SCALES (PD gain scales of identify_joints' study of the paper's conditions,
 #              comma separated; default 0.5,...,0.025; empty: no study),
