@@ -32,7 +32,7 @@ if [ "$fast" = 1 ]; then
   # colcon passes --pytest-args on to pytest; an argument that looks like an option of its own
   # is written with a leading space (colcon strips it)
   select=(-m "not ros and not slow")
-  colcon_select=(--pytest-args " -m" "not ros and not slow")
+  colcon_select=(--pytest-args " -m" "not ros and not slow" " -n" "2" " --dist" "loadfile")
   executor=(--executor parallel --parallel-workers 2)
   workers=()
   echo "[test] fast tier: no process, nothing slow (-m \"not ros and not slow\")"

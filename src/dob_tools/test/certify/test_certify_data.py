@@ -179,6 +179,7 @@ def test_a_candidate_without_the_runs_integrators_is_refused(ident_dir, tmp_path
     assert rc == 2 and rec is None and 'poles on the unit circle' in err
 
 
+@pytest.mark.slow      # more than a few seconds: the full tier
 def test_reads_what_identify_joints_writes(tmp_path, capsys):
     # one joint of the harness recorded as a bag, identified by identify_joints, certified
     pytest.importorskip('dob_msgs.msg')

@@ -16,6 +16,7 @@ SPEC = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', '..', 'con
                     'paper_design.yaml')
 
 
+@pytest.mark.slow      # more than a few seconds: the full tier
 def test_design_certify_is_the_certify_command_and_refuses_in_strict_mode(tmp_path, capsys):
     out = tmp_path / 'design'
     assert design_main([SPEC, '--out-dir', str(out), '--certify', '--no-plots', '--quiet']) == 0

@@ -81,6 +81,7 @@ def _budget(base):
     return S.load_budget(SPEC, base.joints)
 
 
+@pytest.mark.slow      # more than a few seconds: the full tier
 def test_found_pair_passes_certify_and_rejects_better(tmp_path, capsys):
     """On the paper's arm at the paper's gains: >= 2.5x the binomial pair's rejection."""
     from flexible_arm_sim.params import load_arm_params
@@ -168,6 +169,7 @@ def test_cli_refuses_a_start_outside_the_class(tmp_path, capsys):
     assert rc == 2 and err.count('\n') == 1 and 'joint1: the start filter is not' in err
 
 
+@pytest.mark.slow      # more than a few seconds: the full tier
 def test_the_noise_budget_of_the_spec_bounds_every_candidate(tmp_path, capsys):
     # eq. (23) of the paper's spec, W_Q = (s + 3)/8.2 (joint 1), (s + 2.2)/6.2 (joint 2): the
     # binomial Q tends to 3 wc / s, so |W_Q Q| tends to 3 wc / 8.2 - the paper's cutoffs sit on
