@@ -36,9 +36,11 @@ def test_publishing_right_after_ready_loses_nothing(tmp_path, rclpy_context):
     node = rclpy.create_node('ready_probe', context=rclpy_context)
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     pubs = [node.create_publisher(JointState, t, qos) for t in ('/ready_a', '/ready_b')]
-    # the graph lists 1 publisher of /ready_a and 2 of /ready_b (this process and `hold`)
+    # once this process's graph lists 1 publisher of /ready_a and 2 of /ready_b (this process
+    # and `hold`; discovery of `hold` may come later than the recorder's), the wait must cover
+    # both of /ready_b
+    assert wait_for(lambda: len(node.get_publishers_info_by_topic('/ready_b')) == 2, 60.0)
     wait_recorder_ready(node, ['/ready_a', 'ready_b'], timeout_s=60.0)
-    assert len(node.get_publishers_info_by_topic('/ready_b')) == 2
     n = 50
     for i in range(n):
         for pub in pubs:
