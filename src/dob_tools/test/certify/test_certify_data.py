@@ -313,6 +313,13 @@ def test_a_broken_fitted_model_is_one_line(ident_dir, tmp_path, capsys):
     rc, out, err, rec = _run(capsys, tmp_path, PARAMS, '--data', bad)
     assert rc == 2 and out == '' and rec is None
     assert err.count('\n') == 1 and 'fits[1].K_g: expected 2 x 2 numbers, finite' in err
+    # the same as the second of several folders, and a second folder that is not there
+    rc, out, err, rec = _run(capsys, tmp_path, PARAMS, '--data', ident_dir, bad)
+    assert rc == 2 and out == '' and rec is None
+    assert err.count('\n') == 1 and 'fits[1].K_g: expected 2 x 2 numbers, finite' in err
+    rc, out, err, rec = _run(capsys, tmp_path, PARAMS, '--data', ident_dir, tmp_path / 'none')
+    assert rc == 2 and out == '' and rec is None
+    assert err.count('\n') == 1 and 'none' in err and 'cannot read' in err
     del record['fits'][0]
     (bad / 'identification.json').write_text(json.dumps(record))
     rc, _, err, _ = _run(capsys, tmp_path, PARAMS, '--data', bad)
